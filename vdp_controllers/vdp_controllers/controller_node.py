@@ -1,0 +1,82 @@
+"""The controller side of the loop protocol, shared by every controller node.
+
+A controller answers each state on /vdp/state with the desired trajectory on
+/vdp/desired and then the force on /vdp/command (geometry_msgs/WrenchStamped,
+force.x = F, stamp = the state's stamp).  Subclasses only say which law.
+"""
+
+from vdp_plant.protocol import (COMMAND, DESIRED, STATE, STEP_QOS, STEP_TOPIC_TYPES, LoopNode,
+                                ns_from_stamp)
+from vdp_plant.timebase import seconds
+from vdp_plant.validation import ParameterError, finite_number, one_of
+
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from .laws import GAIN_SETS, desired_trajectory, resolve_gains
+
+
+class ControllerNode(LoopNode):
+    role = 'controller'
+    controller = None  # the law's short name, set by each subclass
+
+    def __init__(self, node_name):
+        super().__init__(node_name)
+        self.lam = finite_number('lam', self.parameter(
+            'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'), positive=True)
+        self.mu = finite_number('mu', self.parameter(
+            'mu', 1.0, "the controller's model of the plant's mu (>= 0)"), nonnegative=True)
+        self.force_law = self.make_force_law()
+
+        self.command_pub = self.create_publisher(STEP_TOPIC_TYPES[COMMAND], COMMAND, STEP_QOS)
+        self.desired_pub = self.create_publisher(STEP_TOPIC_TYPES[DESIRED], DESIRED, STEP_QOS)
+        self.create_subscription(STEP_TOPIC_TYPES[STATE], STATE, self.on_state, STEP_QOS)
+        self.watch_plant(lambda status: self.finish(0, f"run {status['state']}"))
+        self.command_msg = STEP_TOPIC_TYPES[COMMAND]()
+        self.command_msg.header.frame_id = 'x'
+        self.desired_msg = STEP_TOPIC_TYPES[DESIRED](joint_names=['x'],
+                                                     points=[JointTrajectoryPoint()])
+        self.last_ns = None
+        self.announce(controller=self.controller)
+
+    def make_force_law(self):
+        """force(t, x, v) of this controller."""
+        raise NotImplementedError
+
+    def desired(self, t):
+        """(x_d, x_d', x_d'') published beside the command at time t."""
+        return desired_trajectory(t, self.lam)
+
+    def on_state(self, msg):
+        self.plant_active()
+        ns = ns_from_stamp(msg.header.stamp)
+        if ns != self.last_ns:  # a resent state is answered with the same messages
+            self.last_ns = ns
+            t = seconds(ns)
+            force = self.force_law(t, msg.position[0], msg.velocity[0])
+            self.desired_msg.header.stamp = msg.header.stamp
+            xd, vd, ad = self.desired(t)
+            point = self.desired_msg.points[0]
+            point.positions, point.velocities, point.accelerations = [xd], [vd], [ad]
+            self.command_msg.header.stamp = msg.header.stamp
+            self.command_msg.wrench.force.x = force
+        # Desired first: when the plant sees the last command, the desired is already out.
+        self.desired_pub.publish(self.desired_msg)
+        self.command_pub.publish(self.command_msg)
+
+
+def declare_gains(node):
+    """Declare the FB gain parameters on `node` and return the resolved (Kp, Kd)."""
+    gains = one_of('gains', node.parameter(
+        'gains', 'cooper2017', "feedback gains: 'cooper2017' (the paper's Simulink LQR), "
+        "'lqr' (textbook LQR at the model's mu, with q and r) or 'manual' (kp, kd)"), GAIN_SETS)
+    kp = finite_number('kp', node.parameter('kp', 0.0, "Kp of eq. 15 when gains is 'manual'"))
+    kd = finite_number('kd', node.parameter('kd', 0.0, "Kd of eq. 15 when gains is 'manual'"))
+    q = node.parameter('q', [1.0, 1.0], "diagonal of the LQR state weight when gains is 'lqr'")
+    if len(q) != 2:
+        raise ParameterError(f'q: must be two numbers > 0 (the diagonal of Q), got {list(q)!r}')
+    q = [finite_number('q', value, positive=True) for value in q]
+    r = finite_number('r', node.parameter('r', 1.0, "LQR control weight when gains is 'lqr'"),
+                      positive=True)
+    resolved = resolve_gains(gains, node.mu, kp, kd, q, r)
+    node.get_logger().info(f'gains {gains}: Kp={resolved.kp:.6g}, Kd={resolved.kd:.6g}')
+    return resolved

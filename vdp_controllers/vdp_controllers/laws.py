@@ -1,0 +1,89 @@
+"""Control laws of the paper (section 3.2) as pure functions.
+
+Desired trajectory x_d = L sin t.  Sign convention of the paper's eq. 15:
+F_FB = -Kd (x_d' - x') - Kp (x_d - x), so the Simulink model's LQR gains
+(Kp, Kd) = (-2.6818, -0.4142) give F = 2.6818 (x_d - x) + 0.4142 (x_d' - x').
+"""
+
+import math
+from dataclasses import dataclass
+
+GAIN_SETS = ('cooper2017', 'lqr', 'manual')
+LAWS = ('ff', 'fb', 'c')
+
+
+def desired_trajectory(t, lam):
+    """(x_d, x_d', x_d'') of the desired circle of radius `lam` at time t."""
+    s, c = math.sin(t), math.cos(t)
+    return lam * s, lam * c, -lam * s
+
+
+def feedforward_force(t, lam, mu):
+    """Idealized nonlinear feed-forward: the plant's own dynamics along x_d."""
+    xd, vd, ad = desired_trajectory(t, lam)
+    return ad - mu * (1.0 - xd * xd) * vd + xd
+
+
+def feedback_force(t, x, v, lam, kp, kd):
+    """Linearized PD feedback toward x_d, in the paper's sign convention."""
+    xd, vd, _ = desired_trajectory(t, lam)
+    return -kd * (vd - v) - kp * (xd - x)
+
+
+def combined_force(t, x, v, lam, mu, kp, kd):
+    """C = FF + FB."""
+    return feedforward_force(t, lam, mu) + feedback_force(t, x, v, lam, kp, kd)
+
+
+@dataclass(frozen=True)
+class Gains:
+    kp: float
+    kd: float
+
+
+def _lqr_row(a, b, q, r):
+    import control  # lazy: python-control pulls in scipy
+    k, _, _ = control.lqr(a, b, q, r)
+    return float(k[0, 0]), float(k[0, 1])
+
+
+def cooper2017_gains():
+    """The Simulink model's gains: LQR of A=[[1,-1],[1,0]], B=[[-1],[0]], Q=I, R=1.
+
+    The model takes Kp, Kd as the first and second entries of K unchanged.
+    """
+    kp, kd = _lqr_row([[1.0, -1.0], [1.0, 0.0]], [[-1.0], [0.0]], [[1.0, 0.0], [0.0, 1.0]], 1.0)
+    return Gains(kp, kd)
+
+
+def textbook_lqr_gains(mu, q=(1.0, 1.0), r=1.0):
+    """LQR on the linearization about the origin, state [x, x'], at the plant's mu.
+
+    u = -K [e, e'] with e = x - x_d, i.e. F = K1 (x_d - x) + K2 (x_d' - x'):
+    in eq. 15's convention Kp = -K1, Kd = -K2.
+    """
+    k1, k2 = _lqr_row([[0.0, 1.0], [-1.0, mu]], [[0.0], [1.0]],
+                      [[q[0], 0.0], [0.0, q[1]]], r)
+    return Gains(-k1, -k2)
+
+
+def resolve_gains(gains, mu, kp=0.0, kd=0.0, q=(1.0, 1.0), r=1.0):
+    """The (Kp, Kd) that the gain set called `gains` means."""
+    if gains == 'cooper2017':
+        return cooper2017_gains()
+    if gains == 'lqr':
+        return textbook_lqr_gains(mu, q, r)
+    if gains == 'manual':
+        return Gains(float(kp), float(kd))
+    raise ValueError(f"gains: must be one of {', '.join(GAIN_SETS)}, got {gains!r}")
+
+
+def make_control_law(law, lam, mu, gains=None):
+    """force(t, x, v) for the law called 'ff', 'fb' or 'c'."""
+    if law == 'ff':
+        return lambda t, x, v: feedforward_force(t, lam, mu)
+    if law == 'fb':
+        return lambda t, x, v: feedback_force(t, x, v, lam, gains.kp, gains.kd)
+    if law == 'c':
+        return lambda t, x, v: combined_force(t, x, v, lam, mu, gains.kp, gains.kd)
+    raise ValueError(f"controller: must be one of {', '.join(LAWS)}, got {law!r}")

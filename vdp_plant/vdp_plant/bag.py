@@ -1,0 +1,144 @@
+"""rosbag2 (MCAP storage) writing and reading, with rosbags; no rclpy here.
+
+Bags are what `ros2 bag record -s mcap` writes: a directory holding
+metadata.yaml and one .mcap file with the 'ros2' profile and ros2msg schemas,
+message time = simulated time.
+"""
+
+import json
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from .validation import ParameterError
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
+_NO_TIME = QosTime(0, 0)
+_INFINITE = QosTime(2147483647, 4294967295)
+
+
+def offered_qos(history, depth, reliability, durability):
+    """A QoS record for metadata.yaml from policy names ('keep_all', 'reliable', ...)."""
+    return Qos(QosHistory[history.upper()], depth, QosReliability[reliability.upper()],
+               QosDurability[durability.upper()], _INFINITE, _INFINITE,
+               QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+def cdr_stamp_ns(raw):
+    """Stamp in ns of a serialized message whose first field is a builtin_interfaces/Time.
+
+    That holds for every step topic: Clock.clock and Header.stamp come first,
+    right after the 4-byte CDR encapsulation header.
+    """
+    if raw[1] != 1:
+        raise ValueError('expected little-endian CDR')
+    sec, nanosec = struct.unpack_from('<iI', raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class BagWriter:
+    """A rosbag2 MCAP bag being written; refuses to replace an existing path."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if self.path.exists():
+            raise ParameterError(f'bag: {self.path} exists already; choose a new path')
+        if not self.path.parent.is_dir():
+            raise ParameterError(f'bag: the folder {self.path.parent} does not exist')
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections = {}
+
+    def add_topic(self, topic, msgtype, qos):
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos])
+
+    def write(self, topic, time_ns, raw):
+        self._writer.write(self._connections[topic], time_ns, raw)
+
+    def set_custom_data(self, key, value):
+        self._writer.set_custom_data(key, value if isinstance(value, str) else json.dumps(value))
+
+    def close(self):
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+@dataclass
+class TopicMessages:
+    times_ns: list = field(default_factory=list)
+    messages: list = field(default_factory=list)
+
+
+def read_messages(path):
+    """{topic: TopicMessages} of every message in the bag, deserialized, in time order."""
+    topics = {}
+    with Reader(path) as reader:
+        for connection, time_ns, raw in reader.messages():
+            entry = topics.setdefault(connection.topic, TopicMessages())
+            entry.times_ns.append(time_ns)
+            entry.messages.append(TYPESTORE.deserialize_cdr(raw, connection.msgtype))
+        custom_data = dict(reader.custom_data or {})
+    return topics, custom_data
+
+
+@dataclass
+class RunRecord:
+    """One recorded run as arrays, aligned on the state stamps."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    force: np.ndarray
+    xd: np.ndarray
+    vd: np.ndarray
+    ad: np.ndarray
+    run_info: dict
+    status: dict
+    counts: dict
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def read_run(path):
+    """The run recorded in the bag at `path`.  Commands and desired values are matched to
+    states by stamp; a step without one holds NaN."""
+    topics, _ = read_messages(path)
+    states = topics.get('/vdp/state', TopicMessages()).messages
+    stamps = [_stamp_ns(m) for m in states]
+    index = {ns: i for i, ns in enumerate(stamps)}
+
+    def aligned(topic, value):
+        out = np.full(len(stamps), np.nan)
+        for msg in topics.get(topic, TopicMessages()).messages:
+            i = index.get(_stamp_ns(msg))
+            if i is not None:
+                out[i] = value(msg)
+        return out
+
+    point = lambda attr: lambda m: getattr(m.points[0], attr)[0]  # noqa: E731
+    infos = {}
+    for msg in topics.get('/vdp/run_info', TopicMessages()).messages:
+        info = json.loads(msg.data)
+        infos[info.get('role', '?')] = info
+    statuses = topics.get('/vdp/run_status', TopicMessages()).messages
+    return RunRecord(
+        t=np.array(stamps, dtype=float) / 1e9,
+        x=np.array([m.position[0] for m in states]),
+        v=np.array([m.velocity[0] for m in states]),
+        force=aligned('/vdp/command', lambda m: m.wrench.force.x),
+        xd=aligned('/vdp/desired', point('positions')),
+        vd=aligned('/vdp/desired', point('velocities')),
+        ad=aligned('/vdp/desired', point('accelerations')),
+        run_info=infos,
+        status=json.loads(statuses[-1].data) if statuses else {},
+        counts={topic: len(entry.messages) for topic, entry in topics.items()})

@@ -1,0 +1,35 @@
+"""The closed loop computed directly, without ROS: the reference for the nodes.
+
+The plant node and the controller nodes perform exactly these operations, in
+this order, so a recorded run must equal `simulate()` to the last bit.
+"""
+
+from dataclasses import dataclass
+
+from .dynamics import make_integrator
+
+
+@dataclass
+class Trajectory:
+    t: list
+    x: list
+    v: list
+    force: list
+
+
+def simulate(force_law, grid, mu, x0=1.0, v0=0.0, integrator='rk4', rtol=1e-6, atol=1e-10):
+    """States and forces at every step of `grid` under `force_law(t, x, v)`."""
+    step = make_integrator(integrator, mu, rtol, atol).step
+    dt = grid.dt
+    traj = Trajectory([], [], [], [])
+    x, v = x0, v0
+    for k in range(grid.n_steps + 1):
+        t = grid.t(k)
+        force = force_law(t, x, v)
+        traj.t.append(t)
+        traj.x.append(x)
+        traj.v.append(v)
+        traj.force.append(force)
+        if k < grid.n_steps:
+            x, v = step(x, v, force, dt)
+    return traj

@@ -1,0 +1,149 @@
+"""The plant node: integrates the forced van der Pol oscillator in lockstep.
+
+It is the clock master.  For k = 0..N it publishes /clock and the state at
+t_k, waits for the command stamped t_k, and advances one step holding that
+force.  A command with any other stamp is ignored, so no step is skipped or
+repeated.  See protocol.py for the handshake before step 0.
+"""
+
+import math
+import time
+
+from rclpy.duration import Duration
+from std_msgs.msg import String
+
+from .dynamics import INTEGRATORS, make_integrator
+from .protocol import (CLOCK, COMMAND, LATCHED_QOS, RUN_INFO, RUN_STATUS, STATE, STEP_QOS,
+                       STEP_TOPIC_TYPES, LoopNode, json_message, main_for, ns_from_stamp,
+                       parse_json_message, stamp_from_ns)
+from .timebase import time_grid
+from .validation import finite_number, one_of
+
+
+class PlantNode(LoopNode):
+    role = 'plant'
+
+    def __init__(self):
+        super().__init__('plant')
+        self.mu = finite_number('mu', self.parameter(
+            'mu', 1.0, 'van der Pol nonlinearity of the simulated plant (>= 0)'), nonnegative=True)
+        x0 = finite_number('x0', self.parameter('x0', 1.0, 'initial position x(0)'))
+        v0 = finite_number('v0', self.parameter('v0', 0.0, "initial velocity x'(0)"))
+        self.grid = time_grid(self.parameter('dt', 0.01, 'step of the loop, s'),
+                              self.parameter('t_end', 50.0, 'end of the run, s (a multiple of dt)'))
+        integrator = one_of('integrator', self.parameter(
+            'integrator', 'rk4', f"{' or '.join(INTEGRATORS)}: fixed-step RK4 (Simulink ode4) "
+            'or adaptive Dormand-Prince over each held-force step'), INTEGRATORS)
+        rtol = finite_number('rtol', self.parameter('rtol', 1e-6, 'dopri5 relative tolerance'),
+                             positive=True)
+        atol = finite_number('atol', self.parameter('atol', 1e-10, 'dopri5 absolute tolerance'),
+                             positive=True)
+        self.step_timeout = finite_number('step_timeout', self.parameter(
+            'step_timeout', 5.0, 'wall seconds to wait for a command before failing'), positive=True)
+        self.startup_timeout = finite_number('startup_timeout', self.parameter(
+            'startup_timeout', 30.0, 'wall seconds to wait for the peers before step 0'),
+            positive=True)
+        resend_period = finite_number('resend_period', self.parameter(
+            'resend_period', 0.05, 'wall seconds between resends of state 0 during the handshake'),
+            positive=True)
+        self.wait_for_recorder = self.parameter(
+            'wait_for_recorder', True, "hold step 0 until the recorder's run info arrives")
+        self.state_bound = finite_number('state_bound', self.parameter(
+            'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
+            positive=True)
+
+        self.step = make_integrator(integrator, self.mu, rtol, atol).step
+        self.dt = self.grid.dt
+        self.k = 0
+        self.x, self.v = x0, v0
+        self.pending_force = None
+        self.recorder_ready = not self.wait_for_recorder
+        self.status = None
+
+        self.clock_pub = self.create_publisher(STEP_TOPIC_TYPES[CLOCK], CLOCK, STEP_QOS)
+        self.state_pub = self.create_publisher(STEP_TOPIC_TYPES[STATE], STATE, STEP_QOS)
+        self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
+        self.create_subscription(STEP_TOPIC_TYPES[COMMAND], COMMAND, self.on_command, STEP_QOS)
+        self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
+        self.clock_msg = STEP_TOPIC_TYPES[CLOCK]()
+        self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'])
+
+        self.announce(steps=self.grid.n_steps + 1)
+        self.started = time.monotonic()
+        self.last_progress = self.started
+        self.watchdog = self.create_timer(resend_period, self.on_watchdog)
+        self.publish_step()
+
+    def publish_step(self):
+        ns = self.grid.stamp_ns(self.k)
+        stamp_from_ns(ns, self.clock_msg.clock)
+        self.clock_pub.publish(self.clock_msg)
+        stamp_from_ns(ns, self.state_msg.header.stamp)
+        self.state_msg.position = [self.x]
+        self.state_msg.velocity = [self.v]
+        self.state_pub.publish(self.state_msg)
+
+    def on_command(self, msg):
+        if self.status or ns_from_stamp(msg.header.stamp) != self.grid.stamp_ns(self.k):
+            return  # a resent or stale command: only the one for t_k counts
+        force = msg.wrench.force.x
+        if self.k == 0 and not self.recorder_ready:
+            self.pending_force = force
+            return
+        self.advance(force)
+
+    def on_run_info(self, msg):
+        info = parse_json_message(msg)
+        if info and info.get('role') == 'recorder' and not self.recorder_ready:
+            self.recorder_ready = True
+            if self.pending_force is not None and not self.status:
+                self.advance(self.pending_force)
+
+    def advance(self, force):
+        self.last_progress = time.monotonic()
+        if self.k == self.grid.n_steps:
+            self.end_run('finished')
+            return
+        x, v = self.step(self.x, self.v, force, self.dt)
+        if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
+            t = self.grid.t(self.k + 1)
+            self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '
+                         f'(state_bound {self.state_bound:g})')
+            return
+        self.k += 1
+        self.x, self.v = x, v
+        self.publish_step()
+
+    def on_watchdog(self):
+        if self.status:
+            return
+        now = time.monotonic()
+        if self.k == 0:  # still in the handshake: step 0 is never left half-done
+            if now - self.started > self.startup_timeout:
+                missing = [] if self.recorder_ready else ['recorder (no run info)']
+                if self.pending_force is None:
+                    missing.insert(0, 'controller (no command for t=0)')
+                self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
+                             f"{' and '.join(missing)}")
+            else:
+                self.publish_step()  # handshake: state 0 again until every peer has it
+        elif now - self.last_progress > self.step_timeout:
+            self.end_run('failed', f'no command from the controller for step {self.k} '
+                         f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
+                         f'last step done: {self.k - 1}')
+
+    def end_run(self, state, reason=''):
+        """Announce the end of the run, let every reader get it, then stop."""
+        self.status = state
+        self.watchdog.cancel()
+        self.status_pub.publish(json_message({
+            'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k), 'reason': reason}))
+        for pub in (self.clock_pub, self.state_pub, self.status_pub):
+            pub.wait_for_all_acked(Duration(seconds=self.step_timeout))
+        if state == 'finished':
+            self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}')
+        else:
+            self.finish(1, f'{state}: {reason}')
+
+
+main = main_for(PlantNode)

@@ -1,0 +1,210 @@
+"""The lockstep loop protocol: topics, QoS, stamps and the node base class.
+
+Every node of a run (plant, controllers, recorder) derives from LoopNode, so
+parameter declaration, run-info announcements, exit handling and `main()` are
+written once.
+
+The handshake before step 0, which makes DDS discovery safe without knowing
+the graph's shape: the plant publishes state 0 again every `resend_period`
+until it has both the command for stamp 0 and the recorder's run info; the
+recorder announces itself only once it holds step 0 on every topic it records.
+That proves every data path with real data.  Receivers ignore what they
+already have, so a resent message changes nothing.
+"""
+
+import json
+import sys
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from . import __version__
+from .timebase import NS_PER_S
+from .validation import ParameterError
+
+CLOCK = '/clock'
+STATE = '/vdp/state'
+COMMAND = '/vdp/command'
+DESIRED = '/vdp/desired'
+RUN_INFO = '/vdp/run_info'
+RUN_STATUS = '/vdp/run_status'
+
+# Topics with one message per step, each starting with its stamp.
+STEP_TOPIC_TYPES = {
+    CLOCK: Clock,
+    STATE: JointState,
+    COMMAND: WrenchStamped,
+    DESIRED: JointTrajectory,
+}
+LATCHED_TOPIC_TYPES = {RUN_INFO: String, RUN_STATUS: String}
+TOPIC_TYPES = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}
+DEFAULT_RECORDED_TOPICS = list(TOPIC_TYPES)
+
+# Reliable and KEEP_ALL: a slow reader slows the writer down, it never loses
+# a sample.  Run info and status are latched for late joiners.
+STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+FINAL_STATES = ('finished', 'failed', 'diverged')
+
+
+def qos_for(topic):
+    return LATCHED_QOS if topic in LATCHED_TOPIC_TYPES else STEP_QOS
+
+
+def type_name(msg_type):
+    """'sensor_msgs/msg/JointState' for the class JointState."""
+    module = msg_type.__module__.split('.')
+    return f'{module[0]}/{module[1]}/{msg_type.__name__}'
+
+
+def stamp_from_ns(ns, stamp=None):
+    stamp = stamp if stamp is not None else Time()
+    stamp.sec, stamp.nanosec = divmod(ns, NS_PER_S)
+    return stamp
+
+
+def ns_from_stamp(stamp):
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def json_message(payload):
+    return String(data=json.dumps(payload, sort_keys=True))
+
+
+def parse_json_message(msg):
+    try:
+        payload = json.loads(msg.data)
+    except ValueError:
+        return None
+    return payload if isinstance(payload, dict) else None
+
+
+class LoopNode(Node):
+    """A node of the loop: declared parameters, run info, a `done` future."""
+
+    role = 'node'
+
+    def __init__(self, node_name, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.done = Future()
+        self.exit_code = 0
+        self._declared = []
+        self._run_info_pub = self.create_publisher(String, RUN_INFO, LATCHED_QOS)
+
+    def parameter(self, name, default, description, **constraints):
+        """Declare a read-only parameter with a descriptor and return its value."""
+        descriptor = ParameterDescriptor(description=description, read_only=True, **constraints)
+        self._declared.append(name)
+        return self.declare_parameter(name, default, descriptor).value
+
+    def parameters_dict(self):
+        """The parameters this node declared through `parameter()`, by name."""
+        return {name: self.get_parameter(name).value for name in sorted(self._declared)}
+
+    def announce(self, **extra):
+        """Publish this node's role and effective parameters on the latched run info topic."""
+        info = {'role': self.role, 'node': self.get_fully_qualified_name(),
+                'version': __version__, 'parameters': self.parameters_dict(), **extra}
+        self._run_info_pub.publish(json_message(info))
+        self.get_logger().info(f'configuration: {json.dumps(info["parameters"], sort_keys=True)}')
+
+    def watch_plant(self, on_status):
+        """Follow the plant: `on_status(payload)` gets its final run status, and a plant that
+        falls silent for `plant_timeout` after its first state ends this node with an error."""
+        timeout = float(self.parameter(
+            'plant_timeout', 10.0, 'wall seconds without a state from the plant before giving up'))
+        self._plant_timeout = timeout
+        self._last_plant_activity = None
+        self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)
+        self.create_timer(min(0.5, timeout / 4), self._check_plant_alive)
+
+    def plant_active(self):
+        self._last_plant_activity = time.monotonic()
+
+    def _on_run_status(self, on_status):
+        def callback(msg):
+            payload = parse_json_message(msg)
+            if payload and payload.get('state') in FINAL_STATES:
+                on_status(payload)
+        return callback
+
+    def _check_plant_alive(self):
+        last = self._last_plant_activity
+        if last is not None and not self.done.done() and \
+                time.monotonic() - last > self._plant_timeout:
+            self.finish(1, f'the plant fell silent: no state for {self._plant_timeout:g} s')
+
+    def finish(self, exit_code=0, message=None):
+        """End the node's spin with `exit_code`; a non-zero code logs `message` as an error."""
+        if self.done.done():
+            return
+        self.exit_code = exit_code
+        if message:
+            (self.get_logger().error if exit_code else self.get_logger().info)(message)
+        self.done.set_result(exit_code)
+
+    def close(self):
+        """Called once when the node stops, whatever the reason: release resources."""
+
+
+def spin_until_done(nodes, executor=None):
+    """Spin `nodes` on one executor until every node is done or Ctrl-C; return the exit code."""
+    executor = executor or EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    interrupted = False
+    context = nodes[0].context
+    try:
+        for node in nodes:
+            # A finite timeout: EventsExecutor busy-waits forever when given none.
+            while not node.done.done() and context.ok():
+                executor.spin_until_future_complete(node.done, timeout_sec=1.0)
+        interrupted = not context.ok()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+    finally:
+        for node in nodes:
+            node.close()
+    if interrupted:
+        return 130
+    return max(node.exit_code for node in nodes)
+
+
+def run_nodes(factories, args=None):
+    """Init ROS, build nodes from `factories`, spin them, shut down: a `main()` body."""
+    rclpy.init(args=args)
+    nodes = []
+    try:
+        try:
+            nodes = [factory() for factory in factories]
+        except ParameterError as error:
+            print(f'error: {error}', file=sys.stderr)
+            return 2
+        return spin_until_done(nodes)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main_for(node_class):
+    """The console-script entry point of a single-node executable."""
+    def main(args=None):
+        sys.exit(run_nodes([node_class], args))
+    return main

@@ -1,0 +1,130 @@
+"""The recorder node: every topic of the run, serialized, into a rosbag2 MCAP bag.
+
+Message time is the simulated time (the message's own stamp), so the same
+run gives the same bag.  Resent messages of the handshake are recognised by
+their stamp and written once.  The bag is closed when the plant announces the
+end of the run, on Ctrl-C or SIGTERM, or when the plant falls silent.
+"""
+
+import json
+import time
+
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
+
+from .bag import BagWriter, cdr_stamp_ns, offered_qos
+from .protocol import (DEFAULT_RECORDED_TOPICS, RUN_INFO, RUN_STATUS, STATE, STEP_TOPIC_TYPES,
+                       TOPIC_TYPES, LoopNode, main_for, qos_for, type_name)
+from .validation import ParameterError, finite_number
+
+
+class RecorderNode(LoopNode):
+    role = 'recorder'
+
+    def __init__(self):
+        super().__init__('recorder')
+        bag = self.parameter('bag', '', 'path of the rosbag2 directory to create')
+        topics = list(self.parameter('topics', DEFAULT_RECORDED_TOPICS, 'topics to record'))
+        self.require_info = list(self.parameter(
+            'require_info', ['plant', 'controller'],
+            'roles whose run info must be in the bag before the run may start'))
+        self.close_timeout = finite_number('close_timeout', self.parameter(
+            'close_timeout', 5.0, 'wall seconds to wait for late messages after the run ends'),
+            positive=True)
+        if not bag:
+            raise ParameterError('bag: must name the bag directory to create')
+        unknown = [topic for topic in topics if topic not in TOPIC_TYPES]
+        if unknown:
+            raise ParameterError(f"topics: unknown topic {unknown[0]!r}; known: "
+                                 f"{', '.join(TOPIC_TYPES)}")
+        self.writer = BagWriter(bag)
+        self.step_topics = [topic for topic in topics if topic in STEP_TOPIC_TYPES]
+        self.last_stamp = {topic: -1 for topic in self.step_topics}
+        self.counts = {topic: 0 for topic in topics}
+        self.infos = {}
+        self.ready = False
+        self.final_status = None
+        for topic in topics:
+            qos = qos_for(topic)
+            self.writer.add_topic(topic, type_name(TOPIC_TYPES[topic]), offered_qos(
+                qos.history.name, qos.depth, qos.reliability.name, qos.durability.name))
+            callback = (self.on_info if topic == RUN_INFO else self.on_status
+                        if topic == RUN_STATUS else self.on_step_message)
+            self.create_subscription(TOPIC_TYPES[topic], topic,
+                                     lambda raw, topic=topic, cb=callback: cb(topic, raw),
+                                     qos, raw=True)
+        self.watch_plant(self.on_run_end)
+
+    def on_step_message(self, topic, raw):
+        ns = cdr_stamp_ns(raw)
+        if ns <= self.last_stamp[topic]:
+            return  # resent during the handshake: already recorded
+        self.last_stamp[topic] = ns
+        self.writer.write(topic, ns, raw)
+        self.counts[topic] += 1
+        if topic == STATE:
+            self.plant_active()
+        if not self.ready:
+            self.check_ready()
+
+    def on_info(self, topic, raw):
+        info = json.loads(deserialize_message(raw, String).data)
+        role = info.get('role', '?')
+        self.infos[role] = info
+        self.writer.write(topic, 0, raw)
+        self.writer.set_custom_data(f'vdp.{role}', info)
+        self.counts[topic] += 1
+        if not self.ready:
+            self.check_ready()
+
+    def on_status(self, topic, raw):
+        status = json.loads(deserialize_message(raw, String).data)
+        self.writer.write(topic, round(float(status.get('t', 0.0)) * 1e9), raw)
+        self.writer.set_custom_data('vdp.status', status)
+        self.counts[topic] += 1
+
+    def check_ready(self):
+        """Announce readiness once step 0 is held on every step topic, and the run info of
+        every required role: then every data path into the bag has carried a message."""
+        if all(self.counts[topic] for topic in self.step_topics) and \
+                all(role in self.infos for role in self.require_info):
+            self.ready = True
+            self.announce(bag=str(self.writer.path))
+
+    def on_run_end(self, status):
+        """The plant has announced the end: wait until every step's messages are in."""
+        if self.final_status is not None:
+            return
+        self.final_status = status
+        self.deadline = time.monotonic() + self.close_timeout
+        self.create_timer(0.01, self.try_close)
+
+    def missing(self):
+        """The step topics that do not yet hold what the final status promises."""
+        steps = int(self.final_status.get('steps', 0))
+        finished = self.final_status['state'] == 'finished'
+        gaps = []
+        for topic in self.step_topics:
+            # A failed or diverged run may end before the command of its last state.
+            enough = steps if finished or topic in ('/clock', STATE) else steps - 1
+            if self.counts[topic] < enough:
+                gaps.append(f'{topic} has {self.counts[topic]} of {steps}')
+        return gaps
+
+    def try_close(self):
+        if self.done.done():
+            return
+        gaps = self.missing()
+        if not gaps:
+            self.finish(0, f"bag complete: {self.writer.path} "
+                        f"({self.counts.get(STATE, 0)} states, run {self.final_status['state']})")
+        elif time.monotonic() > self.deadline:
+            self.finish(1, f"bag incomplete after {self.close_timeout:g} s: {'; '.join(gaps)}")
+
+    def close(self):
+        complete = self.final_status is not None and not self.missing()
+        self.writer.set_custom_data('vdp.recorder', {'complete': complete, 'counts': self.counts})
+        self.writer.close()
+
+
+main = main_for(RecorderNode)

@@ -1,0 +1,54 @@
+"""Simulated time of the lockstep loop.
+
+Step k happens at k * dt_ns nanoseconds.  Integers are the source of truth so
+that message stamps are exact, and every component turns a stamp into seconds
+with the same `seconds()`, so the ROS loop and a direct simulation compute
+bit-identical times.
+"""
+
+from dataclasses import dataclass
+
+from .validation import ParameterError, finite_number
+
+NS_PER_S = 10**9
+
+
+def seconds(ns):
+    """Nanoseconds to seconds, the one conversion used everywhere."""
+    return ns / 1e9
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    """The sample times 0, dt, ..., n_steps * dt of a run."""
+
+    dt_ns: int
+    n_steps: int
+
+    @property
+    def dt(self):
+        return seconds(self.dt_ns)
+
+    @property
+    def t_end(self):
+        return seconds(self.dt_ns * self.n_steps)
+
+    def stamp_ns(self, k):
+        return k * self.dt_ns
+
+    def t(self, k):
+        return seconds(k * self.dt_ns)
+
+
+def time_grid(dt, t_end):
+    """The grid for step `dt` up to `t_end` (seconds); dt must divide t_end."""
+    dt = finite_number('dt', dt, positive=True)
+    t_end = finite_number('t_end', t_end, positive=True)
+    dt_ns = round(dt * NS_PER_S)
+    if dt_ns < 1 or abs(dt_ns - dt * NS_PER_S) > 1e-6 * dt * NS_PER_S:
+        raise ParameterError(f'dt: must be a whole number of nanoseconds >= 1 ns, got {dt!r}')
+    n_steps = round(t_end / dt)
+    if n_steps < 1 or abs(n_steps * dt - t_end) > 1e-9 * max(t_end, 1.0):
+        raise ParameterError(
+            f'dt: must divide t_end into a whole number of steps, got dt={dt!r}, t_end={t_end!r}')
+    return TimeGrid(dt_ns, n_steps)
