@@ -36,6 +36,7 @@ class ControllerNode(LoopNode):
         self.desired_msg = STEP_TOPIC_TYPES[DESIRED](joint_names=['x'],
                                                      points=[JointTrajectoryPoint()])
         self.last_ns = None
+        self.reject_unknown_parameters()
         self.announce(controller=self.controller)
 
     def make_force_law(self):

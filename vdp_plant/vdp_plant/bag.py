@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -71,6 +72,24 @@ class BagWriter:
             self._writer = None
 
 
+def bag_metadata(path):
+    """The rosbag2_bagfile_information mapping of a bag's metadata.yaml."""
+    with open(Path(path, 'metadata.yaml')) as stream:
+        return yaml.safe_load(stream)['rosbag2_bagfile_information']
+
+
+def custom_data(path):
+    """The bag's custom data with our JSON values decoded."""
+    raw = bag_metadata(path).get('custom_data') or {}
+    decoded = {}
+    for key, value in raw.items():
+        try:
+            decoded[key] = json.loads(value)
+        except ValueError:
+            decoded[key] = value
+    return decoded
+
+
 @dataclass
 class TopicMessages:
     times_ns: list = field(default_factory=list)
@@ -78,15 +97,15 @@ class TopicMessages:
 
 
 def read_messages(path):
-    """{topic: TopicMessages} of every message in the bag, deserialized, in time order."""
+    """{topic: TopicMessages} of every message in the bag, deserialized, in time order,
+    and the bag's custom data."""
     topics = {}
     with Reader(path) as reader:
         for connection, time_ns, raw in reader.messages():
             entry = topics.setdefault(connection.topic, TopicMessages())
             entry.times_ns.append(time_ns)
             entry.messages.append(TYPESTORE.deserialize_cdr(raw, connection.msgtype))
-        custom_data = dict(reader.custom_data or {})
-    return topics, custom_data
+    return topics, custom_data(path)
 
 
 @dataclass

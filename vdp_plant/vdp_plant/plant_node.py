@@ -68,6 +68,7 @@ class PlantNode(LoopNode):
         self.clock_msg = STEP_TOPIC_TYPES[CLOCK]()
         self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'])
 
+        self.reject_unknown_parameters()
         self.announce(steps=self.grid.n_steps + 1)
         self.started = time.monotonic()
         self.last_progress = self.started

@@ -20,6 +20,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -117,6 +118,16 @@ class LoopNode(Node):
         """The parameters this node declared through `parameter()`, by name."""
         return {name: self.get_parameter(name).value for name in sorted(self._declared)}
 
+    def reject_unknown_parameters(self):
+        """Fail on a parameter given to this node (-p or a params file) that it does not have:
+        rclpy would silently ignore it, and a typo would go unnoticed."""
+        known = set(self._declared) | {'use_sim_time', 'start_type_description_service'}
+        unknown = sorted(set(self._parameter_overrides) - known)
+        if unknown:
+            raise ParameterError(
+                f"{unknown[0]}: not a parameter of {self.get_name()}; it has "
+                f"{', '.join(sorted(self._declared))}")
+
     def announce(self, **extra):
         """Publish this node's role and effective parameters on the latched run info topic."""
         info = {'role': self.role, 'node': self.get_fully_qualified_name(),
@@ -193,8 +204,8 @@ def run_nodes(factories, args=None):
     try:
         try:
             nodes = [factory() for factory in factories]
-        except ParameterError as error:
-            print(f'error: {error}', file=sys.stderr)
+        except (ParameterError, ParameterException) as error:
+            print(f'error: {str(error).splitlines()[0]}', file=sys.stderr)
             return 2
         return spin_until_done(nodes)
     finally:

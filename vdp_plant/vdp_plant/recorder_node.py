@@ -7,6 +7,7 @@ end of the run, on Ctrl-C or SIGTERM, or when the plant falls silent.
 """
 
 import json
+import shutil
 import time
 
 from rclpy.serialization import deserialize_message
@@ -37,13 +38,15 @@ class RecorderNode(LoopNode):
         if unknown:
             raise ParameterError(f"topics: unknown topic {unknown[0]!r}; known: "
                                  f"{', '.join(TOPIC_TYPES)}")
-        self.writer = BagWriter(bag)
+        self.final_status = None
+        self.watch_plant(self.on_run_end)
+        self.reject_unknown_parameters()
+        self.writer = BagWriter(bag)  # last: a refused configuration leaves nothing on disk
         self.step_topics = [topic for topic in topics if topic in STEP_TOPIC_TYPES]
         self.last_stamp = {topic: -1 for topic in self.step_topics}
         self.counts = {topic: 0 for topic in topics}
         self.infos = {}
         self.ready = False
-        self.final_status = None
         for topic in topics:
             qos = qos_for(topic)
             self.writer.add_topic(topic, type_name(TOPIC_TYPES[topic]), offered_qos(
@@ -53,7 +56,6 @@ class RecorderNode(LoopNode):
             self.create_subscription(TOPIC_TYPES[topic], topic,
                                      lambda raw, topic=topic, cb=callback: cb(topic, raw),
                                      qos, raw=True)
-        self.watch_plant(self.on_run_end)
 
     def on_step_message(self, topic, raw):
         ns = cdr_stamp_ns(raw)
@@ -122,6 +124,12 @@ class RecorderNode(LoopNode):
             self.finish(1, f"bag incomplete after {self.close_timeout:g} s: {'; '.join(gaps)}")
 
     def close(self):
+        if not self.ready:
+            # The run never started (no complete step 0): leave no bag that looks like a run.
+            self.writer.close()
+            shutil.rmtree(self.writer.path, ignore_errors=True)
+            self.get_logger().warning(f'the run never started: removed {self.writer.path}')
+            return
         complete = self.final_status is not None and not self.missing()
         self.writer.set_custom_data('vdp.recorder', {'complete': complete, 'counts': self.counts})
         self.writer.close()

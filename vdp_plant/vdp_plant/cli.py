@@ -1,0 +1,113 @@
+"""vdp: the project's command line.
+
+  vdp run --controller ff --mu 1 --lam 5 --bag runs/ff
+"""
+
+import argparse
+import signal
+import sys
+
+import yaml
+
+from .dynamics import INTEGRATORS
+from .launcher import ROLES, RunConfig, run
+from .registry import CONTROLLERS
+from .validation import ParameterError, finite_number
+
+
+def number(name, **constraints):
+    def parse(text):
+        try:
+            return finite_number(name, text, **constraints)
+        except ParameterError as error:
+            raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+    parse.__name__ = name  # argparse names the type in its messages
+    return parse
+
+
+def node_param(text):
+    """'plant.step_timeout=2.0' -> ('plant', 'step_timeout', 2.0); the value is YAML."""
+    key, sep, value = text.partition('=')
+    role, dot, name = key.partition('.')
+    if not sep or not dot or not name or role not in ROLES:
+        raise argparse.ArgumentTypeError(
+            f"must be NODE.NAME=VALUE with NODE one of {', '.join(ROLES)}, got {text!r}")
+    try:
+        return role, name, yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f'value of {key} is not valid YAML: {value!r}') from None
+
+
+def add_run_arguments(parser):
+    parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
+                        help='ff (feed-forward), fb (feedback), c (combined); default ff')
+    parser.add_argument('--mu', type=number('mu', nonnegative=True), default=1.0,
+                        help='van der Pol nonlinearity (default 1)')
+    parser.add_argument('--lam', type=number('lam', positive=True), default=5.0,
+                        help='desired amplitude L of x_d = L sin t (default 5)')
+    parser.add_argument('--t-end', type=number('t_end', positive=True), default=50.0,
+                        help='end of the run in s (default 50)')
+    parser.add_argument('--dt', type=number('dt', positive=True), default=0.01,
+                        help='loop step in s (default 0.01)')
+    parser.add_argument('--x0', type=number('x0'), nargs=2, default=(1.0, 0.0),
+                        metavar=('X', 'V'), help='initial state (default 1 0)')
+    parser.add_argument('--integrator', choices=INTEGRATORS, default='rk4',
+                        help='plant integrator (default rk4, as Simulink ode4)')
+    from vdp_controllers.laws import GAIN_SETS  # the controllers own their gain sets
+    parser.add_argument('--gains', choices=GAIN_SETS,
+                        default='cooper2017', help='FB/C gains (default cooper2017)')
+    parser.add_argument('--param', type=node_param, action='append', default=[],
+                        metavar='NODE.NAME=VALUE',
+                        help='any node parameter, e.g. plant.step_timeout=2.0 (repeatable)')
+    parser.add_argument('--composed', action='store_true',
+                        help='all nodes in one process on one executor')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing bag at --bag')
+    parser.add_argument('--bag', required=True, help='rosbag2 directory to create')
+
+
+def config_from(args):
+    params = {}
+    for role, name, value in args.param:
+        params.setdefault(role, {})[name] = value
+    return RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
+                     t_end=args.t_end, dt=args.dt, x0=tuple(args.x0),
+                     integrator=args.integrator, gains=args.gains, params=params,
+                     composed=args.composed, overwrite=args.overwrite)
+
+
+def command_run(args):
+    result = run(config_from(args))
+    print(result.summary())
+    return 0 if result.ok else 2 if result.status == 'refused' else 1
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
+    commands = parser.add_subparsers(dest='command', required=True)
+    run_parser = commands.add_parser('run', help='run one closed loop and record it to a bag')
+    add_run_arguments(run_parser)
+    run_parser.set_defaults(handler=command_run)
+    return parser
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)  # stop the children as on Ctrl-C
+    try:
+        return args.handler(args)
+    except ParameterError as error:
+        print(f'vdp {args.command}: error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'vdp {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,25 @@
+"""Plant, controller and recorder in one process on one executor.
+
+Like ROS 2 composition: the same node classes, still talking over ROS
+topics, but without process hops between them.  Usage:
+  composed --controller ff --ros-args --params-file run.yaml
+"""
+
+import argparse
+import sys
+
+from rclpy.utilities import remove_ros_args
+
+from .plant_node import PlantNode
+from .protocol import run_nodes
+from .recorder_node import RecorderNode
+from .registry import CONTROLLERS
+
+
+def main(args=None):
+    args = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
+    parser.add_argument('--controller', choices=sorted(CONTROLLERS), required=True)
+    options = parser.parse_args(remove_ros_args(args)[1:])
+    factories = [RecorderNode, CONTROLLERS[options.controller].load_class(), PlantNode]
+    sys.exit(run_nodes(factories, args))

@@ -1,0 +1,299 @@
+"""Start a run's node graph from Python and report how it went.
+
+`run(RunConfig(...))` starts recorder, controller and plant as separate
+processes (the installed executables, found the way `ros2 run` finds them),
+or all three in one `composed` process, in a ROS domain of their own with
+localhost-only discovery, so that concurrent runs never see each other.
+"""
+
+import fcntl
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+from .bag import bag_metadata, custom_data
+from .dynamics import INTEGRATORS
+from .registry import COMPOSED, CONTROLLERS, PLANT, RECORDER
+from .timebase import time_grid
+from .validation import ParameterError, finite_number, one_of
+
+ROLES = ('plant', 'controller', 'recorder')
+DOMAIN_IDS = range(1, 101)  # a safe range for Fast DDS's port arithmetic on one host
+PEER_EXIT_GRACE_S = 15.0
+
+
+@dataclass
+class RunConfig:
+    """What to run.  `params` holds extra node parameters: {'plant': {'step_timeout': 2.0}}."""
+
+    bag: str
+    controller: str = 'ff'
+    mu: float = 1.0
+    lam: float = 5.0
+    t_end: float = 50.0
+    dt: float = 0.01
+    x0: tuple = (1.0, 0.0)
+    integrator: str = 'rk4'
+    gains: str = 'cooper2017'
+    params: dict = field(default_factory=dict)
+    composed: bool = False
+    overwrite: bool = False
+    timeout: float = None  # wall seconds for the whole run; default from the number of steps
+
+    def validated(self):
+        """Check every field; raises ParameterError with a one-line message."""
+        one_of('controller', self.controller, tuple(CONTROLLERS))
+        one_of('integrator', self.integrator, INTEGRATORS)
+        from vdp_controllers.laws import GAIN_SETS  # the controllers own their gain sets
+        one_of('gains', self.gains, GAIN_SETS)
+        finite_number('mu', self.mu, nonnegative=True)
+        finite_number('lam', self.lam, positive=True)
+        if len(self.x0) != 2:
+            raise ParameterError(f'x0: must be two numbers (x, dx/dt), got {self.x0!r}')
+        for value in self.x0:
+            finite_number('x0', value)
+        grid = time_grid(self.dt, self.t_end)
+        for role in self.params:
+            one_of('param', role, ROLES)
+        if not self.bag:
+            raise ParameterError('bag: must name the bag directory to create')
+        return grid
+
+    def node_parameters(self):
+        """{role: {parameter: value}} handed to the nodes."""
+        params = {
+            'plant': {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
+                      'dt': float(self.dt), 't_end': float(self.t_end),
+                      'integrator': self.integrator},
+            'controller': {'mu': float(self.mu), 'lam': float(self.lam)},
+            'recorder': {'bag': str(Path(self.bag).resolve())},
+        }
+        if CONTROLLERS[self.controller].uses_gains:
+            params['controller']['gains'] = self.gains
+        for role, extra in self.params.items():
+            params[role].update(extra)
+        return params
+
+
+@dataclass
+class RunResult:
+    status: str  # 'finished', 'failed', 'diverged', 'refused' (bad input) or 'interrupted'
+    reason: str
+    steps: int
+    wall_s: float
+    bag: str
+    returncodes: dict
+    logs: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def ok(self):
+        return self.status == 'finished'
+
+    def summary(self):
+        line = f'{self.status}: {self.steps} steps in {self.wall_s:.2f} s, bag {self.bag}'
+        return f'{line} ({self.reason})' if self.reason else line
+
+
+def executable(package, name):
+    """Path of an installed executable, looked up the way `ros2 run` does."""
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise ParameterError(f'package {package!r} not found: build ros_ws and source '
+                             'ros_ws/install/setup.bash (scripts/setup does both)') from None
+    path = Path(prefix, 'lib', package, name)
+    if not os.access(path, os.X_OK):
+        raise ParameterError(f'executable {name!r} not found in package {package!r} ({path})')
+    return str(path)
+
+
+@contextmanager
+def domain_lease(domain_id=None):
+    """A ROS domain id no other run on this host holds, held until the block ends."""
+    folder = Path(tempfile.gettempdir(), 'vdp-ros-domains')
+    folder.mkdir(exist_ok=True)
+    candidates = [domain_id] if domain_id is not None else \
+        sorted(DOMAIN_IDS, key=lambda d: (d - os.getpid()) % len(DOMAIN_IDS))
+    for candidate in candidates:
+        lock = open(folder / f'{candidate}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        try:
+            yield candidate
+        finally:
+            lock.close()
+        return
+    raise RuntimeError(f'every ROS domain id in {candidates[0]}..{candidates[-1]} is in use')
+
+
+def prepare_bag_path(bag, overwrite):
+    path = Path(bag)
+    if path.exists():
+        if not overwrite:
+            raise ParameterError(f'bag: {path} exists already; choose a new path or overwrite')
+        if not path.is_dir() or not (path / 'metadata.yaml').exists() and \
+                not any(path.glob('*.mcap')):
+            raise ParameterError(f'bag: {path} exists and is not a bag; not overwriting it')
+        shutil.rmtree(path)
+    if not path.parent.is_dir():
+        raise ParameterError(f'bag: the folder {path.parent} does not exist')
+
+
+def write_params_file(folder, config, controller_node):
+    names = {'plant': PLANT[2], 'controller': controller_node, 'recorder': RECORDER[2]}
+    document = {f'/{names[role]}': {'ros__parameters': values}
+                for role, values in config.node_parameters().items()}
+    path = Path(folder, 'params.yaml')
+    path.write_text(yaml.safe_dump(document, sort_keys=True))
+    return str(path)
+
+
+def commands(config, params_file):
+    """{role: argv} of the processes of the run."""
+    spec = CONTROLLERS[config.controller]
+    ros_args = ['--ros-args', '--params-file', params_file]
+    if config.composed:
+        return {'composed': [executable(*COMPOSED), '--controller', config.controller,
+                             *ros_args]}
+    return {'recorder': [executable(*RECORDER[:2]), *ros_args],
+            'controller': [executable(spec.package, spec.executable), *ros_args],
+            'plant': [executable(*PLANT[:2]), *ros_args]}
+
+
+def stop(processes, grace_s=5.0):
+    """SIGINT every live process (nodes close cleanly on it), SIGKILL what is left."""
+    for proc in processes.values():
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for proc in processes.values():
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def supervise(processes, main_role, timeout):
+    """Wait for `main_role` to exit; stop everything early if another process fails.
+    Returns the role that ended the wait abnormally, or None."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        code = processes[main_role].poll()
+        if code == 2:  # it refused its configuration: the others would wait for it forever
+            stop(processes)
+            return main_role
+        if code is not None:  # the run ended (well or not) and was announced to the others
+            break
+        failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
+        if failed:
+            stop(processes)
+            return failed[0]
+        time.sleep(0.02)
+    else:
+        stop(processes)
+        return 'timeout'
+    deadline = time.monotonic() + PEER_EXIT_GRACE_S
+    for role, proc in processes.items():
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            stop(processes)
+            return role
+    return None
+
+
+def read_outcome(bag):
+    """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
+    try:
+        custom = custom_data(bag)
+        states = [t for t in bag_metadata(bag)['topics_with_message_count']
+                  if t['topic_metadata']['name'] == '/vdp/state']
+    except (OSError, KeyError, TypeError, ValueError):  # a missing or broken bag is reported
+        return None, None, 0
+    return custom.get('vdp.status'), custom.get('vdp.recorder'), \
+        states[0]['message_count'] if states else 0
+
+
+def last_error_line(log):
+    lines = [line for line in log.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if 'error' in line.lower() or 'ERROR' in line:
+            return line.split(']: ', 1)[-1].strip()
+    return lines[-1].strip() if lines else ''
+
+
+def run(config):
+    """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run)."""
+    grid = config.validated()
+    prepare_bag_path(config.bag, config.overwrite)
+    timeout = config.timeout or 120.0 + 0.02 * grid.n_steps
+    workdir = tempfile.mkdtemp(prefix='vdp-run-')
+    processes, logs, interrupted, culprit = {}, {}, False, None
+    started = time.monotonic()
+    try:
+        params_file = write_params_file(workdir, config, CONTROLLERS[config.controller].node_name)
+        argvs = commands(config, params_file)
+        with domain_lease() as domain_id:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+            env.pop('ROS_LOCALHOST_ONLY', None)
+            for role, argv in argvs.items():
+                with open(Path(workdir, f'{role}.log'), 'w') as log:
+                    processes[role] = subprocess.Popen(
+                        argv, env=env, stdout=log, stderr=subprocess.STDOUT,
+                        stdin=subprocess.DEVNULL, start_new_session=True)
+            try:
+                culprit = supervise(processes, 'composed' if config.composed else 'plant',
+                                    timeout)
+            except KeyboardInterrupt:
+                interrupted = True
+                stop(processes)
+        wall = time.monotonic() - started
+        for role in processes:
+            logs[role] = Path(workdir, f'{role}.log').read_text(errors='replace')
+    finally:
+        stop(processes) if processes else None
+        shutil.rmtree(workdir, ignore_errors=True)
+    return outcome(config, processes, logs, culprit, interrupted, wall)
+
+
+def outcome(config, processes, logs, culprit, interrupted, wall):
+    returncodes = {role: proc.returncode for role, proc in processes.items()}
+    status, recorder, steps = read_outcome(config.bag)
+    state, reason = 'failed', ''
+    if interrupted:
+        state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
+    elif culprit == 'timeout':
+        reason = f'the run did not end within its {config.timeout or "default"} s limit'
+    elif culprit is not None:
+        if returncodes.get(culprit) == 2:
+            state = 'refused'  # a node rejected its configuration
+        reason = f'{culprit} exited with code {returncodes[culprit]}: ' \
+                 f'{last_error_line(logs.get(culprit, "") or logs.get("composed", ""))}'
+    elif status is None:
+        reason = 'the bag has no run status: ' + last_error_line(
+            logs.get('recorder', logs.get('composed', '')))
+    elif status['state'] != 'finished':
+        state, reason = status['state'], status.get('reason', '')
+    elif not (recorder and recorder.get('complete')):
+        reason = 'the bag is incomplete: ' + last_error_line(
+            logs.get('recorder', logs.get('composed', '')))
+    elif any(returncodes.values()):
+        bad = next(role for role, code in returncodes.items() if code)
+        reason = f'{bad} exited with code {returncodes[bad]}: {last_error_line(logs[bad])}'
+    else:
+        state = 'finished'
+    return RunResult(state, reason, steps, wall, str(config.bag), returncodes, logs)
