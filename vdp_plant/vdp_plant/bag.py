@@ -43,6 +43,19 @@ def cdr_stamp_ns(raw):
     return sec * 1_000_000_000 + nanosec
 
 
+def deserialize(raw, msgtype):
+    """A CDR message as a rosbags message object.
+
+    Calls rosbags' generated deserializer directly: its `deserialize_cdr`
+    refuses the 4 bytes of padding that Fast CDR writes after an empty float64
+    sequence (JointState.effort), although the values decode correctly.
+    """
+    if raw[1] != 1:
+        raise ValueError('expected little-endian CDR')
+    msgdef = TYPESTORE.get_msgdef(msgtype)
+    return msgdef.deserialize_cdr_le(raw[4:], 0, msgdef.cls, TYPESTORE)[0]
+
+
 class BagWriter:
     """A rosbag2 MCAP bag being written; refuses to replace an existing path."""
 
@@ -104,7 +117,7 @@ def read_messages(path):
         for connection, time_ns, raw in reader.messages():
             entry = topics.setdefault(connection.topic, TopicMessages())
             entry.times_ns.append(time_ns)
-            entry.messages.append(TYPESTORE.deserialize_cdr(raw, connection.msgtype))
+            entry.messages.append(deserialize(raw, connection.msgtype))
     return topics, custom_data(path)
 
 

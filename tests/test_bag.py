@@ -1,0 +1,76 @@
+"""Bags written by our writer read back with rosbags and with the mcap library."""
+
+import json
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from vdp_plant.bag import BagWriter, bag_metadata, cdr_stamp_ns, custom_data, read_messages, offered_qos
+from vdp_plant.protocol import stamp_from_ns
+from vdp_plant.validation import ParameterError
+
+
+def state(ns, x, v):
+    msg = JointState(name=['x'], position=[x], velocity=[v])
+    stamp_from_ns(ns, msg.header.stamp)
+    return msg
+
+
+def write_states(path, n=5):
+    writer = BagWriter(path)
+    writer.add_topic('/vdp/state', 'sensor_msgs/msg/JointState',
+                     offered_qos('keep_all', 0, 'reliable', 'volatile'))
+    writer.add_topic('/vdp/run_info', 'std_msgs/msg/String',
+                     offered_qos('keep_last', 16, 'reliable', 'transient_local'))
+    for k in range(n):
+        writer.write('/vdp/state', k * 10_000_000,
+                     serialize_message(state(k * 10_000_000, 0.5 * k, -1.0 * k)))
+    writer.write('/vdp/run_info', 0, serialize_message(String(data='{"role": "plant"}')))
+    writer.set_custom_data('vdp.status', {'state': 'finished'})
+    writer.close()
+
+
+def test_stamp_is_read_from_the_serialized_message():
+    raw = serialize_message(state(12 * 10**9 + 345, 1.0, 2.0))
+    assert cdr_stamp_ns(raw) == 12 * 10**9 + 345
+
+
+def test_bag_round_trip_with_rosbags(tmp_path):
+    write_states(tmp_path / 'bag')
+    topics, custom = read_messages(tmp_path / 'bag')
+    states = topics['/vdp/state']
+    assert states.times_ns == [k * 10_000_000 for k in range(5)]
+    assert [m.position[0] for m in states.messages] == [0.5 * k for k in range(5)]
+    assert custom['vdp.status'] == {'state': 'finished'}
+    meta = bag_metadata(tmp_path / 'bag')
+    assert meta['storage_identifier'] == 'mcap'
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    assert counts == {'/vdp/state': 5, '/vdp/run_info': 1}
+
+
+def test_bag_is_standard_mcap_readable_by_the_mcap_library(tmp_path):
+    write_states(tmp_path / 'bag')
+    (mcap_file,) = (tmp_path / 'bag').glob('*.mcap')
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        decoded = [(channel.topic, schema.encoding, msg.log_time, ros)
+                   for schema, channel, msg, ros in reader.iter_decoded_messages()]
+    states = [d for d in decoded if d[0] == '/vdp/state']
+    assert {d[1] for d in decoded} == {'ros2msg'}
+    assert [d[2] for d in states] == [k * 10_000_000 for k in range(5)]
+    assert [d[3].velocity[0] for d in states] == [-1.0 * k for k in range(5)]
+    info = [d[3] for d in decoded if d[0] == '/vdp/run_info'][0]
+    assert json.loads(info.data) == {'role': 'plant'}
+
+
+def test_existing_bag_is_never_overwritten(tmp_path):
+    write_states(tmp_path / 'bag')
+    with pytest.raises(ParameterError, match='bag: .* exists already'):
+        BagWriter(tmp_path / 'bag')
+    assert custom_data(tmp_path / 'bag')['vdp.status'] == {'state': 'finished'}

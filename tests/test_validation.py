@@ -1,0 +1,67 @@
+import math
+
+import pytest
+from hypothesis import given, strategies as st
+
+from vdp_plant.timebase import seconds, time_grid
+from vdp_plant.validation import ParameterError, finite_number, one_of
+
+
+@pytest.mark.parametrize('value, message', [
+    ('abc', "mu: must be a finite number, got 'abc'"),
+    (float('nan'), 'mu: must be a finite number, got nan'),
+    ('inf', "mu: must be a finite number, got 'inf'"),
+    (True, 'mu: must be a finite number, got True'),
+    (None, 'mu: must be a finite number, got None'),
+])
+def test_non_numbers_are_refused_by_name(value, message):
+    with pytest.raises(ParameterError) as error:
+        finite_number('mu', value)
+    assert str(error.value) == message
+
+
+def test_sign_constraints():
+    assert finite_number('mu', '0', nonnegative=True) == 0.0
+    with pytest.raises(ParameterError, match='dt: must be > 0, got 0'):
+        finite_number('dt', 0, positive=True)
+    with pytest.raises(ParameterError, match='mu: must be >= 0'):
+        finite_number('mu', -1.0, nonnegative=True)
+
+
+def test_time_grid_of_the_paper():
+    grid = time_grid(0.01, 50.0)
+    assert (grid.dt_ns, grid.n_steps) == (10_000_000, 5000)
+    assert grid.t(5000) == 50.0 and grid.t(1) == 0.01
+    assert grid.t(333) == seconds(333 * 10_000_000)
+
+
+@pytest.mark.parametrize('dt, t_end, message', [
+    (0.03, 1.0, 'dt: must divide t_end'),
+    (0.0, 1.0, 'dt: must be > 0'),
+    (0.01, -5, 't_end: must be > 0'),
+    (1e-12, 1.0, 'dt: must be a whole number of nanoseconds'),
+    ('x', 1.0, "dt: must be a finite number, got 'x'"),
+])
+def test_bad_grids_are_refused(dt, t_end, message):
+    with pytest.raises(ParameterError, match=message):
+        time_grid(dt, t_end)
+
+
+def test_one_of_lists_the_choices():
+    with pytest.raises(ParameterError, match="controller: must be one of ff, fb, got 'x'"):
+        one_of('controller', 'x', ('ff', 'fb'))
+
+
+anything = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(),
+                     st.text(max_size=12), st.none(), st.booleans())
+
+
+@given(dt=anything, t_end=anything)
+def test_time_grid_gives_a_grid_or_a_one_line_error(dt, t_end):
+    try:
+        grid = time_grid(dt, t_end)
+    except ParameterError as error:
+        assert '\n' not in str(error) and str(error).split(':')[0] in ('dt', 't_end')
+    else:
+        assert grid.n_steps >= 1 and grid.dt_ns >= 1
+        assert math.isclose(grid.t_end, float(t_end), rel_tol=1e-6)
