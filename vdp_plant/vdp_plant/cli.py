@@ -79,7 +79,7 @@ def config_from(args):
 def command_run(args):
     result = run(config_from(args))
     print(result.summary())
-    return 0 if result.ok else 2 if result.status == 'refused' else 1
+    return {'finished': 0, 'refused': 2, 'interrupted': 130}.get(result.status, 1)
 
 
 def build_parser():

@@ -93,6 +93,7 @@ class RunResult:
     bag: str
     returncodes: dict
     logs: dict = field(repr=False, default_factory=dict)
+    peak_rss_mb: dict = field(default_factory=dict)  # per process, as last seen in /proc
 
     @property
     def ok(self):
@@ -186,11 +187,25 @@ def stop(processes, grace_s=5.0):
             proc.wait()
 
 
-def supervise(processes, main_role, timeout):
+def peak_rss_mb(pid):
+    """The high-water mark of a live process's resident memory, from /proc."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmHWM:'):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return None
+
+
+def supervise(processes, main_role, timeout, peaks):
     """Wait for `main_role` to exit; stop everything early if another process fails.
-    Returns the role that ended the wait abnormally, or None."""
+    Notes each process's peak memory in `peaks`.  Returns the role that ended the wait
+    abnormally, or None."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        for role, proc in processes.items():
+            peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
         code = processes[main_role].poll()
         if code == 2:  # it refused its configuration: the others would wait for it forever
             stop(processes)
@@ -207,9 +222,10 @@ def supervise(processes, main_role, timeout):
         return 'timeout'
     deadline = time.monotonic() + PEER_EXIT_GRACE_S
     for role, proc in processes.items():
-        try:
-            proc.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
+        while proc.poll() is None and time.monotonic() < deadline:
+            peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
+            time.sleep(0.02)
+        if proc.poll() is None:
             stop(processes)
             return role
     return None
@@ -241,7 +257,7 @@ def run(config):
     prepare_bag_path(config.bag, config.overwrite)
     timeout = config.timeout or 120.0 + 0.02 * grid.n_steps
     workdir = tempfile.mkdtemp(prefix='vdp-run-')
-    processes, logs, interrupted, culprit = {}, {}, False, None
+    processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
     started = time.monotonic()
     try:
         params_file = write_params_file(workdir, config, CONTROLLERS[config.controller].node_name)
@@ -257,7 +273,7 @@ def run(config):
                         stdin=subprocess.DEVNULL, start_new_session=True)
             try:
                 culprit = supervise(processes, 'composed' if config.composed else 'plant',
-                                    timeout)
+                                    timeout, peaks)
             except KeyboardInterrupt:
                 interrupted = True
                 stop(processes)
@@ -267,7 +283,9 @@ def run(config):
     finally:
         stop(processes) if processes else None
         shutil.rmtree(workdir, ignore_errors=True)
-    return outcome(config, processes, logs, culprit, interrupted, wall)
+    result = outcome(config, processes, logs, culprit, interrupted, wall)
+    result.peak_rss_mb = peaks
+    return result
 
 
 def outcome(config, processes, logs, culprit, interrupted, wall):

@@ -102,6 +102,8 @@ class PlantNode(LoopNode):
 
     def advance(self, force):
         self.last_progress = time.monotonic()
+        if self.k == 0:
+            self.loop_started = self.last_progress  # the handshake is over
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
@@ -142,7 +144,9 @@ class PlantNode(LoopNode):
         for pub in (self.clock_pub, self.state_pub, self.status_pub):
             pub.wait_for_all_acked(Duration(seconds=self.step_timeout))
         if state == 'finished':
-            self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}')
+            loop_s = time.monotonic() - self.loop_started
+            self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '
+                        f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0')
         else:
             self.finish(1, f'{state}: {reason}')
 

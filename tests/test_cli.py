@@ -1,0 +1,116 @@
+"""The command line and the installed executables, as a user meets them."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+from vdp_plant.bag import read_run
+
+ROOT = Path(__file__).resolve().parents[1]
+VDP = str(ROOT / 'scripts' / 'vdp')
+
+
+def plain_env():
+    """The environment of a plain shell: no venv, no sourced workspace."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('PYTHONPATH', 'AMENT_PREFIX_PATH', 'VIRTUAL_ENV', 'COLCON_PREFIX_PATH')
+           and not k.startswith('_ROS_WHEELS')}
+    env['PATH'] = '/usr/local/bin:/usr/bin:/bin'
+    return env
+
+
+def vdp(*args, timeout=120):
+    return subprocess.run([VDP, *args], capture_output=True, text=True, timeout=timeout,
+                          env=plain_env())
+
+
+def test_vdp_runs_from_a_plain_shell_and_prints_one_summary_line(tmp_path):
+    result = vdp('run', '--controller', 'fb', '--t-end', '2', '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('finished: 201 steps in ')
+    assert result.stdout.count('\n') == 1 and str(tmp_path / 'b') in result.stdout
+    assert read_run(tmp_path / 'b').counts['/vdp/state'] == 201
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--mu', 'abc'], "argument --mu: must be a finite number, got 'abc'"),
+    (['--lam', '-1'], "argument --lam: must be > 0, got '-1'"),
+    (['--dt', '0.03', '--t-end', '1'], 'dt: must divide t_end into a whole number of steps'),
+    (['--controller', 'pid'], "argument --controller: invalid choice: 'pid'"),
+    (['--param', 'planet.mu=1.0'], 'must be NODE.NAME=VALUE with NODE one of plant'),
+])
+def test_bad_input_is_one_line_naming_the_parameter_and_exit_2(tmp_path, args, message):
+    result = vdp('run', *args, '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert result.stderr.strip().splitlines()[-1].count(message) == 1
+    assert not (tmp_path / 'b').exists()
+
+
+def test_unknown_node_parameter_is_refused_by_the_node_and_no_bag_is_left(tmp_path):
+    result = vdp('run', '--param', 'plant.step_timout=2.0', '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 2
+    assert 'step_timout: not a parameter of plant' in result.stdout
+    assert not (tmp_path / 'b').exists()
+
+
+def test_existing_bag_is_refused_unless_overwrite(tmp_path):
+    bag = str(tmp_path / 'b')
+    assert vdp('run', '--t-end', '0.5', '--bag', bag).returncode == 0
+    before = read_run(bag).counts
+    refused = vdp('run', '--t-end', '1', '--bag', bag)
+    assert refused.returncode == 2 and 'exists already' in refused.stderr
+    assert read_run(bag).counts == before
+    assert vdp('run', '--t-end', '1', '--bag', bag, '--overwrite').returncode == 0
+    assert read_run(bag).counts['/vdp/state'] == 101
+
+
+@pytest.mark.parametrize('package, name', [('vdp_plant', 'plant'), ('vdp_plant', 'recorder'),
+                                           ('vdp_plant', 'composed'), ('vdp_controllers', 'ff'),
+                                           ('vdp_controllers', 'fb'),
+                                           ('vdp_controllers', 'combined')])
+def test_executables_are_where_ros2_run_looks(package, name):
+    path = Path(get_package_prefix(package), 'lib', package, name)
+    assert os.access(path, os.X_OK)
+    assert Path(get_package_prefix(package), 'share', 'ament_index', 'resource_index',
+                'packages', package).exists()
+
+
+def test_plant_honours_ros_args_and_names_the_missing_peers():
+    exe = Path(get_package_prefix('vdp_plant'), 'lib', 'vdp_plant', 'plant')
+    env = dict(os.environ, ROS_DOMAIN_ID='150', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    started = time.monotonic()
+    result = subprocess.run([str(exe), '--ros-args', '-r', '__node:=lonely_plant',
+                             '-p', 'startup_timeout:=0.5'],
+                            capture_output=True, text=True, timeout=30, env=env)
+    assert result.returncode == 1
+    assert time.monotonic() - started < 15
+    assert '[lonely_plant]' in result.stderr
+    assert 'no peers after 0.5 s: missing controller (no command for t=0) and recorder' \
+        in result.stderr
+
+
+def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
+    bag = tmp_path / 'b'
+    proc = subprocess.Popen([VDP, 'run', '--t-end', '200', '--bag', str(bag)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=plain_env(), start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not list(bag.glob('*.mcap')) or time.monotonic() < deadline - 55:
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.1)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, out + err
+    assert out.startswith('interrupted: ')
+    record = read_run(bag)
+    assert 0 < record.counts['/vdp/state'] < 20001
+    left = subprocess.run(['pgrep', '-f', str(bag)], capture_output=True, text=True).stdout
+    assert left == ''
