@@ -38,6 +38,9 @@ def check_run_equals_direct(config):
     assert record.status['state'] == 'finished'
     assert record.run_info['controller']['controller'] == config.controller
     assert record.run_info['plant']['parameters']['mu'] == config.mu
+    if config.controller != 'ff':
+        gains = resolve_gains(config.gains, config.mu)
+        assert record.run_info['controller']['resolved_gains'] == {'kp': gains.kp, 'kd': gains.kd}
     return record
 
 

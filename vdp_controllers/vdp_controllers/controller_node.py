@@ -18,6 +18,7 @@ from .laws import GAIN_SETS, desired_trajectory, resolve_gains
 class ControllerNode(LoopNode):
     role = 'controller'
     controller = None  # the law's short name, set by each subclass
+    gains = None  # the resolved (Kp, Kd) of a law with feedback, set by declare_gains()
 
     def __init__(self, node_name):
         super().__init__(node_name)
@@ -37,7 +38,8 @@ class ControllerNode(LoopNode):
                                                      points=[JointTrajectoryPoint()])
         self.last_ns = None
         self.reject_unknown_parameters()
-        self.announce(controller=self.controller)
+        resolved = {'kp': self.gains.kp, 'kd': self.gains.kd} if self.gains else None
+        self.announce(controller=self.controller, resolved_gains=resolved)
 
     def make_force_law(self):
         """force(t, x, v) of this controller."""
@@ -78,6 +80,6 @@ def declare_gains(node):
     q = [finite_number('q', value, positive=True) for value in q]
     r = finite_number('r', node.parameter('r', 1.0, "LQR control weight when gains is 'lqr'"),
                       positive=True)
-    resolved = resolve_gains(gains, node.mu, kp, kd, q, r)
-    node.get_logger().info(f'gains {gains}: Kp={resolved.kp:.6g}, Kd={resolved.kd:.6g}')
-    return resolved
+    node.gains = resolve_gains(gains, node.mu, kp, kd, q, r)
+    node.get_logger().info(f'gains {gains}: Kp={node.gains.kp:.6g}, Kd={node.gains.kd:.6g}')
+    return node.gains
