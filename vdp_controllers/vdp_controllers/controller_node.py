@@ -34,8 +34,9 @@ class ControllerNode(LoopNode):
         self.watch_plant(lambda status: self.finish(0, f"run {status['state']}"))
         self.command_msg = STEP_TOPIC_TYPES[COMMAND]()
         self.command_msg.header.frame_id = 'x'
-        self.desired_msg = STEP_TOPIC_TYPES[DESIRED](joint_names=['x'],
-                                                     points=[JointTrajectoryPoint()])
+        self.desired_msg = trajectory_message()
+        self.outgoing = [(self.desired_pub, self.desired_msg)] + self.extra_outgoing() + \
+            [(self.command_pub, self.command_msg)]
         self.last_ns = None
         self.reject_unknown_parameters()
         resolved = {'kp': self.gains.kp, 'kd': self.gains.kd} if self.gains else None
@@ -45,26 +46,36 @@ class ControllerNode(LoopNode):
         """force(t, x, v) of this controller."""
         raise NotImplementedError
 
-    def desired(self, t):
-        """(x_d, x_d', x_d'') published beside the command at time t."""
-        return desired_trajectory(t, self.lam)
+    def extra_outgoing(self):
+        """(publisher, message) pairs a subclass publishes each step before the command."""
+        return []
 
     def on_state(self, msg):
         self.plant_active()
         ns = ns_from_stamp(msg.header.stamp)
         if ns != self.last_ns:  # a resent state is answered with the same messages
             self.last_ns = ns
-            t = seconds(ns)
-            force = self.force_law(t, msg.position[0], msg.velocity[0])
-            self.desired_msg.header.stamp = msg.header.stamp
-            xd, vd, ad = self.desired(t)
-            point = self.desired_msg.points[0]
-            point.positions, point.velocities, point.accelerations = [xd], [vd], [ad]
-            self.command_msg.header.stamp = msg.header.stamp
-            self.command_msg.wrench.force.x = force
-        # Desired first: when the plant sees the last command, the desired is already out.
-        self.desired_pub.publish(self.desired_msg)
-        self.command_pub.publish(self.command_msg)
+            self.fill_messages(msg.header.stamp, seconds(ns), msg.position[0], msg.velocity[0])
+        for publisher, message in self.outgoing:
+            publisher.publish(message)
+
+    def fill_messages(self, stamp, t, x, v):
+        """Set the outgoing messages for the state (t, x, v).  The command goes last: when
+        the plant sees the last command, everything else of that step is already out."""
+        fill_trajectory_point(self.desired_msg, stamp, desired_trajectory(t, self.lam))
+        self.command_msg.header.stamp = stamp
+        self.command_msg.wrench.force.x = self.force_law(t, x, v)
+
+
+def trajectory_message():
+    """A one-point JointTrajectory for joint x, as /vdp/desired and /vdp/reference carry."""
+    return STEP_TOPIC_TYPES[DESIRED](joint_names=['x'], points=[JointTrajectoryPoint()])
+
+
+def fill_trajectory_point(msg, stamp, values):
+    msg.header.stamp = stamp
+    point = msg.points[0]
+    point.positions, point.velocities, point.accelerations = [values[0]], [values[1]], [values[2]]
 
 
 def declare_gains(node):

@@ -18,16 +18,26 @@ def desired_trajectory(t, lam):
     return lam * s, lam * c, -lam * s
 
 
+def inverse_dynamics_force(xr, vr, ar, mu):
+    """The force under which the plant follows the reference (xr, vr, ar) exactly."""
+    return ar - mu * (1.0 - xr * xr) * vr + xr
+
+
+def pd_force(xr, vr, x, v, kp, kd):
+    """Linearized PD feedback toward the reference, in the paper's sign convention."""
+    return -kd * (vr - v) - kp * (xr - x)
+
+
 def feedforward_force(t, lam, mu):
     """Idealized nonlinear feed-forward: the plant's own dynamics along x_d."""
     xd, vd, ad = desired_trajectory(t, lam)
-    return ad - mu * (1.0 - xd * xd) * vd + xd
+    return inverse_dynamics_force(xd, vd, ad, mu)
 
 
 def feedback_force(t, x, v, lam, kp, kd):
-    """Linearized PD feedback toward x_d, in the paper's sign convention."""
+    """Linearized PD feedback toward x_d."""
     xd, vd, _ = desired_trajectory(t, lam)
-    return -kd * (vd - v) - kp * (xd - x)
+    return pd_force(xd, vd, x, v, kp, kd)
 
 
 def combined_force(t, x, v, lam, mu, kp, kd):

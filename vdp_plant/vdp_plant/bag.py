@@ -132,6 +132,9 @@ class RunRecord:
     xd: np.ndarray
     vd: np.ndarray
     ad: np.ndarray
+    xp: np.ndarray  # the PIDOC network's trajectory (/vdp/reference); NaN for other controllers
+    vp: np.ndarray
+    ap: np.ndarray
     run_info: dict
     status: dict
     counts: dict
@@ -171,6 +174,9 @@ def read_run(path):
         xd=aligned('/vdp/desired', point('positions')),
         vd=aligned('/vdp/desired', point('velocities')),
         ad=aligned('/vdp/desired', point('accelerations')),
+        xp=aligned('/vdp/reference', point('positions')),
+        vp=aligned('/vdp/reference', point('velocities')),
+        ap=aligned('/vdp/reference', point('accelerations')),
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts={topic: len(entry.messages) for topic, entry in topics.items()})

@@ -25,6 +25,19 @@ def number(name, **constraints):
     return parse
 
 
+def positive_int(name):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise argparse.ArgumentTypeError(f'must be a whole number >= 1, got {text!r}')
+        return value
+    parse.__name__ = name
+    return parse
+
+
 def node_param(text):
     """'plant.step_timeout=2.0' -> ('plant', 'step_timeout', 2.0); the value is YAML."""
     key, sep, value = text.partition('=')
@@ -40,7 +53,7 @@ def node_param(text):
 
 def add_run_arguments(parser):
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
-                        help='ff (feed-forward), fb (feedback), c (combined); default ff')
+                        help='ff (feed-forward), fb (feedback), c (combined), pidoc; default ff')
     parser.add_argument('--mu', type=number('mu', nonnegative=True), default=1.0,
                         help='van der Pol nonlinearity (default 1)')
     parser.add_argument('--lam', type=number('lam', positive=True), default=5.0,
@@ -82,12 +95,58 @@ def command_run(args):
     return {'finished': 0, 'refused': 2, 'interrupted': 130}.get(result.status, 1)
 
 
+def command_train_pidoc(args):
+    import torch
+    from tqdm import tqdm
+
+    from vdp_pidoc.checkpoint import checkpoint_name, save
+    from vdp_pidoc.training import TrainConfig, train
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    config = TrainConfig(mu=args.mu, lam=args.lam, t_end=args.t_end, dt=args.dt,
+                         max_iter=args.max_iter, seed=args.seed, reduction=args.reduction,
+                         ic_target=args.ic_target, adam_steps=args.adam_steps)
+    out = args.out or f'runs/pidoc/{checkpoint_name(args.mu, args.lam)}'
+    bar = tqdm(total=args.max_iter, unit='it', desc=f'PIDOC mu={args.mu:g} L={args.lam:g}',
+               disable=args.quiet)
+
+    def progress(iteration, terms, elapsed):
+        bar.update(iteration - bar.n)
+        bar.set_postfix({k: f'{v:.3e}' for k, v in terms.items()}, refresh=False)
+    result = train(config, progress)
+    bar.close()
+    save(out, result.net, result.metadata)
+    meta = result.metadata
+    terms = ', '.join(f'{k} {v:.4e}' for k, v in meta['final_loss'].items())
+    print(f"{meta['stop']}: {meta['iterations']} iterations in {meta['wall_s']:.1f} s "
+          f"({terms}); saved {out}")
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
     commands = parser.add_subparsers(dest='command', required=True)
     run_parser = commands.add_parser('run', help='run one closed loop and record it to a bag')
     add_run_arguments(run_parser)
     run_parser.set_defaults(handler=command_run)
+
+    train = commands.add_parser('train-pidoc', help='train a PIDOC network for one case')
+    train.add_argument('--mu', type=number('mu', nonnegative=True), required=True)
+    train.add_argument('--lam', type=number('lam', positive=True), required=True)
+    train.add_argument('--t-end', type=number('t_end', positive=True), default=50.0)
+    train.add_argument('--dt', type=number('dt', positive=True), default=0.01)
+    train.add_argument('--out', help='checkpoint path (default runs/pidoc/pidoc_muM_lamL.pt)')
+    train.add_argument('--max-iter', type=positive_int('max_iter'), default=200_000,
+                       help="L-BFGS iteration cap (default the paper's 2e5)")
+    train.add_argument('--seed', type=int, default=0)
+    train.add_argument('--reduction', choices=('mean', 'sum'), default='mean',
+                       help="'sum' reproduces the reference code")
+    train.add_argument('--ic-target', choices=('desired', 'plant'), default='desired',
+                       help="x(0) = x_d(0) (paper) or x(0) = 1 (reference code)")
+    train.add_argument('--adam-steps', type=int, default=0, help='Adam warm-start steps')
+    train.add_argument('--threads', type=int, default=0, help='torch threads (default all)')
+    train.add_argument('--quiet', action='store_true', help='no progress bar')
+    train.set_defaults(handler=command_train_pidoc)
     return parser
 
 

@@ -22,6 +22,7 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 from .bag import bag_metadata, custom_data
 from .dynamics import INTEGRATORS
+from .protocol import DEFAULT_RECORDED_TOPICS
 from .registry import COMPOSED, CONTROLLERS, PLANT, RECORDER
 from .timebase import time_grid
 from .validation import ParameterError, finite_number, one_of
@@ -77,6 +78,9 @@ class RunConfig:
             'controller': {'mu': float(self.mu), 'lam': float(self.lam)},
             'recorder': {'bag': str(Path(self.bag).resolve())},
         }
+        extra_topics = CONTROLLERS[self.controller].extra_topics
+        if extra_topics:
+            params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
         if CONTROLLERS[self.controller].uses_gains:
             params['controller']['gains'] = self.gains
         for role, extra in self.params.items():

@@ -39,6 +39,7 @@ CLOCK = '/clock'
 STATE = '/vdp/state'
 COMMAND = '/vdp/command'
 DESIRED = '/vdp/desired'
+REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
 RUN_INFO = '/vdp/run_info'
 RUN_STATUS = '/vdp/run_status'
 
@@ -48,10 +49,11 @@ STEP_TOPIC_TYPES = {
     STATE: JointState,
     COMMAND: WrenchStamped,
     DESIRED: JointTrajectory,
+    REFERENCE: JointTrajectory,
 }
 LATCHED_TOPIC_TYPES = {RUN_INFO: String, RUN_STATUS: String}
 TOPIC_TYPES = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}
-DEFAULT_RECORDED_TOPICS = list(TOPIC_TYPES)
+DEFAULT_RECORDED_TOPICS = [CLOCK, STATE, COMMAND, DESIRED, RUN_INFO, RUN_STATUS]
 
 # Reliable and KEEP_ALL: a slow reader slows the writer down, it never loses
 # a sample.  Run info and status are latched for late joiners.

@@ -15,6 +15,7 @@ class ControllerSpec:
     node_name: str
     node_class: str  # 'module:Class'
     uses_gains: bool
+    extra_topics: tuple = ()  # step topics this controller adds, recorded too
 
     def load_class(self):
         module, name = self.node_class.split(':')
@@ -28,6 +29,8 @@ CONTROLLERS = {
                          'vdp_controllers.fb_node:FeedbackController', True),
     'c': ControllerSpec('vdp_controllers', 'combined', 'combined_controller',
                         'vdp_controllers.combined_node:CombinedController', True),
+    'pidoc': ControllerSpec('vdp_pidoc', 'pidoc', 'pidoc_controller',
+                            'vdp_pidoc.pidoc_node:PidocController', True, ('/vdp/reference',)),
 }
 
 PLANT = ('vdp_plant', 'plant', 'plant')

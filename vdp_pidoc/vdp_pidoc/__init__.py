@@ -1,0 +1,1 @@
+"""PIDOC: the physics-informed deep operator controller (paper section 3.1)."""

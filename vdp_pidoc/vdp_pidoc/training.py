@@ -1,0 +1,157 @@
+"""Training of the PIDOC network: the paper's loss (eqs. 4, 5, 7) minimised by L-BFGS.
+
+MSE_NN = mean (x_train - x_pred / L)^2 with x_train the unforced van der Pol
+response from (1, 0); MSE_I = (x_pred(0) - x_d(0))^2; MSE_D = mean ((x_d'' -
+x_pred'') + (x_d - x_pred))^2, derivatives by autograd.  Options reproduce the
+reference code's variants: sums instead of means, and x_pred(0) - 1 (the
+plant's start) as the initial-condition term.
+"""
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from vdp_plant.timebase import time_grid
+
+from .network import PidocNet, with_derivatives
+
+REDUCTIONS = ('mean', 'sum')
+IC_TARGETS = ('desired', 'plant')
+MACHINE_EPSILON = float(np.finfo(float).eps)
+
+
+@dataclass
+class TrainConfig:
+    mu: float
+    lam: float
+    t_end: float = 50.0
+    dt: float = 0.01
+    x0: float = 1.0
+    v0: float = 0.0
+    depth: int = 6
+    width: int = 30
+    reduction: str = 'mean'  # 'sum' as in the reference code
+    ic_target: str = 'desired'  # x_d(0) as in the paper, or 'plant': x(0) = x0
+    weights: tuple = (1.0, 1.0, 1.0)  # of MSE_NN, MSE_I, MSE_D
+    max_iter: int = 200_000  # the paper's cap; the tolerances end training
+    ftol: float = MACHINE_EPSILON  # L-BFGS-B's ftol as in the paper (absolute below 1)
+    gtol: float = 1e-5  # L-BFGS-B's default pgtol
+    history: int = 50  # maxcor
+    adam_steps: int = 0  # optional warm start
+    adam_lr: float = 1e-3
+    seed: int = 0
+
+
+def unforced_response(mu, t, x0=1.0, v0=0.0):
+    """x of the unforced van der Pol oscillator at times t (odeint's LSODA, as the paper)."""
+    from scipy.integrate import solve_ivp
+    sol = solve_ivp(lambda _, y: (y[1], mu * (1.0 - y[0] ** 2) * y[1] - y[0]),
+                    (float(t[0]), float(t[-1])), (x0, v0), method='LSODA', t_eval=t,
+                    rtol=1e-6, atol=1e-10)
+    if not sol.success:
+        raise ArithmeticError(f'training data: the unforced response failed: {sol.message}')
+    return sol.y[0]
+
+
+def loss_terms(net, t, x_train, lam, reduction='mean', ic_target='desired', x0=1.0):
+    """{'mse_nn', 'mse_i', 'mse_d'} as 0-d tensors; t and x_train are [n, 1], t[0] = 0."""
+    reduce = torch.mean if reduction == 'mean' else torch.sum
+    x, _, a = with_derivatives(net, t)
+    xd = lam * torch.sin(t)
+    ad = -xd
+    ic = xd[0, 0] if ic_target == 'desired' else torch.as_tensor(x0, dtype=t.dtype)
+    return {'mse_nn': reduce((x_train - x / lam) ** 2),
+            'mse_i': (x[0, 0] - ic) ** 2,
+            'mse_d': reduce(((ad - a) + (xd - x)) ** 2)}
+
+
+@dataclass
+class TrainResult:
+    net: PidocNet
+    metadata: dict = field(default_factory=dict)
+
+
+def training_tensors(config):
+    grid = time_grid(config.dt, config.t_end)
+    t = np.array([grid.t(k) for k in range(grid.n_steps + 1)])
+    x_train = unforced_response(config.mu, t, config.x0, config.v0)
+    as_column = lambda a: torch.tensor(a, dtype=torch.float64).reshape(-1, 1)  # noqa: E731
+    return as_column(t), as_column(x_train)
+
+
+def train(config, progress=None):
+    """Train a network for `config`; `progress(iteration, terms, elapsed)` is called after
+    every loss evaluation.  Ctrl-C ends training early and keeps the best network so far."""
+    torch.manual_seed(config.seed)
+    t, x_train = training_tensors(config)
+    net = PidocNet(config.depth, config.width, (0.0, config.t_end))
+    weights = config.weights
+    started, cpu_started = time.perf_counter(), time.process_time()
+    best = {'loss': math.inf, 'state': None, 'terms': None}
+    evaluations = [0]
+
+    def objective():
+        terms = loss_terms(net, t, x_train, config.lam, config.reduction, config.ic_target,
+                           config.x0)
+        loss = sum(w * terms[k] for w, k in zip(weights, ('mse_nn', 'mse_i', 'mse_d')))
+        evaluations[0] += 1
+        value = loss.item()
+        if value < best['loss']:
+            best.update(loss=value, state={k: v.clone() for k, v in net.state_dict().items()},
+                        terms={k: v.item() for k, v in terms.items()})
+        if progress:
+            progress(iterations(), best['terms'], time.perf_counter() - started)
+        return loss
+
+    lbfgs = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=config.max_iter,
+                              max_eval=int(config.max_iter * 1.25),
+                              tolerance_grad=config.gtol, tolerance_change=config.ftol,
+                              history_size=config.history, line_search_fn='strong_wolfe')
+
+    def iterations():
+        return lbfgs.state[lbfgs._params[0]].get('n_iter', 0) if lbfgs.state else 0
+
+    interrupted = False
+    try:
+        if config.adam_steps:
+            adam = torch.optim.Adam(net.parameters(), lr=config.adam_lr)
+            for _ in range(config.adam_steps):
+                adam.zero_grad()
+                objective().backward()
+                adam.step()
+
+        def closure():
+            lbfgs.zero_grad()
+            loss = objective()
+            loss.backward()
+            return loss
+        lbfgs.step(closure)
+    except KeyboardInterrupt:
+        interrupted = True
+    net.load_state_dict(best['state'])
+    n_iter = iterations()
+    stop = ('interrupted' if interrupted else 'iteration cap' if n_iter >= config.max_iter
+            else 'evaluation cap' if evaluations[0] >= int(config.max_iter * 1.25)
+            else 'converged (ftol/gtol)')
+    metadata = {
+        'case': {'mu': config.mu, 'lam': config.lam, 't_end': config.t_end, 'dt': config.dt,
+                 'n_points': int(t.shape[0]), 'x0': config.x0, 'v0': config.v0},
+        'architecture': net.architecture,
+        'loss': {'reduction': config.reduction, 'ic_target': config.ic_target,
+                 'weights': list(weights)},
+        'optimizer': {k: v for k, v in asdict(config).items()
+                      if k in ('max_iter', 'ftol', 'gtol', 'history', 'adam_steps', 'adam_lr')},
+        'seed': config.seed,
+        'iterations': n_iter,
+        'evaluations': evaluations[0],
+        'stop': stop,
+        'final_loss': best['terms'],
+        'wall_s': time.perf_counter() - started,
+        'cpu_s': time.process_time() - cpu_started,
+        'torch': torch.__version__,
+        'threads': torch.get_num_threads(),
+    }
+    return TrainResult(net, metadata)
