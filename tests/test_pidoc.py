@@ -1,0 +1,157 @@
+"""PIDOC: loss terms, derivatives, training, checkpoints; checked against independent
+computations."""
+
+import numpy as np
+import pytest
+import torch
+
+from vdp_pidoc.checkpoint import CheckpointError, load, save
+from vdp_pidoc.network import NumpyPidoc, PidocNet, ReferenceTrajectory, with_derivatives
+from vdp_pidoc.training import TrainConfig, loss_terms, train, training_tensors, unforced_response
+
+
+def tiny_net():
+    """One hidden layer of two tanh units with hand-set weights, on [0, 2]."""
+    net = PidocNet(depth=1, width=2, t_span=(0.0, 2.0))
+    with torch.no_grad():
+        net.layers[0].weight.copy_(torch.tensor([[0.7], [-1.3]], dtype=torch.float64))
+        net.layers[0].bias.copy_(torch.tensor([0.1, 0.4], dtype=torch.float64))
+        net.layers[1].weight.copy_(torch.tensor([[1.5, 0.8]], dtype=torch.float64))
+        net.layers[1].bias.copy_(torch.tensor([-0.2], dtype=torch.float64))
+    return net
+
+
+def tiny_by_hand(t):
+    """x, x', x'' of tiny_net() written out: s = t - 1, h = tanh(w s + b)."""
+    w, b, c, d = np.array([0.7, -1.3]), np.array([0.1, 0.4]), np.array([1.5, 0.8]), -0.2
+    h = np.tanh(np.outer(t - 1.0, w) + b)
+    x = h @ c + d
+    v = ((1 - h ** 2) * w) @ c
+    a = (-2 * h * (1 - h ** 2) * w ** 2) @ c
+    return x, v, a
+
+
+@pytest.mark.parametrize('reduction', ['mean', 'sum'])
+@pytest.mark.parametrize('ic_target', ['desired', 'plant'])
+def test_loss_terms_match_a_hand_computation(reduction, ic_target):
+    t = np.array([0.0, 0.5, 1.0, 2.0])
+    x_train = np.array([1.0, 0.8, 0.1, -1.2])
+    lam = 3.0
+    x, _, a = tiny_by_hand(t)
+    reduce = np.mean if reduction == 'mean' else np.sum
+    xd = lam * np.sin(t)
+    want = {'mse_nn': reduce((x_train - x / lam) ** 2),
+            'mse_i': (x[0] - (0.0 if ic_target == 'desired' else 1.0)) ** 2,
+            'mse_d': reduce(((-xd - a) + (xd - x)) ** 2)}
+    column = lambda a: torch.tensor(a, dtype=torch.float64).reshape(-1, 1)  # noqa: E731
+    got = loss_terms(tiny_net(), column(t), column(x_train), lam, reduction, ic_target, x0=1.0)
+    for key, value in want.items():
+        assert float(got[key]) == pytest.approx(value, rel=1e-12, abs=1e-15)
+
+
+def test_autograd_second_derivative_matches_finite_differences():
+    torch.manual_seed(3)
+    net = PidocNet()
+    t = torch.linspace(0.5, 49.5, 25, dtype=torch.float64).reshape(-1, 1)
+    _, v, a = with_derivatives(net, t)
+    h = 1e-3
+    with torch.no_grad():
+        fd_v = (net(t + h) - net(t - h)) / (2 * h)
+        fd_a = (net(t + h) - 2 * net(t) + net(t - h)) / h ** 2
+    assert torch.allclose(v, fd_v, atol=1e-6, rtol=1e-5)
+    assert torch.allclose(a, fd_a, atol=1e-5, rtol=1e-4)
+
+
+def test_numpy_inference_equals_autograd():
+    torch.manual_seed(4)
+    net = PidocNet()
+    t = np.linspace(0.0, 50.0, 101)
+    x, v, a = with_derivatives(net, torch.tensor(t).reshape(-1, 1))
+    got = NumpyPidoc(net)(t)
+    for mine, theirs in zip(got, (x, v, a)):
+        assert np.allclose(mine, theirs.detach().numpy().ravel(), rtol=1e-10, atol=1e-12)
+    reference = ReferenceTrajectory(NumpyPidoc(net), 0.5, 50.0)
+    assert reference(12.5) == pytest.approx(tuple(c[0] for c in NumpyPidoc(net)(12.5)), abs=1e-13)
+    assert reference(12.37) == pytest.approx(tuple(c[0] for c in NumpyPidoc(net)(12.37)),
+                                             abs=1e-13)
+
+
+def test_training_data_is_the_unforced_van_der_pol_response():
+    t = np.linspace(0, 20, 201)
+    x = unforced_response(1.0, t)
+    assert x[0] == 1.0
+    assert 1.9 < np.max(x[t > 10]) < 2.1  # the limit cycle of mu = 1 has amplitude ~2.01
+
+
+SMALL = dict(mu=1.0, lam=2.0, t_end=5.0, dt=0.05, depth=2, width=8, seed=1)
+
+
+def initial_terms(config):
+    torch.manual_seed(config.seed)
+    t, x_train = training_tensors(config)
+    net = PidocNet(config.depth, config.width, (0.0, config.t_end))
+    return {k: float(v) for k, v in loss_terms(net, t, x_train, config.lam).items()}
+
+
+def test_short_training_lowers_the_loss():
+    config = TrainConfig(**SMALL, max_iter=60)
+    before = initial_terms(config)
+    result = train(config)
+    after = result.metadata['final_loss']
+    assert sum(after.values()) < 0.5 * sum(before.values())
+    assert result.metadata['iterations'] > 0 and result.metadata['wall_s'] > 0
+
+
+@pytest.mark.parametrize('term, weights', [('mse_nn', (1.0, 0.0, 0.0)),
+                                           ('mse_i', (0.0, 1.0, 0.0)),
+                                           ('mse_d', (0.0, 0.0, 1.0))])
+def test_each_loss_term_alone_is_lowered_by_training(term, weights):
+    """Each term trains on its own (the full loss trades them off: MSE_D can rise while the
+    network grows to fit the data)."""
+    config = TrainConfig(**SMALL, max_iter=30, weights=weights)
+    before = initial_terms(config)[term]
+    assert train(config).metadata['final_loss'][term] < 0.5 * before
+
+
+def test_training_is_deterministic_for_a_seed():
+    nets = [train(TrainConfig(**SMALL, max_iter=15)).net for _ in range(2)]
+    for a, b in zip(nets[0].state_dict().values(), nets[1].state_dict().values()):
+        assert torch.equal(a, b)
+
+
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    result = train(TrainConfig(**SMALL, max_iter=5))
+    path = tmp_path / 'net.pt'
+    save(path, result.net, result.metadata)
+    net, meta = load(path, architecture=[1, 8, 8, 1])
+    assert meta['case']['lam'] == 2.0 and meta['torch'] == torch.__version__
+    t = torch.linspace(0, 5, 11, dtype=torch.float64).reshape(-1, 1)
+    assert torch.equal(net(t), result.net(t))
+    with pytest.raises(CheckpointError, match='checkpoint: no file at'):
+        load(tmp_path / 'missing.pt')
+    (tmp_path / 'corrupt.pt').write_bytes(b'\x80\x04 not a checkpoint')
+    with pytest.raises(CheckpointError, match='is not a readable PIDOC checkpoint'):
+        load(tmp_path / 'corrupt.pt')
+    with pytest.raises(CheckpointError, match=r'holds a \[1, 8, 8, 1\] network, expected'):
+        load(path, architecture=[1, 30, 30, 30, 30, 30, 30, 1])
+
+
+def test_pidoc_node_over_dds_with_a_shipped_checkpoint(tmp_path):
+    from vdp_controllers.laws import inverse_dynamics_force
+    from vdp_pidoc.checkpoint import shipped_checkpoint
+    from vdp_plant.bag import read_run
+    from vdp_plant.launcher import RunConfig, run
+
+    result = run(RunConfig(bag=str(tmp_path / 'bag'), controller='pidoc', mu=1.0, lam=5.0))
+    assert result.ok, result.summary()
+    record = read_run(tmp_path / 'bag')
+    assert len(record.t) == 5001 and record.counts['/vdp/reference'] == 5001
+    # The command is the inverse dynamics of the recorded network trajectory ...
+    assert np.max(np.abs(record.force - inverse_dynamics_force(
+        record.xp, record.vp, record.ap, 1.0))) <= 1e-12
+    # ... and that trajectory is the shipped network evaluated at each stamp.
+    net, _ = load(shipped_checkpoint(1.0, 5.0))
+    x, v, a = with_derivatives(net, torch.tensor(record.t).reshape(-1, 1))
+    assert np.allclose(record.xp, x.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
+    assert np.allclose(record.ap, a.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
+    assert record.run_info['controller']['checkpoint'].endswith('pidoc_mu1_lam5.pt')
