@@ -5,6 +5,8 @@ A controller answers each state on /vdp/state with the desired trajectory on
 force.x = F, stamp = the state's stamp).  Subclasses only say which law.
 """
 
+import time
+
 from vdp_plant.protocol import (COMMAND, DESIRED, STATE, STEP_QOS, STEP_TOPIC_TYPES, LoopNode,
                                 ns_from_stamp)
 from vdp_plant.timebase import seconds
@@ -31,13 +33,14 @@ class ControllerNode(LoopNode):
         self.command_pub = self.create_publisher(STEP_TOPIC_TYPES[COMMAND], COMMAND, STEP_QOS)
         self.desired_pub = self.create_publisher(STEP_TOPIC_TYPES[DESIRED], DESIRED, STEP_QOS)
         self.create_subscription(STEP_TOPIC_TYPES[STATE], STATE, self.on_state, STEP_QOS)
-        self.watch_plant(lambda status: self.finish(0, f"run {status['state']}"))
+        self.watch_plant(self.on_run_end)
         self.command_msg = STEP_TOPIC_TYPES[COMMAND]()
         self.command_msg.header.frame_id = 'x'
         self.desired_msg = trajectory_message()
         self.outgoing = [(self.desired_pub, self.desired_msg)] + self.extra_outgoing() + \
             [(self.command_pub, self.command_msg)]
         self.last_ns = None
+        self.compute_s, self.steps = 0.0, 0
         self.reject_unknown_parameters()
         resolved = {'kp': self.gains.kp, 'kd': self.gains.kd} if self.gains else None
         self.announce(controller=self.controller, resolved_gains=resolved)
@@ -55,9 +58,17 @@ class ControllerNode(LoopNode):
         ns = ns_from_stamp(msg.header.stamp)
         if ns != self.last_ns:  # a resent state is answered with the same messages
             self.last_ns = ns
+            started = time.perf_counter()
             self.fill_messages(msg.header.stamp, seconds(ns), msg.position[0], msg.velocity[0])
+            self.compute_s += time.perf_counter() - started
+            self.steps += 1
         for publisher, message in self.outgoing:
             publisher.publish(message)
+
+    def on_run_end(self, status):
+        self.publish_stats(compute_s=self.compute_s, steps=self.steps)
+        self.finish(0, f"run {status['state']}: {self.steps} steps, control computed in "
+                    f"{self.compute_s * 1e3:.1f} ms")
 
     def fill_messages(self, stamp, t, x, v):
         """Set the outgoing messages for the state (t, x, v).  The command goes last: when

@@ -6,6 +6,7 @@
 import argparse
 import signal
 import sys
+from pathlib import Path
 
 import yaml
 
@@ -123,6 +124,51 @@ def command_train_pidoc(args):
     return 0
 
 
+def number_list(name):
+    def parse(text):
+        try:
+            return [finite_number(name, item) for item in text.split(',')]
+        except ParameterError as error:
+            raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+    parse.__name__ = name
+    return parse
+
+
+def command_sweep(args):
+    from .sweep import Case, SweepSpec, load_grid, paper_cases
+    if args.grid == 'paper':
+        spec = SweepSpec(cases=paper_cases())
+    else:
+        spec = load_grid(args.grid)
+    if args.mu or args.lam:
+        spec.cases = [Case(mu, lam) for mu in (args.mu or [1.0]) for lam in (args.lam or [5.0])]
+    if args.controllers:
+        spec.controllers = args.controllers.split(',')
+    if args.t_end is not None:
+        spec.t_end = args.t_end
+    from .sweep import sweep
+    rows = sweep(spec.validated(), args.out, args.jobs, progress=not args.quiet)
+    failed = [row for row in rows if row['status'] != 'finished']
+    print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
+          f'{args.out}/index.csv')
+    return 1 if failed else 0
+
+
+def command_analyze(args):
+    from .report import write_report
+    out = args.out or str(Path('report') / Path(args.runs).name)
+    if not Path(args.runs).is_dir():
+        raise ParameterError(f'runs: {args.runs} is not a folder')
+    count, problems, files = write_report(args.runs, out)
+    for line in problems:
+        print(f'skipped {line}', file=sys.stderr)
+    if not count:
+        print(f'analyze: no run to analyse in {args.runs}', file=sys.stderr)
+        return 1
+    print(f'analyze: {count} runs, {len(problems)} skipped; report {out}/report.md')
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
     commands = parser.add_subparsers(dest='command', required=True)
@@ -147,6 +193,23 @@ def build_parser():
     train.add_argument('--threads', type=int, default=0, help='torch threads (default all)')
     train.add_argument('--quiet', action='store_true', help='no progress bar')
     train.set_defaults(handler=command_train_pidoc)
+
+    sweep = commands.add_parser('sweep', help="run a grid of cases into bags, in parallel")
+    sweep.add_argument('--grid', default='paper',
+                       help="'paper' (the paper's 10 cases) or a YAML grid file")
+    sweep.add_argument('--controllers', help='comma-separated, default ff,fb,c,pidoc')
+    sweep.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
+    sweep.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
+    sweep.add_argument('--t-end', type=number('t_end', positive=True))
+    sweep.add_argument('--jobs', type=positive_int('jobs'), help='parallel runs (default: cores)')
+    sweep.add_argument('--quiet', action='store_true', help='no progress bar')
+    sweep.add_argument('--out', required=True, help='folder of the bags and index.csv')
+    sweep.set_defaults(handler=command_sweep)
+
+    analyze = commands.add_parser('analyze', help='tables, figures and report from bags')
+    analyze.add_argument('runs', help='folder of bags (a sweep\'s --out)')
+    analyze.add_argument('--out', help='report folder (default report/<name of runs>)')
+    analyze.set_defaults(handler=command_analyze)
     return parser
 
 

@@ -9,7 +9,6 @@ repeated.  See protocol.py for the handshake before step 0.
 import math
 import time
 
-from rclpy.duration import Duration
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
@@ -139,12 +138,12 @@ class PlantNode(LoopNode):
         """Announce the end of the run, let every reader get it, then stop."""
         self.status = state
         self.watchdog.cancel()
-        self.status_pub.publish(json_message({
-            'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k), 'reason': reason}))
-        for pub in (self.clock_pub, self.state_pub, self.status_pub):
-            pub.wait_for_all_acked(Duration(seconds=self.step_timeout))
         if state == 'finished':
             loop_s = time.monotonic() - self.loop_started
+            self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1)
+        self.status_pub.publish(json_message({
+            'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k), 'reason': reason}))
+        if state == 'finished':
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '
                         f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0')
         else:

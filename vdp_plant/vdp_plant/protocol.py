@@ -17,6 +17,7 @@ import sys
 import time
 
 import rclpy
+import rclpy.duration
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -42,6 +43,9 @@ DESIRED = '/vdp/desired'
 REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
 RUN_INFO = '/vdp/run_info'
 RUN_STATUS = '/vdp/run_status'
+# Wall-clock timings of a run: kept out of the recorded messages (they would make two
+# runs of the same loop differ); the recorder files them under the bag's custom data.
+RUN_STATS = '/vdp/run_stats'
 
 # Topics with one message per step, each starting with its stamp.
 STEP_TOPIC_TYPES = {
@@ -64,6 +68,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 FINAL_STATES = ('finished', 'failed', 'diverged')
+ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
 
 
 def qos_for(topic):
@@ -163,10 +168,21 @@ class LoopNode(Node):
                 time.monotonic() - last > self._plant_timeout:
             self.finish(1, f'the plant fell silent: no state for {self._plant_timeout:g} s')
 
+    def publish_stats(self, **stats):
+        """Publish this node's wall-clock timings once, for the recorder's metadata."""
+        publisher = self.create_publisher(String, RUN_STATS, LATCHED_QOS)
+        publisher.publish(json_message({'role': self.role, 'node': self.get_fully_qualified_name(),
+                                        **stats}))
+        publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+
     def finish(self, exit_code=0, message=None):
         """End the node's spin with `exit_code`; a non-zero code logs `message` as an error."""
         if self.done.done():
             return
+        # Let every reader get what was published: a participant that goes away drops the
+        # samples its reliable writers still hold (the recorder would lose the last steps).
+        for publisher in self.publishers:
+            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=ACK_TIMEOUT_S))
         self.exit_code = exit_code
         if message:
             (self.get_logger().error if exit_code else self.get_logger().info)(message)

@@ -14,8 +14,9 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
-from .protocol import (DEFAULT_RECORDED_TOPICS, RUN_INFO, RUN_STATUS, STATE, STEP_TOPIC_TYPES,
-                       TOPIC_TYPES, LoopNode, main_for, qos_for, type_name)
+from .protocol import (DEFAULT_RECORDED_TOPICS, LATCHED_QOS, RUN_INFO, RUN_STATS, RUN_STATUS,
+                       STATE, STEP_TOPIC_TYPES, TOPIC_TYPES, LoopNode, main_for,
+                       parse_json_message, qos_for, type_name)
 from .validation import ParameterError, finite_number
 
 
@@ -38,7 +39,11 @@ class RecorderNode(LoopNode):
         if unknown:
             raise ParameterError(f"topics: unknown topic {unknown[0]!r}; known: "
                                  f"{', '.join(TOPIC_TYPES)}")
+        self.require_stats = list(self.parameter(
+            'require_stats', ['plant', 'controller'],
+            'roles whose timings to wait for (close_timeout at most) after a finished run'))
         self.final_status = None
+        self.stats = {}
         self.watch_plant(self.on_run_end)
         self.reject_unknown_parameters()
         self.writer = BagWriter(bag)  # last: a refused configuration leaves nothing on disk
@@ -47,6 +52,7 @@ class RecorderNode(LoopNode):
         self.counts = {topic: 0 for topic in topics}
         self.infos = {}
         self.ready = False
+        self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
         for topic in topics:
             qos = qos_for(topic)
             self.writer.add_topic(topic, type_name(TOPIC_TYPES[topic]), offered_qos(
@@ -85,6 +91,12 @@ class RecorderNode(LoopNode):
         self.writer.set_custom_data('vdp.status', status)
         self.counts[topic] += 1
 
+    def on_stats(self, msg):
+        stats = parse_json_message(msg)
+        if stats and 'role' in stats:
+            self.stats[stats['role']] = stats
+            self.writer.set_custom_data(f"vdp.stats.{stats['role']}", stats)
+
     def check_ready(self):
         """Announce readiness once step 0 is held on every step topic, and the run info of
         every required role: then every data path into the bag has carried a message."""
@@ -117,11 +129,16 @@ class RecorderNode(LoopNode):
         if self.done.done():
             return
         gaps = self.missing()
-        if not gaps:
-            self.finish(0, f"bag complete: {self.writer.path} "
-                        f"({self.counts.get(STATE, 0)} states, run {self.final_status['state']})")
-        elif time.monotonic() > self.deadline:
+        no_stats = [role for role in self.require_stats if role not in self.stats] \
+            if self.final_status['state'] == 'finished' else []
+        expired = time.monotonic() > self.deadline
+        if gaps and expired:
             self.finish(1, f"bag incomplete after {self.close_timeout:g} s: {'; '.join(gaps)}")
+        elif not gaps and (not no_stats or expired):
+            # Timings are a courtesy: a bag without them is still complete.
+            self.finish(0, f"bag complete: {self.writer.path} ({self.counts.get(STATE, 0)} "
+                        f"states, run {self.final_status['state']})"
+                        + (f"; no timings from {', '.join(no_stats)}" if no_stats else ''))
 
     def close(self):
         if not self.ready:
