@@ -1,9 +1,13 @@
-"""Benchmark of the lockstep loop on this machine; prints its figures.
+"""Benchmarks of vdp-control on this machine; each prints its figures.
 
-  steps/s of a full 5000-step run (plant + controller + recorder), separate
-  processes and composed; steps/s of a bare rclpy ping-pong with the same
-  message types, QoS and executor (the ceiling of this stack); the ratio of
-  each mode to its ceiling; each run's wall time and each process's peak memory.
+  loop:  steps/s of a full 5000-step run (plant + controller + recorder), separate
+         processes and composed; steps/s of a bare rclpy ping-pong with the same
+         message types, QoS and executor (the ceiling of this stack); the ratio of
+         each mode to its ceiling; each run's wall time and each process's peak memory.
+  pidoc: PIDOC training iterations/s (5001 points, 6x30, float64); the PIDOC
+         controller's per-step compute time as a ratio of FF's.
+  sweep: the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
+         and the analysis throughput (bags/s).
 """
 
 import argparse
@@ -29,12 +33,8 @@ WARMUP = 20
 
 def ping_pong_nodes(n_round_trips):
     """A ping node (JointState out, WrenchStamped in) and a pong node answering it."""
-    ping, pong = rclpy.create_node('bench_ping'), rclpy.create_node('bench_pong')
+    ping, pong = rclpy.create_node('bench_ping'), pong_node()
     state_pub = ping.create_publisher(STATE_TYPE, '/bench/state', STEP_QOS)
-    command_pub = pong.create_publisher(COMMAND_TYPE, '/bench/command', STEP_QOS)
-    reply = COMMAND_TYPE()
-    pong.create_subscription(STATE_TYPE, '/bench/state',
-                             lambda msg: command_pub.publish(reply), STEP_QOS)
     state = STATE_TYPE(name=['x'], position=[0.0], velocity=[0.0])
     done = rclpy.task.Future()
     counter = {'n': 0, 't0': None}
@@ -83,13 +83,19 @@ def ping_pong(n_round_trips, mode):
     return n_round_trips / seconds
 
 
-def pong_process():
-    rclpy.init()
+def pong_node():
+    """A node answering every state with a command, as a controller does."""
     node = rclpy.create_node('bench_pong')
     command_pub = node.create_publisher(COMMAND_TYPE, '/bench/command', STEP_QOS)
     reply = COMMAND_TYPE()
     node.create_subscription(STATE_TYPE, '/bench/state',
                              lambda msg: command_pub.publish(reply), STEP_QOS)
+    return node
+
+
+def pong_process():
+    rclpy.init()
+    node = pong_node()
     executor = EventsExecutor()
     executor.add_node(node)
     try:
@@ -112,14 +118,81 @@ def loop_run(composed, steps):
     return rate, result
 
 
+def controller_step_time(node_class, steps):
+    """Mean wall seconds a controller node spends answering one state (publishing included,
+    no subscriber), called directly."""
+    rclpy.init()
+    try:
+        node = node_class()
+        state = STATE_TYPE(name=['x'], position=[1.0], velocity=[0.0])
+        started = time.perf_counter()
+        for k in range(steps):
+            state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * 10_000_000, 10**9)
+            node.on_state(state)
+        elapsed = time.perf_counter() - started
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return elapsed / steps
+
+
+def bench_pidoc(args):
+    from vdp_controllers.ff_node import FeedforwardController
+    from vdp_pidoc.pidoc_node import PidocController
+    from vdp_pidoc.training import TrainConfig, train
+    meta = train(TrainConfig(mu=1.0, lam=5.0, max_iter=60)).metadata
+    print(f"pidoc: training {meta['iterations'] / meta['wall_s']:.1f} iterations/s "
+          f"({meta['iterations']} iterations, {meta['evaluations']} loss evaluations, "
+          f"{meta['case']['n_points']} points, 6x30 float64, {meta['threads']} threads)")
+    with domain_lease() as domain:
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        ff = min(controller_step_time(FeedforwardController, args.steps)
+                 for _ in range(args.repeat))
+        pidoc = min(controller_step_time(PidocController, args.steps)
+                    for _ in range(args.repeat))
+    print(f'pidoc: controller step {pidoc * 1e6:.1f} us, FF {ff * 1e6:.1f} us: '
+          f'ratio {pidoc / ff:.2f} (target <= 1.5)')
+
+
+def bench_sweep(args):
+    from vdp_plant.report import write_report
+    from vdp_plant.sweep import Case, SweepSpec, sweep
+    spec = SweepSpec(cases=[Case(1.0, 3.0), Case(1.0, 5.0)], controllers=['ff', 'fb'],
+                     t_end=10.0)
+    walls = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for jobs in (1, 2):
+            started = time.perf_counter()
+            rows = sweep(spec, Path(folder, f'jobs{jobs}'), jobs=jobs, progress=False)
+            walls[jobs] = time.perf_counter() - started
+            assert all(r['status'] == 'finished' for r in rows), rows
+        started = time.perf_counter()
+        count, _, _ = write_report(Path(folder, 'jobs1'), Path(folder, 'report'))
+        analysis = time.perf_counter() - started
+    n = len(spec.runs())
+    print(f'sweep: {n} runs of 1001 steps: {walls[1]:.1f} s one at a time, {walls[2]:.1f} s '
+          f'with --jobs 2: parallel efficiency {walls[1] / (2 * walls[2]):.2f}')
+    print(f'sweep: analysis {count / analysis:.2f} bags/s ({count} bags with figures in '
+          f'{analysis:.1f} s)')
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
+    parser.add_argument('--only', default='loop,pidoc,sweep',
+                        help='comma-separated benchmarks to run (default all)')
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.pong:
         return pong_process()
+    only = args.only.split(',')
+    if 'pidoc' in only:
+        bench_pidoc(args)
+    if 'sweep' in only:
+        bench_sweep(args)
+    if 'loop' not in only:
+        return 0
     print(f'# lockstep loop benchmark, {args.steps} steps, best of {args.repeat}, '
           f'{os.cpu_count()} CPUs, EventsExecutor')
     for mode, composed in (('separate', False), ('composed', True)):
