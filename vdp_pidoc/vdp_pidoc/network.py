@@ -87,10 +87,12 @@ class ReferenceTrajectory:
         self.evaluate = evaluator
         self.dt, self.t_end = dt, t_end
         n = int(round(t_end / dt))
-        self.table = np.stack(evaluator(np.arange(n + 1) * dt), axis=1)
+        # Tuples of floats: a step's look-up is then a list index, no numpy call.
+        self.table = [tuple(map(float, row))
+                      for row in np.stack(evaluator(np.arange(n + 1) * dt), axis=1)]
 
     def __call__(self, t):
         k = int(round(t / self.dt))
         if 0 <= k < len(self.table) and abs(k * self.dt - t) <= 1e-9 * max(1.0, t):
-            return tuple(float(v) for v in self.table[k])
+            return self.table[k]
         return tuple(float(v[0]) for v in self.evaluate(t))
