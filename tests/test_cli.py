@@ -114,3 +114,18 @@ def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
     assert 0 < record.counts['/vdp/state'] < 20001
     left = subprocess.run(['pgrep', '-f', str(bag)], capture_output=True, text=True).stdout
     assert left == ''
+
+
+def test_missing_checkpoint_grid_with_unknown_key_and_empty_analysis_exit_2(tmp_path):
+    result = vdp('run', '--controller', 'pidoc', '--param',
+                 f'controller.checkpoint={tmp_path}/none.pt', '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 2 and f'checkpoint: no file at {tmp_path}/none.pt' in result.stdout
+    assert not (tmp_path / 'b').exists()
+    grid = tmp_path / 'grid.yaml'
+    grid.write_text('mu: [1, 3]\nlambda: [5]\n')
+    result = vdp('sweep', '--grid', str(grid), '--out', str(tmp_path / 'runs'))
+    assert result.returncode == 2
+    assert f"grid: unknown key 'lambda' in {grid}" in result.stderr
+    (tmp_path / 'empty').mkdir()
+    result = vdp('analyze', str(tmp_path / 'empty'))
+    assert result.returncode == 2 and 'runs: no bag' in result.stderr

@@ -65,3 +65,20 @@ def test_time_grid_gives_a_grid_or_a_one_line_error(dt, t_end):
     else:
         assert grid.n_steps >= 1 and grid.dt_ns >= 1
         assert math.isclose(grid.t_end, float(t_end), rel_tol=1e-6)
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@given(values=st.lists(finite_or_not, min_size=0, max_size=12), lam=anything)
+def test_metrics_give_finite_numbers_or_a_one_line_error(values, lam):
+    from vdp_plant.metrics import run_metrics
+    n = len(values)
+    t = [0.01 * k for k in range(n)]
+    try:
+        metrics = run_metrics(t, values, values[::-1], [1.0] * n, values, lam)
+    except ParameterError as error:
+        assert '\n' not in str(error)
+    else:
+        assert all(math.isfinite(v) or k == 'converge_time_1pct' and math.isnan(v)
+                   for k, v in metrics.items() if k not in ('converged', 'relerr'))

@@ -28,6 +28,9 @@ class ControllerNode(LoopNode):
             'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'), positive=True)
         self.mu = finite_number('mu', self.parameter(
             'mu', 1.0, "the controller's model of the plant's mu (>= 0)"), nonnegative=True)
+        self.step_delay = finite_number('step_delay', self.parameter(
+            'step_delay', 0.0, 'artificial delay per step, s (fault injection: a slow '
+            'controller)'), nonnegative=True)
         self.force_law = self.make_force_law()
 
         self.command_pub = self.create_publisher(STEP_TOPIC_TYPES[COMMAND], COMMAND, STEP_QOS)
@@ -62,6 +65,8 @@ class ControllerNode(LoopNode):
             self.fill_messages(msg.header.stamp, seconds(ns), msg.position[0], msg.velocity[0])
             self.compute_s += time.perf_counter() - started
             self.steps += 1
+            if self.step_delay:
+                time.sleep(self.step_delay)
         for publisher, message in self.outgoing:
             publisher.publish(message)
 

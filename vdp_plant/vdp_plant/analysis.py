@@ -13,6 +13,7 @@ import numpy as np
 from .bag import custom_data, read_run
 from .metrics import run_metrics
 from .sweep import Case
+from .validation import ParameterError
 
 
 class BagProblem(Exception):
@@ -81,10 +82,14 @@ def analyze_bag(path):
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
               'training_s': training_time(controller_info['checkpoint'])
               if 'checkpoint' in controller_info else 0.0}
-    return analyze_arrays(
-        path.name, controller_info['controller'], record.run_info['plant']['parameters']['mu'],
-        controller_info['parameters']['lam'], record.t, record.x, record.v, record.force,
-        record.xd, record.xp, record.vp, status, timing)
+    try:
+        return analyze_arrays(
+            path.name, controller_info['controller'],
+            record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
+            record.t, record.x, record.v, record.force, record.xd, record.xp, record.vp,
+            status, timing)
+    except ParameterError as error:
+        raise BagProblem(f'{path.name}: {error}') from None
 
 
 def find_bags(folder):

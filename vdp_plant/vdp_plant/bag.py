@@ -103,6 +103,22 @@ def custom_data(path):
     return decoded
 
 
+def salvageable_messages(path):
+    """How many messages the bag's MCAP files yield when read as a stream from the start:
+    what survives of a bag whose writer died before finalizing it."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+    count = 0
+    for mcap_file in sorted(Path(path).glob('*.mcap')):
+        with open(mcap_file, 'rb') as stream:
+            try:
+                for record in StreamReader(stream).records:
+                    count += isinstance(record, Message)
+            except Exception:  # noqa: BLE001 - a torn last chunk ends what can be read
+                pass
+    return count
+
+
 @dataclass
 class TopicMessages:
     times_ns: list = field(default_factory=list)

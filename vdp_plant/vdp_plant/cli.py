@@ -159,11 +159,14 @@ def command_analyze(args):
     out = args.out or str(Path('report') / Path(args.runs).name)
     if not Path(args.runs).is_dir():
         raise ParameterError(f'runs: {args.runs} is not a folder')
+    from .analysis import find_bags
+    if not find_bags(args.runs):
+        raise ParameterError(f'runs: no bag (a folder with metadata.yaml) in {args.runs}')
     count, problems, files = write_report(args.runs, out)
     for line in problems:
         print(f'skipped {line}', file=sys.stderr)
     if not count:
-        print(f'analyze: no run to analyse in {args.runs}', file=sys.stderr)
+        print(f'analyze: none of the bags in {args.runs} could be analysed', file=sys.stderr)
         return 1
     print(f'analyze: {count} runs, {len(problems)} skipped; report {out}/report.md')
     return 0

@@ -20,9 +20,9 @@ from pathlib import Path
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-from .bag import bag_metadata, custom_data
+from .bag import bag_metadata, custom_data, salvageable_messages
 from .dynamics import INTEGRATORS
-from .protocol import DEFAULT_RECORDED_TOPICS
+from .protocol import ACK_TIMEOUT_S, DEFAULT_RECORDED_TOPICS
 from .registry import COMPOSED, CONTROLLERS, PLANT, RECORDER
 from .timebase import time_grid
 from .validation import ParameterError, finite_number, one_of
@@ -202,28 +202,39 @@ def peak_rss_mb(pid):
     return None
 
 
-def supervise(processes, main_role, timeout, peaks):
-    """Wait for `main_role` to exit; stop everything early if another process fails.
-    Notes each process's peak memory in `peaks`.  Returns the role that ended the wait
-    abnormally, or None."""
+def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
+    """Wait for `main_role` to exit and for the others to follow; note each process's peak
+    memory in `peaks`.  A process that refuses its configuration (exit 2) stops the run at
+    once, and so does the recorder's death (a run without its record is worthless); a
+    controller that dies leaves the plant `grace_s` to notice and record why.
+    Returns the role that failed first (or 'timeout'), None if none did."""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    culprit = None
+    while True:
+        now = time.monotonic()
         for role, proc in processes.items():
             peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
+        if interrupt is not None and interrupt.is_set():
+            raise KeyboardInterrupt
         code = processes[main_role].poll()
         if code == 2:  # it refused its configuration: the others would wait for it forever
             stop(processes)
             return main_role
         if code is not None:  # the run ended (well or not) and was announced to the others
             break
-        failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
-        if failed:
+        if culprit is None:
+            failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
+            if failed:
+                culprit = failed[0]
+                # A refused configuration, or a lost record: nothing worth waiting for.
+                if processes[culprit].returncode == 2 or culprit == 'recorder':
+                    stop(processes)
+                    return culprit
+                deadline = min(deadline, now + grace_s)
+        if now > deadline:
             stop(processes)
-            return failed[0]
+            return culprit or 'timeout'
         time.sleep(0.02)
-    else:
-        stop(processes)
-        return 'timeout'
     deadline = time.monotonic() + PEER_EXIT_GRACE_S
     for role, proc in processes.items():
         while proc.poll() is None and time.monotonic() < deadline:
@@ -231,8 +242,12 @@ def supervise(processes, main_role, timeout, peaks):
             time.sleep(0.02)
         if proc.poll() is None:
             stop(processes)
-            return role
-    return None
+            return culprit or role
+    if culprit is None:
+        # The main process's own exit code is explained by the run status in the bag.
+        culprit = next((role for role, proc in processes.items()
+                        if proc.returncode and role != main_role), None)
+    return culprit
 
 
 def read_outcome(bag):
@@ -255,8 +270,10 @@ def last_error_line(log):
     return lines[-1].strip() if lines else ''
 
 
-def run(config):
-    """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run)."""
+def run(config, interrupt=None, on_start=None):
+    """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run).
+    Setting the threading.Event `interrupt` stops the run as Ctrl-C does; `on_start` is
+    called with {role: pid} once the processes are started (to watch them, or fault tests)."""
     grid = config.validated()
     prepare_bag_path(config.bag, config.overwrite)
     timeout = config.timeout or 120.0 + 0.02 * grid.n_steps
@@ -275,9 +292,12 @@ def run(config):
                     processes[role] = subprocess.Popen(
                         argv, env=env, stdout=log, stderr=subprocess.STDOUT,
                         stdin=subprocess.DEVNULL, start_new_session=True)
+            if on_start:
+                on_start({role: proc.pid for role, proc in processes.items()})
             try:
+                step_timeout = float(config.params.get('plant', {}).get('step_timeout', 5.0))
                 culprit = supervise(processes, 'composed' if config.composed else 'plant',
-                                    timeout, peaks)
+                                    timeout, peaks, step_timeout + ACK_TIMEOUT_S + 5.0, interrupt)
             except KeyboardInterrupt:
                 interrupted = True
                 stop(processes)
@@ -301,10 +321,17 @@ def outcome(config, processes, logs, culprit, interrupted, wall):
     elif culprit == 'timeout':
         reason = f'the run did not end within its {config.timeout or "default"} s limit'
     elif culprit is not None:
-        if returncodes.get(culprit) == 2:
+        code = returncodes.get(culprit)
+        if code == 2:
             state = 'refused'  # a node rejected its configuration
-        reason = f'{culprit} exited with code {returncodes[culprit]}: ' \
+        reason = f'{culprit} exited with code {code}: ' \
                  f'{last_error_line(logs.get(culprit, "") or logs.get("composed", ""))}'
+        if status and status.get('state') != 'finished':
+            reason = f"{status['state']}: {status.get('reason', '')} ({culprit} exited with " \
+                     f'code {code})'
+        if culprit == 'recorder' and status is None:
+            reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
+                      'messages are readable from its MCAP, up to the last complete chunk'
     elif status is None:
         reason = 'the bag has no run status: ' + last_error_line(
             logs.get('recorder', logs.get('composed', '')))

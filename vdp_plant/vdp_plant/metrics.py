@@ -7,6 +7,8 @@ those zeros, so the robust metrics below stand beside it.
 
 import numpy as np
 
+from .validation import ParameterError, finite_number
+
 # Samples with |x_d| below this fraction of L are left out of the relative error: on a
 # grid through t = 0 that is t = 0 alone (x_d = L sin 0 = 0 exactly).
 ZERO_FRACTION = 1e-12
@@ -60,10 +62,32 @@ def converged(rms):
     return bool(np.isfinite(rms) and rms < CONVERGED_RMS)
 
 
+def _checked(name, values, length):
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or len(values) != length:
+        raise ParameterError(f'{name}: must be {length} samples, got shape {values.shape}')
+    if not np.isfinite(values).all():
+        raise ParameterError(f'{name}: must hold finite numbers only')
+    return values
+
+
 def run_metrics(t, x, v, xd, force, lam):
-    """Every metric of one trajectory, by name."""
-    rms = rms_error(t, x, xd, lam)
-    return {'relerr': relative_error(x, xd, lam), 'rms_last20': rms,
-            'radius_err_last20': radius_error(t, x, v, lam),
-            'converge_time_1pct': convergence_time(t, x, xd, lam),
-            'effort': control_effort(t, force), 'converged': converged(rms)}
+    """Every metric of one trajectory, by name; ParameterError for inputs that are not
+    one finite trajectory of at least two increasing samples."""
+    lam = finite_number('lam', lam, positive=True)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or len(t) < 2 or not np.isfinite(t).all() or not (np.diff(t) > 0).all():
+        raise ParameterError('t: must be at least two finite, increasing times')
+    x, v, xd, force = (_checked(name, values, len(t)) for name, values in
+                       (('x', x), ('v', v), ('xd', xd), ('force', force)))
+    with np.errstate(over='ignore', invalid='ignore'):
+        rms = rms_error(t, x, xd, lam)
+        metrics = {'relerr': relative_error(x, xd, lam), 'rms_last20': rms,
+                   'radius_err_last20': radius_error(t, x, v, lam),
+                   'converge_time_1pct': convergence_time(t, x, xd, lam),
+                   'effort': control_effort(t, force), 'converged': converged(rms)}
+    for name in ('rms_last20', 'radius_err_last20', 'effort'):
+        if not np.isfinite(metrics[name]):
+            raise ParameterError(f'{name}: overflows for samples this large '
+                                 f'(|x| up to {np.max(np.abs(x)):.3g})')
+    return metrics

@@ -146,7 +146,8 @@ class LoopNode(Node):
         """Follow the plant: `on_status(payload)` gets its final run status, and a plant that
         falls silent for `plant_timeout` after its first state ends this node with an error."""
         timeout = float(self.parameter(
-            'plant_timeout', 10.0, 'wall seconds without a state from the plant before giving up'))
+            'plant_timeout', 6.0, 'wall seconds without a state from the plant before giving up '
+            "(longer than the plant's step_timeout)"))
         self._plant_timeout = timeout
         self._last_plant_activity = None
         self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)
@@ -181,8 +182,11 @@ class LoopNode(Node):
             return
         # Let every reader get what was published: a participant that goes away drops the
         # samples its reliable writers still hold (the recorder would lose the last steps).
+        # A dead reader never acknowledges: ACK_TIMEOUT_S bounds the whole wait.
+        deadline = time.monotonic() + ACK_TIMEOUT_S
         for publisher in self.publishers:
-            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=ACK_TIMEOUT_S))
+            left = max(0.0, deadline - time.monotonic())
+            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=left))
         self.exit_code = exit_code
         if message:
             (self.get_logger().error if exit_code else self.get_logger().info)(message)

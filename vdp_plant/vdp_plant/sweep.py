@@ -6,6 +6,7 @@ and mu in {1, 3, 5, 7, 9, 10} at L = 5: ten distinct cases, for each controller.
 
 import csv
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,6 +136,16 @@ def write_index(out, rows):
     path.with_suffix('.tmp').replace(path)  # never a half-written index
 
 
+def index_row(row, future):
+    """The index row of a run from its finished future."""
+    try:
+        result = future.result()
+    except Exception as error:  # noqa: BLE001 - one broken run must not end the sweep
+        return {**row, 'status': 'failed', 'reason': str(error), 'steps': 0, 'wall_s': ''}
+    return {**row, 'status': result.status, 'reason': result.reason, 'steps': result.steps,
+            'wall_s': f'{result.wall_s:.3f}'}
+
+
 def sweep(spec, out, jobs=None, progress=True):
     """Run every run of `spec` under `out`, `jobs` at a time; skip those already finished.
     Returns the index rows (also written to out/index.csv)."""
@@ -158,24 +169,31 @@ def sweep(spec, out, jobs=None, progress=True):
                                         dt=spec.dt, overwrite=True)))
     failed = 0
     bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(run, config): row for row, config in todo}
+    interrupt = threading.Event()
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    futures = {pool.submit(run, config, interrupt): row for row, config in todo}
+    try:
         for future in as_completed(futures):
             row = futures[future]
-            try:
-                result = future.result()
-                rows[row['name']] = {**row, 'status': result.status, 'reason': result.reason,
-                                     'steps': result.steps, 'wall_s': f'{result.wall_s:.3f}'}
-            except Exception as error:  # noqa: BLE001 - one broken run must not end the sweep
-                rows[row['name']] = {**row, 'status': 'failed', 'reason': str(error),
-                                     'steps': 0, 'wall_s': ''}
+            rows[row['name']] = index_row(row, future)
             if rows[row['name']]['status'] != 'finished':
                 failed += 1
                 bar.write(f"failed: {row['name']}: {rows[row['name']]['reason']}")
             bar.update()
             bar.set_postfix(failed=failed)
             write_index(out, [rows[name] for name, _, _ in spec.runs() if name in rows])
-    bar.close()
+    except KeyboardInterrupt:
+        # Stop the runs under way (their bags are closed, marked incomplete), start no other.
+        interrupt.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for future, row in futures.items():
+            if future.done() and not future.cancelled() and row['name'] not in rows:
+                rows[row['name']] = index_row(row, future)
+        write_index(out, [rows[name] for name, _, _ in spec.runs() if name in rows])
+        raise
+    finally:
+        pool.shutdown(wait=True)
+        bar.close()
     ordered = [rows[name] for name, _, _ in spec.runs()]
     write_index(out, ordered)
     return ordered
