@@ -20,6 +20,7 @@ from .validation import ParameterError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
+ROS_DISTRO = 'jazzy'
 _NO_TIME = QosTime(0, 0)
 _INFINITE = QosTime(2147483647, 4294967295)
 
@@ -83,6 +84,14 @@ class BagWriter:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
+            # rosbags names itself as the distribution; say what the bag is for, as
+            # rosbag2 of ROS 2 Jazzy writes it.
+            meta_path = self.path / 'metadata.yaml'
+            with open(meta_path) as stream:
+                document = yaml.safe_load(stream)
+            document['rosbag2_bagfile_information']['ros_distro'] = ROS_DISTRO
+            with open(meta_path, 'w') as stream:
+                yaml.safe_dump(document, stream, sort_keys=False)
 
 
 def bag_metadata(path):

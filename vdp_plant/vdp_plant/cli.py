@@ -73,6 +73,9 @@ def add_run_arguments(parser):
     parser.add_argument('--param', type=node_param, action='append', default=[],
                         metavar='NODE.NAME=VALUE',
                         help='any node parameter, e.g. plant.step_timeout=2.0 (repeatable)')
+    parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='ROS parameter file for every node, applied after the options '
+                        '(e.g. share/vdp_plant/config/paper_mu3_lam5.yaml; repeatable)')
     parser.add_argument('--composed', action='store_true',
                         help='all nodes in one process on one executor')
     parser.add_argument('--overwrite', action='store_true',
@@ -87,7 +90,8 @@ def config_from(args):
     return RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
                      t_end=args.t_end, dt=args.dt, x0=tuple(args.x0),
                      integrator=args.integrator, gains=args.gains, params=params,
-                     composed=args.composed, overwrite=args.overwrite)
+                     composed=args.composed, overwrite=args.overwrite,
+                     params_files=tuple(args.params_file))
 
 
 def command_run(args):

@@ -48,6 +48,7 @@ class RunConfig:
     params: dict = field(default_factory=dict)
     composed: bool = False
     overwrite: bool = False
+    params_files: tuple = ()  # ROS parameter files given to every node after ours
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
 
     def validated(self):
@@ -67,6 +68,9 @@ class RunConfig:
             one_of('param', role, ROLES)
         if not self.bag:
             raise ParameterError('bag: must name the bag directory to create')
+        for path in self.params_files:
+            if not Path(path).is_file():
+                raise ParameterError(f'params_file: no file at {path}')
         return grid
 
     def node_parameters(self):
@@ -75,8 +79,8 @@ class RunConfig:
             'plant': {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
                       'dt': float(self.dt), 't_end': float(self.t_end),
                       'integrator': self.integrator},
-            'controller': {'mu': float(self.mu), 'lam': float(self.lam)},
-            'recorder': {'bag': str(Path(self.bag).resolve())},
+            'controller': {'mu': float(self.mu), 'lam': float(self.lam), 'use_sim_time': True},
+            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True},
         }
         extra_topics = CONTROLLERS[self.controller].extra_topics
         if extra_topics:
@@ -169,6 +173,8 @@ def commands(config, params_file):
     """{role: argv} of the processes of the run."""
     spec = CONTROLLERS[config.controller]
     ros_args = ['--ros-args', '--params-file', params_file]
+    for extra in config.params_files:
+        ros_args += ['--params-file', str(Path(extra).resolve())]
     if config.composed:
         return {'composed': [executable(*COMPOSED), '--controller', config.controller,
                              *ros_args]}

@@ -71,7 +71,7 @@ class PlantNode(LoopNode):
         self.announce(steps=self.grid.n_steps + 1)
         self.started = time.monotonic()
         self.last_progress = self.started
-        self.watchdog = self.create_timer(resend_period, self.on_watchdog)
+        self.watchdog = self.wall_timer(resend_period, self.on_watchdog)
         self.publish_step()
 
     def publish_step(self):

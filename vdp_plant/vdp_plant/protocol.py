@@ -17,6 +17,7 @@ import sys
 import time
 
 import rclpy
+import rclpy.clock
 import rclpy.duration
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
@@ -113,6 +114,7 @@ class LoopNode(Node):
         self.done = Future()
         self.exit_code = 0
         self._declared = []
+        self._steady_clock = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self._run_info_pub = self.create_publisher(String, RUN_INFO, LATCHED_QOS)
 
     def parameter(self, name, default, description, **constraints):
@@ -142,6 +144,11 @@ class LoopNode(Node):
         self._run_info_pub.publish(json_message(info))
         self.get_logger().info(f'configuration: {json.dumps(info["parameters"], sort_keys=True)}')
 
+    def wall_timer(self, period_s, callback):
+        """A timer on the steady wall clock: timeouts must run on even when /clock stops
+        (a node with use_sim_time would otherwise freeze its timers with the simulation)."""
+        return self.create_timer(period_s, callback, clock=self._steady_clock)
+
     def watch_plant(self, on_status):
         """Follow the plant: `on_status(payload)` gets its final run status, and a plant that
         falls silent for `plant_timeout` after its first state ends this node with an error."""
@@ -151,7 +158,7 @@ class LoopNode(Node):
         self._plant_timeout = timeout
         self._last_plant_activity = None
         self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)
-        self.create_timer(min(0.5, timeout / 4), self._check_plant_alive)
+        self.wall_timer(min(0.5, timeout / 4), self._check_plant_alive)
 
     def plant_active(self):
         self._last_plant_activity = time.monotonic()
@@ -173,6 +180,7 @@ class LoopNode(Node):
         """Publish this node's wall-clock timings once, for the recorder's metadata."""
         publisher = self.create_publisher(String, RUN_STATS, LATCHED_QOS)
         publisher.publish(json_message({'role': self.role, 'node': self.get_fully_qualified_name(),
+                                        'clock_ns': self.get_clock().now().nanoseconds,
                                         **stats}))
         publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
 

@@ -111,7 +111,7 @@ class RecorderNode(LoopNode):
             return
         self.final_status = status
         self.deadline = time.monotonic() + self.close_timeout
-        self.create_timer(0.01, self.try_close)
+        self.wall_timer(0.01, self.try_close)
 
     def missing(self):
         """The step topics that do not yet hold what the final status promises."""
