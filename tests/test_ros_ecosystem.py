@@ -136,3 +136,31 @@ def test_every_message_decodes_with_the_mcap_ros2_reader(recorded):
             assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
     assert counts['/vdp/state'] == counts['/vdp/reference'] == counts['/clock'] == 501
+
+
+def test_replay_fed_to_a_recorder_gives_the_same_bag(recorded, tmp_path, monkeypatch):
+    import os
+    import subprocess
+    import time as clock
+
+    from conftest import step_payloads
+    from vdp_plant.replay import replay
+    domain = str(180 + os.getpid() % 40)
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain)
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    exe = Path(get_package_prefix('vdp_plant'), 'lib', 'vdp_plant', 'recorder')
+    again = tmp_path / 'again'
+    recorder = subprocess.Popen([str(exe), '--ros-args', '-p', f'bag:={again}',
+                                 '-p', 'use_sim_time:=true'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    started = clock.monotonic()
+    count = replay(recorded['fb'], rate=5.0, wait_for=1, log=lambda line: None)
+    replay_s = clock.monotonic() - started
+    output, _ = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, output
+    assert count == sum(read_run(recorded['fb']).counts.values())
+    assert 1.0 <= replay_s < 8.0  # 5 s of simulated time at 5x, plus discovery
+    assert step_payloads(again) == step_payloads(recorded['fb'])
+    replayed, original = read_run(again).run_info, read_run(recorded['fb']).run_info
+    assert replayed['plant'] == original['plant']
+    assert replayed['controller'] == original['controller']

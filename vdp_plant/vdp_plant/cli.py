@@ -176,6 +176,14 @@ def command_analyze(args):
     return 0
 
 
+def command_replay(args):
+    from .replay import replay
+    topics = args.topics.split(',') if args.topics else None
+    count = replay(args.bag, args.rate, topics, args.wait_for)
+    print(f'replay: {count} messages from {args.bag}')
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
     commands = parser.add_subparsers(dest='command', required=True)
@@ -217,6 +225,15 @@ def build_parser():
     analyze.add_argument('runs', help='folder of bags (a sweep\'s --out)')
     analyze.add_argument('--out', help='report folder (default report/<name of runs>)')
     analyze.set_defaults(handler=command_analyze)
+
+    replay = commands.add_parser('replay', help='republish a recorded run with /clock')
+    replay.add_argument('bag', help='the rosbag2 directory to play')
+    replay.add_argument('--rate', type=number('rate', nonnegative=True), default=1.0,
+                        help='times real time (default 1; 0 = as fast as possible)')
+    replay.add_argument('--topics', help='comma-separated topics (default all)')
+    replay.add_argument('--wait-for', type=int, default=0, metavar='N',
+                        help='wait until every topic has N subscribers before playing')
+    replay.set_defaults(handler=command_replay)
     return parser
 
 
