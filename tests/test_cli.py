@@ -1,15 +1,14 @@
 """The command line and the installed executables, as a user meets them."""
 
 import os
-import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix
 
+from conftest import interrupt_when
 from vdp_plant.bag import read_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,13 +100,7 @@ def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
     proc = subprocess.Popen([VDP, 'run', '--t-end', '200', '--bag', str(bag)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=plain_env(), start_new_session=True)
-    deadline = time.monotonic() + 60
-    while not list(bag.glob('*.mcap')) or time.monotonic() < deadline - 55:
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.1)
-    time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)
-    out, err = proc.communicate(timeout=30)
+    out, err = interrupt_when(proc, lambda: list(bag.glob('*.mcap')), settle_s=3.0)
     assert proc.returncode == 130, out + err
     assert out.startswith('interrupted: ')
     record = read_run(bag)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import step_payloads
+from conftest import interrupt_when, step_payloads
 from vdp_plant.bag import custom_data, read_run
 from vdp_plant.launcher import RunConfig, run
 from vdp_plant.report import write_report
@@ -141,13 +141,9 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
                              '--mu', '1', '--lam', '5,3', '--t-end', '100', '--jobs', '2',
                              '--quiet', '--out', str(out)], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not any((out / name).exists() for name in ('fb_mu1_lam5', 'c_mu1_lam5')):
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.1)
-    time.sleep(2.0)
-    os.killpg(proc.pid, signal.SIGINT)
-    out_text, err_text = proc.communicate(timeout=60)
+    out_text, err_text = interrupt_when(
+        proc, lambda: any((out / name).exists() for name in ('fb_mu1_lam5', 'c_mu1_lam5')),
+        settle_s=2.0)
     assert proc.returncode == 130, out_text + err_text
     assert read_run(out / 'ff_mu1_lam5').counts['/vdp/state'] == 101  # kept as it was
     for name in ('fb_mu1_lam5', 'c_mu1_lam5'):

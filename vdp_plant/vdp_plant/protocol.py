@@ -174,7 +174,10 @@ class LoopNode(Node):
         last = self._last_plant_activity
         if last is not None and not self.done.done() and \
                 time.monotonic() - last > self._plant_timeout:
-            self.finish(1, f'the plant fell silent: no state for {self._plant_timeout:g} s')
+            # Whatever live readers could acknowledge, they have by now: the dead plant
+            # would only hold the exit up.
+            self.finish(1, f'the plant fell silent: no state for {self._plant_timeout:g} s',
+                        ack_timeout=0.5)
 
     def publish_stats(self, **stats):
         """Publish this node's wall-clock timings once, for the recorder's metadata."""
@@ -184,14 +187,14 @@ class LoopNode(Node):
                                         **stats}))
         publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
 
-    def finish(self, exit_code=0, message=None):
+    def finish(self, exit_code=0, message=None, ack_timeout=ACK_TIMEOUT_S):
         """End the node's spin with `exit_code`; a non-zero code logs `message` as an error."""
         if self.done.done():
             return
         # Let every reader get what was published: a participant that goes away drops the
         # samples its reliable writers still hold (the recorder would lose the last steps).
-        # A dead reader never acknowledges: ACK_TIMEOUT_S bounds the whole wait.
-        deadline = time.monotonic() + ACK_TIMEOUT_S
+        # A dead reader never acknowledges: `ack_timeout` bounds the whole wait.
+        deadline = time.monotonic() + ack_timeout
         for publisher in self.publishers:
             left = max(0.0, deadline - time.monotonic())
             publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=left))
