@@ -155,3 +155,14 @@ def test_pidoc_node_over_dds_with_a_shipped_checkpoint(tmp_path):
     assert np.allclose(record.xp, x.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
     assert np.allclose(record.ap, a.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
     assert record.run_info['controller']['checkpoint'].endswith('pidoc_mu1_lam5.pt')
+
+
+def test_training_continues_from_a_checkpoint(tmp_path):
+    first = train(TrainConfig(**SMALL, max_iter=10))
+    save(tmp_path / 'a.pt', first.net, first.metadata)
+    more = train(TrainConfig(**SMALL, max_iter=10), init=load(tmp_path / 'a.pt'))
+    assert sum(more.metadata['final_loss'].values()) <= sum(first.metadata['final_loss'].values())
+    assert more.metadata['iterations'] == first.metadata['iterations'] + 10 or \
+        more.metadata['stop'] != 'iteration cap'
+    assert more.metadata['continued_from'] == 1
+    assert more.metadata['wall_s'] > first.metadata['wall_s']

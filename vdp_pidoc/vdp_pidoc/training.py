@@ -82,12 +82,16 @@ def training_tensors(config):
     return as_column(t), as_column(x_train)
 
 
-def train(config, progress=None):
+def train(config, progress=None, init=None):
     """Train a network for `config`; `progress(iteration, terms, elapsed)` is called after
-    every loss evaluation.  Ctrl-C ends training early and keeps the best network so far."""
+    every loss evaluation.  Ctrl-C ends training early and keeps the best network so far.
+    `init` = (network, metadata) of a checkpoint continues its training: iterations and
+    times then count from the start of the first training."""
     torch.manual_seed(config.seed)
     t, x_train = training_tensors(config)
     net = PidocNet(config.depth, config.width, (0.0, config.t_end))
+    if init is not None:
+        net.load_state_dict(init[0].state_dict())
     weights = config.weights
     started, cpu_started = time.perf_counter(), time.process_time()
     best = {'loss': math.inf, 'state': None, 'terms': None}
@@ -133,6 +137,7 @@ def train(config, progress=None):
         interrupted = True
     net.load_state_dict(best['state'])
     n_iter = iterations()
+    earlier = init[1] if init is not None else {}
     stop = ('interrupted' if interrupted else 'iteration cap' if n_iter >= config.max_iter
             else 'evaluation cap' if evaluations[0] >= int(config.max_iter * 1.25)
             else 'converged (ftol/gtol)')
@@ -145,12 +150,13 @@ def train(config, progress=None):
         'optimizer': {k: v for k, v in asdict(config).items()
                       if k in ('max_iter', 'ftol', 'gtol', 'history', 'adam_steps', 'adam_lr')},
         'seed': config.seed,
-        'iterations': n_iter,
-        'evaluations': evaluations[0],
+        'iterations': n_iter + earlier.get('iterations', 0),
+        'evaluations': evaluations[0] + earlier.get('evaluations', 0),
         'stop': stop,
         'final_loss': best['terms'],
-        'wall_s': time.perf_counter() - started,
-        'cpu_s': time.process_time() - cpu_started,
+        'wall_s': time.perf_counter() - started + earlier.get('wall_s', 0.0),
+        'cpu_s': time.process_time() - cpu_started + earlier.get('cpu_s', 0.0),
+        'continued_from': earlier.get('continued_from', 0) + (1 if init else 0),
         'torch': torch.__version__,
         'threads': torch.get_num_threads(),
     }

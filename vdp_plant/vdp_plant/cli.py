@@ -112,13 +112,21 @@ def command_train_pidoc(args):
                          max_iter=args.max_iter, seed=args.seed, reduction=args.reduction,
                          ic_target=args.ic_target, adam_steps=args.adam_steps)
     out = args.out or f'runs/pidoc/{checkpoint_name(args.mu, args.lam)}'
+    init = None
+    if args.init:
+        from vdp_pidoc.checkpoint import CheckpointError, load
+        init = load(args.init, architecture=[1] + [config.width] * config.depth + [1])
+        case = init[1]['case']
+        if (case['mu'], case['lam'], case['t_end'], case['dt']) != \
+                (config.mu, config.lam, config.t_end, config.dt):
+            raise CheckpointError(f'checkpoint: {args.init} was trained for another case: {case}')
     bar = tqdm(total=args.max_iter, unit='it', desc=f'PIDOC mu={args.mu:g} L={args.lam:g}',
                disable=args.quiet)
 
     def progress(iteration, terms, elapsed):
         bar.update(iteration - bar.n)
         bar.set_postfix({k: f'{v:.3e}' for k, v in terms.items()}, refresh=False)
-    result = train(config, progress)
+    result = train(config, progress, init)
     bar.close()
     save(out, result.net, result.metadata)
     meta = result.metadata
@@ -206,6 +214,8 @@ def build_parser():
                        help="x(0) = x_d(0) (paper) or x(0) = 1 (reference code)")
     train.add_argument('--adam-steps', type=int, default=0, help='Adam warm-start steps')
     train.add_argument('--threads', type=int, default=0, help='torch threads (default all)')
+    train.add_argument('--init', metavar='CHECKPOINT',
+                       help='continue the training of this checkpoint (same case)')
     train.add_argument('--quiet', action='store_true', help='no progress bar')
     train.set_defaults(handler=command_train_pidoc)
 
