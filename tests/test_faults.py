@@ -151,3 +151,13 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
             assert custom_data(out / name)['vdp.recorder']['complete'] is False
     left = subprocess.run(['pgrep', '-f', 'vdp-run-'], capture_output=True, text=True).stdout
     assert left == ''
+
+
+def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
+    config = RunConfig(bag=bag_path(), controller='ff', t_end=50.0, timeout=3.0,
+                       params={'controller': {'step_delay': 0.01}})
+    started = time.monotonic()
+    result = run(config)
+    assert time.monotonic() - started < 15
+    assert result.status == 'failed' and result.reason == 'the run did not end within its 3 s limit'
+    assert read_run(config.bag).counts['/vdp/state'] > 0  # what was recorded is kept

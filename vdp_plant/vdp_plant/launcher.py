@@ -311,21 +311,21 @@ def run(config, interrupt=None, on_start=None):
         for role in processes:
             logs[role] = Path(workdir, f'{role}.log').read_text(errors='replace')
     finally:
-        stop(processes) if processes else None
+        stop(processes)  # a no-op for processes that have ended
         shutil.rmtree(workdir, ignore_errors=True)
-    result = outcome(config, processes, logs, culprit, interrupted, wall)
+    result = outcome(config, processes, logs, culprit, interrupted, wall, timeout)
     result.peak_rss_mb = peaks
     return result
 
 
-def outcome(config, processes, logs, culprit, interrupted, wall):
+def outcome(config, processes, logs, culprit, interrupted, wall, timeout):
     returncodes = {role: proc.returncode for role, proc in processes.items()}
     status, recorder, steps = read_outcome(config.bag)
     state, reason = 'failed', ''
     if interrupted:
         state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
     elif culprit == 'timeout':
-        reason = f'the run did not end within its {config.timeout or "default"} s limit'
+        reason = f'the run did not end within its {timeout:g} s limit'
     elif culprit is not None:
         code = returncodes.get(culprit)
         if code == 2:
