@@ -31,9 +31,10 @@ COMMAND_TYPE = STEP_TOPIC_TYPES['/vdp/command']
 WARMUP = 20
 
 
-def ping_pong_nodes(n_round_trips):
-    """A ping node (JointState out, WrenchStamped in) and a pong node answering it."""
-    ping, pong = rclpy.create_node('bench_ping'), pong_node()
+def ping_node(n_round_trips):
+    """A ping node (JointState out, WrenchStamped in) that times `n_round_trips` exchanges
+    after a warm-up; returns (node, publisher, message, counter, future of the seconds)."""
+    ping = rclpy.create_node('bench_ping')
     state_pub = ping.create_publisher(STATE_TYPE, '/bench/state', STEP_QOS)
     state = STATE_TYPE(name=['x'], position=[0.0], velocity=[0.0])
     done = rclpy.task.Future()
@@ -49,7 +50,7 @@ def ping_pong_nodes(n_round_trips):
         state.position = [float(counter['n'])]
         state_pub.publish(state)
     ping.create_subscription(COMMAND_TYPE, '/bench/command', on_command, STEP_QOS)
-    return ping, pong, state_pub, state, done
+    return ping, state_pub, state, counter, done
 
 
 def ping_pong(n_round_trips, mode):
@@ -57,28 +58,29 @@ def ping_pong(n_round_trips, mode):
     with domain_lease() as domain:
         os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
         rclpy.init()
+        child = None
         try:
-            ping, pong, state_pub, state, done = ping_pong_nodes(n_round_trips)
-            nodes = [ping, pong]
-            child = None
-            if mode == 'separate':
-                pong.destroy_node()
-                nodes = [ping]
-                child = subprocess.Popen([sys.executable, __file__, '--pong'])
+            ping, state_pub, state, counter, done = ping_node(n_round_trips)
             executor = EventsExecutor()
-            for node in nodes:
-                executor.add_node(node)
+            executor.add_node(ping)
+            if mode == 'composed':
+                executor.add_node(pong_node())
+            else:
+                child = subprocess.Popen([sys.executable, __file__, '--pong'])
             while state_pub.get_subscription_count() < 1:
                 executor.spin_once(timeout_sec=0.01)
-            # The first ping may be lost to discovery: resend until the exchange runs.
-            while not done.done():
+            # The first ping may be lost to discovery: resend until the first answer only,
+            # so that exactly one exchange is ever in flight.
+            while counter['n'] == 0:
                 state_pub.publish(state)
-                executor.spin_until_future_complete(done, timeout_sec=0.5)
+                executor.spin_until_future_complete(done, timeout_sec=0.2)
+            while not done.done():
+                executor.spin_until_future_complete(done, timeout_sec=1.0)
             seconds = done.result()
+        finally:
             if child:
                 child.terminate()
                 child.wait()
-        finally:
             rclpy.try_shutdown()
     return n_round_trips / seconds
 
