@@ -160,6 +160,8 @@ class RunRecord:
     xp: np.ndarray  # the PIDOC network's trajectory (/vdp/reference); NaN for other controllers
     vp: np.ndarray
     ap: np.ndarray
+    x_measured: np.ndarray  # what the controller saw: x and v plus sensor noise, if any
+    v_measured: np.ndarray
     run_info: dict
     status: dict
     counts: dict
@@ -173,7 +175,9 @@ def read_run(path):
     """The run recorded in the bag at `path`.  Commands and desired values are matched to
     states by stamp; a step without one holds NaN."""
     topics, _ = read_messages(path)
-    states = topics.get('/vdp/state', TopicMessages()).messages
+    measured = topics.get('/vdp/state', TopicMessages()).messages
+    # With sensor noise the plant's true state has a topic of its own.
+    states = topics.get('/vdp/true_state', TopicMessages()).messages or measured
     stamps = [_stamp_ns(m) for m in states]
     index = {ns: i for i, ns in enumerate(stamps)}
 
@@ -202,6 +206,8 @@ def read_run(path):
         xp=aligned('/vdp/reference', point('positions')),
         vp=aligned('/vdp/reference', point('velocities')),
         ap=aligned('/vdp/reference', point('accelerations')),
+        x_measured=np.array([m.position[0] for m in measured]),
+        v_measured=np.array([m.velocity[0] for m in measured]),
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts={topic: len(entry.messages) for topic, entry in topics.items()})

@@ -52,6 +52,22 @@ def node_param(text):
         raise argparse.ArgumentTypeError(f'value of {key} is not valid YAML: {value!r}') from None
 
 
+def disturbance(text):
+    """'step:0.5:20' -> ('step', 0.5, 20.0, 1.0)."""
+    from .perturbations import DISTURBANCES
+    parts = text.split(':')
+    if parts[0] not in DISTURBANCES or not 1 <= len(parts) <= 4:
+        raise argparse.ArgumentTypeError(
+            f"must be KIND:AMPLITUDE[:START[:FREQUENCY]] with KIND one of "
+            f"{', '.join(DISTURBANCES)}, got {text!r}")
+    try:
+        numbers = [finite_number('disturbance', p) for p in parts[1:]]
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+    amplitude, start, frequency = (numbers + [0.0, 0.0, 1.0][len(numbers):])[:3]
+    return parts[0], amplitude, start, frequency
+
+
 def add_run_arguments(parser):
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
                         help='ff (feed-forward), fb (feedback), c (combined), pidoc; default ff')
@@ -70,6 +86,14 @@ def add_run_arguments(parser):
     from vdp_controllers.laws import GAIN_SETS  # the controllers own their gain sets
     parser.add_argument('--gains', choices=GAIN_SETS,
                         default='cooper2017', help='FB/C gains (default cooper2017)')
+    parser.add_argument('--model-mu', type=number('model_mu', nonnegative=True),
+                        help="the controller's model of mu (default: the plant's --mu)")
+    parser.add_argument('--noise-std', type=number('noise_std', nonnegative=True), default=0.0,
+                        help="Gaussian sensor noise on x and x' (default 0)")
+    parser.add_argument('--noise-seed', type=int, default=0, help='seed of the noise')
+    parser.add_argument('--disturbance', type=disturbance, default=('none', 0.0, 0.0, 1.0),
+                        metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
+                        help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
     parser.add_argument('--param', type=node_param, action='append', default=[],
                         metavar='NODE.NAME=VALUE',
                         help='any node parameter, e.g. plant.step_timeout=2.0 (repeatable)')
@@ -90,6 +114,8 @@ def config_from(args):
     return RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
                      t_end=args.t_end, dt=args.dt, x0=tuple(args.x0),
                      integrator=args.integrator, gains=args.gains, params=params,
+                     model_mu=args.model_mu, noise_std=args.noise_std,
+                     noise_seed=args.noise_seed, disturbance=args.disturbance,
                      composed=args.composed, overwrite=args.overwrite,
                      params_files=tuple(args.params_file))
 

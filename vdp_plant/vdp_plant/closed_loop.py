@@ -17,19 +17,23 @@ class Trajectory:
     force: list
 
 
-def simulate(force_law, grid, mu, x0=1.0, v0=0.0, integrator='rk4', rtol=1e-6, atol=1e-10):
-    """States and forces at every step of `grid` under `force_law(t, x, v)`."""
+def simulate(force_law, grid, mu, x0=1.0, v0=0.0, integrator='rk4', rtol=1e-6, atol=1e-10,
+             noise=None, disturbance=None):
+    """True states and commanded forces at every step of `grid` under `force_law(t, x, v)`,
+    which sees the state through `noise` (a SensorNoise); `disturbance` adds to the force."""
     step = make_integrator(integrator, mu, rtol, atol).step
+    measure = noise.measure if noise else lambda x, v: (x, v)
     dt = grid.dt
     traj = Trajectory([], [], [], [])
     x, v = x0, v0
     for k in range(grid.n_steps + 1):
         t = grid.t(k)
-        force = force_law(t, x, v)
+        force = force_law(t, *measure(x, v))
         traj.t.append(t)
         traj.x.append(x)
         traj.v.append(v)
         traj.force.append(force)
         if k < grid.n_steps:
-            x, v = step(x, v, force, dt)
+            applied = force + disturbance.force(t, dt) if disturbance else force
+            x, v = step(x, v, applied, dt)
     return traj

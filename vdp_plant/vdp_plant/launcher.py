@@ -22,7 +22,8 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 from .bag import bag_metadata, custom_data, salvageable_messages
 from .dynamics import INTEGRATORS
-from .protocol import ACK_TIMEOUT_S, DEFAULT_RECORDED_TOPICS
+from .perturbations import Disturbance, SensorNoise
+from .protocol import ACK_TIMEOUT_S, DEFAULT_RECORDED_TOPICS, TRUE_STATE
 from .registry import COMPOSED, CONTROLLERS, PLANT, RECORDER
 from .timebase import time_grid
 from .validation import ParameterError, finite_number, one_of
@@ -45,6 +46,10 @@ class RunConfig:
     x0: tuple = (1.0, 0.0)
     integrator: str = 'rk4'
     gains: str = 'cooper2017'
+    model_mu: float = None  # the controllers' model of mu; None: the plant's mu
+    noise_std: float = 0.0  # sensor noise on the published state
+    noise_seed: int = 0
+    disturbance: tuple = ('none', 0.0, 0.0, 1.0)  # kind, amplitude, start, frequency
     params: dict = field(default_factory=dict)
     composed: bool = False
     overwrite: bool = False
@@ -64,6 +69,10 @@ class RunConfig:
         for value in self.x0:
             finite_number('x0', value)
         grid = time_grid(self.dt, self.t_end)
+        if self.model_mu is not None:
+            finite_number('model_mu', self.model_mu, nonnegative=True)
+        SensorNoise(self.noise_std, self.noise_seed)
+        Disturbance(*self.disturbance)
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -75,14 +84,22 @@ class RunConfig:
 
     def node_parameters(self):
         """{role: {parameter: value}} handed to the nodes."""
+        kind, amplitude, start, frequency = self.disturbance
         params = {
             'plant': {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
                       'dt': float(self.dt), 't_end': float(self.t_end),
-                      'integrator': self.integrator},
-            'controller': {'mu': float(self.mu), 'lam': float(self.lam), 'use_sim_time': True},
+                      'integrator': self.integrator, 'noise_std': float(self.noise_std),
+                      'noise_seed': int(self.noise_seed), 'disturbance': kind,
+                      'disturbance_amplitude': float(amplitude),
+                      'disturbance_start': float(start),
+                      'disturbance_frequency': float(frequency)},
+            'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
+                           'lam': float(self.lam), 'use_sim_time': True},
             'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True},
         }
-        extra_topics = CONTROLLERS[self.controller].extra_topics
+        extra_topics = list(CONTROLLERS[self.controller].extra_topics)
+        if self.noise_std:
+            extra_topics.append(TRUE_STATE)
         if extra_topics:
             params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
         if CONTROLLERS[self.controller].uses_gains:

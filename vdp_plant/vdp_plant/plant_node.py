@@ -12,7 +12,9 @@ import time
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
+from .perturbations import DISTURBANCES, Disturbance, SensorNoise
 from .protocol import (CLOCK, COMMAND, LATCHED_QOS, RUN_INFO, RUN_STATUS, STATE, STEP_QOS,
+                       TRUE_STATE,
                        STEP_TOPIC_TYPES, LoopNode, json_message, main_for, ns_from_stamp,
                        parse_json_message, stamp_from_ns)
 from .timebase import time_grid
@@ -51,6 +53,16 @@ class PlantNode(LoopNode):
             'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
             positive=True)
 
+        self.noise = SensorNoise(
+            self.parameter('noise_std', 0.0, "std of Gaussian noise on the published x and x' "
+                           '(the true state then goes out on /vdp/true_state)'),
+            self.parameter('noise_seed', 0, 'seed of the sensor noise'))
+        self.disturbance = Disturbance(
+            self.parameter('disturbance', 'none', f"force disturbance: {', '.join(DISTURBANCES)}"),
+            self.parameter('disturbance_amplitude', 0.0, 'size of the disturbance (N, or N s '
+                           'for an impulse)'),
+            self.parameter('disturbance_start', 0.0, 'time the disturbance starts, s'),
+            self.parameter('disturbance_frequency', 1.0, 'angular frequency of a sine, rad/s'))
         self.step = make_integrator(integrator, self.mu, rtol, atol).step
         self.dt = self.grid.dt
         self.k = 0
@@ -61,11 +73,15 @@ class PlantNode(LoopNode):
 
         self.clock_pub = self.create_publisher(STEP_TOPIC_TYPES[CLOCK], CLOCK, STEP_QOS)
         self.state_pub = self.create_publisher(STEP_TOPIC_TYPES[STATE], STATE, STEP_QOS)
+        self.true_state_pub = self.create_publisher(
+            STEP_TOPIC_TYPES[TRUE_STATE], TRUE_STATE, STEP_QOS) if self.noise.std else None
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
         self.create_subscription(STEP_TOPIC_TYPES[COMMAND], COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
         self.clock_msg = STEP_TOPIC_TYPES[CLOCK]()
         self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'])
+        self.true_state_msg = STEP_TOPIC_TYPES[TRUE_STATE](name=['x'])
+        self.measured = (x0, v0)
 
         self.reject_unknown_parameters()
         self.announce(steps=self.grid.n_steps + 1)
@@ -74,13 +90,20 @@ class PlantNode(LoopNode):
         self.watchdog = self.wall_timer(resend_period, self.on_watchdog)
         self.publish_step()
 
-    def publish_step(self):
+    def publish_step(self, resend=False):
         ns = self.grid.stamp_ns(self.k)
+        if not resend:  # a resent state carries the same noise sample
+            self.measured = self.noise.measure(self.x, self.v)
         stamp_from_ns(ns, self.clock_msg.clock)
         self.clock_pub.publish(self.clock_msg)
+        if self.true_state_pub:
+            stamp_from_ns(ns, self.true_state_msg.header.stamp)
+            self.true_state_msg.position = [self.x]
+            self.true_state_msg.velocity = [self.v]
+            self.true_state_pub.publish(self.true_state_msg)
         stamp_from_ns(ns, self.state_msg.header.stamp)
-        self.state_msg.position = [self.x]
-        self.state_msg.velocity = [self.v]
+        self.state_msg.position = [self.measured[0]]
+        self.state_msg.velocity = [self.measured[1]]
         self.state_pub.publish(self.state_msg)
 
     def on_command(self, msg):
@@ -106,7 +129,8 @@ class PlantNode(LoopNode):
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
-        x, v = self.step(self.x, self.v, force, self.dt)
+        applied = force + self.disturbance.force(self.grid.t(self.k), self.dt)
+        x, v = self.step(self.x, self.v, applied, self.dt)
         if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '
@@ -128,7 +152,7 @@ class PlantNode(LoopNode):
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
                              f"{' and '.join(missing)}")
             else:
-                self.publish_step()  # handshake: state 0 again until every peer has it
+                self.publish_step(resend=True)  # handshake: state 0 until every peer has it
         elif now - self.last_progress > self.step_timeout:
             self.end_run('failed', f'no command from the controller for step {self.k} '
                          f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '

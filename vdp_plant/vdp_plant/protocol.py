@@ -42,6 +42,7 @@ STATE = '/vdp/state'
 COMMAND = '/vdp/command'
 DESIRED = '/vdp/desired'
 REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
+TRUE_STATE = '/vdp/true_state'  # the plant's state before sensor noise, when there is noise
 RUN_INFO = '/vdp/run_info'
 RUN_STATUS = '/vdp/run_status'
 # Wall-clock timings of a run: kept out of the recorded messages (they would make two
@@ -55,6 +56,7 @@ STEP_TOPIC_TYPES = {
     COMMAND: WrenchStamped,
     DESIRED: JointTrajectory,
     REFERENCE: JointTrajectory,
+    TRUE_STATE: JointState,
 }
 LATCHED_TOPIC_TYPES = {RUN_INFO: String, RUN_STATUS: String}
 TOPIC_TYPES = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}

@@ -1,0 +1,76 @@
+"""Perturbations (sensor noise, force disturbance, model mismatch): seeded, recorded, and
+equal to the same perturbed loop computed directly."""
+
+import numpy as np
+import pytest
+
+from conftest import raw_messages, step_payloads
+from vdp_controllers.laws import make_control_law, resolve_gains
+from vdp_plant.bag import read_run
+from vdp_plant.closed_loop import simulate
+from vdp_plant.launcher import RunConfig, run
+from vdp_plant.perturbations import Disturbance, SensorNoise
+from vdp_plant.timebase import time_grid
+from vdp_plant.validation import ParameterError
+
+
+def test_disturbance_shapes():
+    dt = 0.01
+    t = np.arange(0, 1001) * dt
+    step = Disturbance('step', 0.5, 2.0)
+    assert [step.force(x, dt) for x in (1.99, 2.0, 9.0)] == [0.0, 0.5, 0.5]
+    impulse = Disturbance('impulse', 3.0, 2.0)
+    assert sum(impulse.force(x, dt) * dt for x in t) == pytest.approx(3.0)
+    sine = Disturbance('sine', 2.0, 1.0, 3.0)
+    assert sine.force(1.5, dt) == pytest.approx(2.0 * np.sin(1.5))
+    assert Disturbance().force(5.0, dt) == 0.0
+    with pytest.raises(ParameterError, match="disturbance: must be one of none, step"):
+        Disturbance('kick')
+
+
+def test_noise_is_seeded():
+    a, b, c = SensorNoise(0.1, 1), SensorNoise(0.1, 1), SensorNoise(0.1, 2)
+    first = [a.measure(0.0, 0.0) for _ in range(3)]
+    assert first == [b.measure(0.0, 0.0) for _ in range(3)]
+    assert first != [c.measure(0.0, 0.0) for _ in range(3)]
+    assert SensorNoise(0.0, 5).measure(1.5, -2.0) == (1.5, -2.0)
+
+
+def perturbed(bag, seed=3):
+    return RunConfig(bag=bag, controller='c', t_end=5.0, noise_std=0.05, noise_seed=seed,
+                     disturbance=('sine', 0.8, 1.0, 2.0), model_mu=1.5)
+
+
+def test_perturbed_run_equals_the_perturbed_loop_computed_directly(bag_path):
+    config = perturbed(bag_path())
+    assert run(config).ok
+    record = read_run(config.bag)
+    law = make_control_law('c', 5.0, 1.5, resolve_gains('cooper2017', 1.5))
+    want = simulate(law, time_grid(0.01, 5.0), 1.0, noise=SensorNoise(0.05, 3),
+                    disturbance=Disturbance('sine', 0.8, 1.0, 2.0))
+    assert np.max(np.abs(record.x - np.array(want.x))) <= 1e-12
+    assert np.max(np.abs(record.force - np.array(want.force))) <= 1e-12
+    assert record.counts['/vdp/true_state'] == 501
+    assert 0.02 < np.std(record.x_measured - record.x) < 0.08
+    info = record.run_info
+    assert info['plant']['parameters']['mu'] == 1.0  # the mismatch: both mu are recorded
+    assert info['controller']['parameters']['mu'] == 1.5
+    assert info['plant']['parameters']['noise_seed'] == 3
+
+
+def test_same_seed_same_bag_other_seed_other_bag(bag_path):
+    configs = [perturbed(bag_path('a')), perturbed(bag_path('b')), perturbed(bag_path('c'), 4)]
+    assert all(run(config).ok for config in configs)
+    a, b, c = (raw_messages(config.bag) for config in configs)
+    assert step_payloads(configs[0].bag) == step_payloads(configs[1].bag)
+    assert a['/vdp/state'] != c['/vdp/state']
+    assert a['/vdp/true_state'][0] == c['/vdp/true_state'][0]  # same start, other noise
+
+
+def test_zero_perturbation_gives_the_unperturbed_bag_exactly(bag_path):
+    plain = RunConfig(bag=bag_path('plain'), controller='fb', t_end=3.0)
+    zero = RunConfig(bag=bag_path('zero'), controller='fb', t_end=3.0, noise_std=0.0,
+                     noise_seed=9, disturbance=('step', 0.0, 1.0, 1.0))
+    assert run(plain).ok and run(zero).ok
+    assert step_payloads(plain.bag) == step_payloads(zero.bag)
+    assert '/vdp/true_state' not in raw_messages(zero.bag)
