@@ -74,3 +74,31 @@ def test_zero_perturbation_gives_the_unperturbed_bag_exactly(bag_path):
     assert run(plain).ok and run(zero).ok
     assert step_payloads(plain.bag) == step_payloads(zero.bag)
     assert '/vdp/true_state' not in raw_messages(zero.bag)
+
+
+def test_perturbation_sweep_and_its_robustness_table(tmp_path):
+    import csv
+
+    from vdp_plant.report import write_report
+    from vdp_plant.sweep import Case, SweepSpec, grid_from_mapping, sweep
+    spec = grid_from_mapping({'mu': 1, 'lam': 5, 'controllers': ['ff', 'c'], 't_end': 3,
+                              'vary': {'noise_std': [0, 0.05], 'gains': ['cooper2017', 'lqr']}},
+                             'grid.yaml')
+    names = [run[0] for run in spec.runs()]
+    assert names == ['ff_mu1_lam5_noise_std0', 'c_mu1_lam5_noise_std0_gainscooper2017',
+                     'c_mu1_lam5_noise_std0_gainslqr', 'ff_mu1_lam5_noise_std0.05',
+                     'c_mu1_lam5_noise_std0.05_gainscooper2017',
+                     'c_mu1_lam5_noise_std0.05_gainslqr']  # FF has no gains: run once
+    rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
+    assert [r['status'] for r in rows] == ['finished'] * 6, rows
+    count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report')
+    assert count == 6 and not problems and 'robustness.png' in files
+    with open(tmp_path / 'report' / 'robustness.csv', newline='') as stream:
+        table = list(csv.DictReader(stream))
+    assert sorted((r['controller'], r['variant']) for r in table) == sorted([
+        ('FF', 'nominal'), ('FF', 'noise_std=0.05'), ('C', 'nominal'), ('C', 'gains=lqr'),
+        ('C', 'noise_std=0.05'), ('C', 'noise_std=0.05 gains=lqr')])
+    with open(tmp_path / 'report' / 'table4_relative_error.csv', newline='') as stream:
+        assert len(list(csv.reader(stream))) == 3  # header, L = 5, mu = 1: nominal runs only
+    with pytest.raises(ParameterError, match="vary: must be one of noise_std"):
+        SweepSpec(cases=[Case(1.0, 5.0)], vary={'friction': [1]}).validated()

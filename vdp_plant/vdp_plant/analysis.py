@@ -30,6 +30,7 @@ class AnalyzedRun:
     network_metrics: dict = None  # PIDOC: of the network's own trajectory (the paper's number)
     timing: dict = field(default_factory=dict)
     arrays: dict = field(default_factory=dict, repr=False)
+    variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
 
 
 def acceleration(x, v, force, mu):
@@ -37,8 +38,28 @@ def acceleration(x, v, force, mu):
     return force + mu * (1.0 - x * x) * v - x
 
 
+def run_variant(plant, controller):
+    """{axis: value} of what a run changes from the paper's setting, from the parameters
+    recorded in its run info; {} for a nominal run."""
+    variant = {}
+    if plant.get('noise_std', 0.0):
+        variant.update(noise_std=plant['noise_std'], noise_seed=plant.get('noise_seed', 0))
+    if plant.get('disturbance', 'none') != 'none' and plant.get('disturbance_amplitude', 0.0):
+        variant['disturbance'] = ':'.join(f'{plant[k]:g}' if k != 'disturbance' else plant[k]
+                                          for k in ('disturbance', 'disturbance_amplitude',
+                                                    'disturbance_start',
+                                                    'disturbance_frequency'))
+    if controller.get('mu', plant['mu']) != plant['mu']:
+        variant['model_mu'] = controller['mu']
+    if controller.get('gains', 'cooper2017') != 'cooper2017':
+        variant['gains'] = controller['gains']
+    if controller.get('mode', 'feedforward') != 'feedforward':
+        variant['mode'] = controller['mode']
+    return variant
+
+
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
-                   status='finished', timing=None):
+                   status='finished', timing=None, variant=None):
     """The metrics of one run from its arrays (what analyze_bag reads from a bag)."""
     arrays = {'t': t, 'x': x, 'v': v, 'a': acceleration(x, v, force, mu), 'force': force,
               'xd': xd}
@@ -47,7 +68,8 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
         arrays.update(xp=xp, vp=vp)
         network = run_metrics(t, xp, vp, xd, force, lam)
     return AnalyzedRun(name, controller, Case(mu, lam), status,
-                       run_metrics(t, x, v, xd, force, lam), network, timing or {}, arrays)
+                       run_metrics(t, x, v, xd, force, lam), network, timing or {}, arrays,
+                       variant or {})
 
 
 def training_time(checkpoint):
@@ -87,7 +109,8 @@ def analyze_bag(path):
             path.name, controller_info['controller'],
             record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
             record.t, record.x, record.v, record.force, record.xd, record.xp, record.vp,
-            status, timing)
+            status, timing, run_variant(record.run_info['plant']['parameters'],
+                                        controller_info['parameters']))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
 

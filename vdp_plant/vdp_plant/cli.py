@@ -53,19 +53,11 @@ def node_param(text):
 
 
 def disturbance(text):
-    """'step:0.5:20' -> ('step', 0.5, 20.0, 1.0)."""
-    from .perturbations import DISTURBANCES
-    parts = text.split(':')
-    if parts[0] not in DISTURBANCES or not 1 <= len(parts) <= 4:
-        raise argparse.ArgumentTypeError(
-            f"must be KIND:AMPLITUDE[:START[:FREQUENCY]] with KIND one of "
-            f"{', '.join(DISTURBANCES)}, got {text!r}")
+    from .perturbations import parse_disturbance
     try:
-        numbers = [finite_number('disturbance', p) for p in parts[1:]]
+        return parse_disturbance(text)
     except ParameterError as error:
         raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
-    amplitude, start, frequency = (numbers + [0.0, 0.0, 1.0][len(numbers):])[:3]
-    return parts[0], amplitude, start, frequency
 
 
 def add_run_arguments(parser):
@@ -172,6 +164,16 @@ def number_list(name):
     return parse
 
 
+def vary_axis(text):
+    """'noise_std=0,0.01' -> ('noise_std', ['0', '0.01'])."""
+    from .sweep import VARY_FIELDS
+    axis, sep, values = text.partition('=')
+    if not sep or axis not in VARY_FIELDS or not values:
+        raise argparse.ArgumentTypeError(
+            f"must be AXIS=V1,V2 with AXIS one of {', '.join(VARY_FIELDS)}, got {text!r}")
+    return axis, values.split(',')
+
+
 def command_sweep(args):
     from .sweep import Case, SweepSpec, load_grid, paper_cases
     if args.grid == 'paper':
@@ -184,6 +186,8 @@ def command_sweep(args):
         spec.controllers = args.controllers.split(',')
     if args.t_end is not None:
         spec.t_end = args.t_end
+    for axis, values in args.vary:
+        spec.vary[axis] = values
     from .sweep import sweep
     rows = sweep(spec.validated(), args.out, args.jobs, progress=not args.quiet)
     failed = [row for row in rows if row['status'] != 'finished']
@@ -252,6 +256,9 @@ def build_parser():
     sweep.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
     sweep.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
     sweep.add_argument('--t-end', type=number('t_end', positive=True))
+    sweep.add_argument('--vary', type=vary_axis, action='append', default=[],
+                       metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
+                       'disturbance, gains or mode (repeatable; every combination runs)')
     sweep.add_argument('--jobs', type=positive_int('jobs'), help='parallel runs (default: cores)')
     sweep.add_argument('--quiet', action='store_true', help='no progress bar')
     sweep.add_argument('--out', required=True, help='folder of the bags and index.csv')

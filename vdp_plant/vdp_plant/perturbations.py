@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validation import finite_number, one_of
+from .validation import ParameterError, finite_number, one_of
 
 DISTURBANCES = ('none', 'step', 'impulse', 'sine')
 _EPS_S = 1e-12
@@ -53,3 +53,14 @@ class SensorNoise:
             return x, v
         nx, nv = self._rng.normal(0.0, self.std, 2)
         return x + float(nx), v + float(nv)
+
+
+def parse_disturbance(text):
+    """'step:0.5:20' -> ('step', 0.5, 20.0, 1.0): KIND:AMPLITUDE[:START[:FREQUENCY]]."""
+    parts = str(text).split(':')
+    if parts[0] not in DISTURBANCES or not 1 <= len(parts) <= 4:
+        raise ParameterError(f"disturbance: must be KIND:AMPLITUDE[:START[:FREQUENCY]] with KIND "
+                             f"one of {', '.join(DISTURBANCES)}, got {text!r}")
+    numbers = [finite_number('disturbance', part) for part in parts[1:]]
+    amplitude, start, frequency = (numbers + [0.0, 0.0, 1.0][len(numbers):])[:3]
+    return parts[0], amplitude, start, frequency

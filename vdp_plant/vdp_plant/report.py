@@ -225,12 +225,66 @@ def series_cases(runs):
             'mu': sorted((c for c in cases if c.lam == 5.0), key=lambda c: c.mu)}
 
 
+def variant_label(variant):
+    return ' '.join(f'{k}={v}' for k, v in variant.items() if k != 'noise_seed') or 'nominal'
+
+
+def robustness_table(runs):
+    """Every run of every case, nominal and varied, with its tracking error."""
+    header = ['case', 'controller', 'variant', 'RMS error / L (last 20 s)',
+              'radius error / L (last 20 s)', 'converged']
+    key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
+                     if r.controller in ORDER else 9, variant_label(r.variant))
+    lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', LABEL.get(r.controller, r.controller),
+              variant_label(r.variant), fmt(r.metrics['rms_last20']),
+              fmt(r.metrics['radius_err_last20']), 'yes' if r.metrics['converged'] else 'no']
+             for r in sorted(runs, key=key)]
+    return header, lines
+
+
+NUMERIC_AXES = {'noise_std': lambda r, v: float(v.get('noise_std', 0.0)),
+                'model_mu': lambda r, v: float(v.get('model_mu', r.case.mu)),
+                'disturbance': lambda r, v: float(v['disturbance'].split(':')[1])
+                if 'disturbance' in v else 0.0}
+
+
+def robustness_figure(path, runs):
+    """Tracking error against the size of each perturbation a sweep varied."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    axes_used = [a for a in NUMERIC_AXES if any(a in r.variant for r in runs)]
+    fig, axes = plt.subplots(1, len(axes_used), squeeze=False, figsize=(4.5 * len(axes_used), 3.6))
+    for ax, axis in zip(axes[0], axes_used):
+        others = [a for a in ('noise_std', 'model_mu', 'disturbance', 'gains', 'mode') if a != axis]
+        lines = {}
+        for r in runs:
+            if any(a in r.variant for a in others):
+                continue  # one axis at a time, the others nominal
+            lines.setdefault((r.controller, r.case), []).append(
+                (NUMERIC_AXES[axis](r, r.variant), r.metrics['rms_last20']))
+        for (controller, case), points in sorted(lines.items(), key=lambda item: str(item[0])):
+            points.sort()
+            ax.plot(*zip(*points), marker='o', label=f'{LABEL.get(controller, controller)} '
+                    f'mu={case.mu:g} L={case.lam:g}')
+        ax.set_xlabel({'noise_std': 'sensor noise std', 'model_mu': "controller's model mu",
+                       'disturbance': 'disturbance amplitude'}[axis])
+        ax.set_ylabel('RMS error / L, last 20 s')
+        ax.set_yscale('log')
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_report(run_dir, out_dir):
     """Analyse every bag under `run_dir`; write tables, figures and report.md to `out_dir`.
     Returns (number of runs analysed, problem lines, files written)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    runs, problems = load_runs(run_dir)
+    every_run, problems = load_runs(run_dir)
+    runs = [r for r in every_run if not r.variant]  # the paper's tables: its own setting
+    varied = len(runs) < len(every_run)
     files = []
     controllers = controllers_in(runs)
     rows = table_rows(runs)
@@ -240,6 +294,8 @@ def write_report(run_dir, out_dir):
         'computation_time': computation_table(rows, controllers),
         'paper_comparison': comparison_table(rows, controllers),
     }
+    if varied:
+        tables['robustness'] = robustness_table(every_run)
     for name, (header, lines) in tables.items():
         write_csv(out / f'{name}.csv', header, lines)
         files.append(f'{name}.csv')
@@ -254,11 +310,14 @@ def write_report(run_dir, out_dir):
         bench = Case(1.0, 5.0) if any(r.case == Case(1.0, 5.0) for r in runs) else runs[0].case
         time_history_figure(out / 'time_history_benchmark.png', runs, bench)
         figures.append('time_history_benchmark.png')
+    if varied and any(a in r.variant for r in every_run for a in NUMERIC_AXES):
+        robustness_figure(out / 'robustness.png', every_run)
+        figures.append('robustness.png')
     files += figures
-    text = report_markdown(run_dir, runs, problems, tables, figures)
+    text = report_markdown(run_dir, every_run, problems, tables, figures)
     (out / 'report.md').write_text(text)
     files.append('report.md')
-    return len(runs), problems, files
+    return len(every_run), problems, files
 
 
 def report_markdown(run_dir, runs, problems, tables, figures):
@@ -289,8 +348,17 @@ def report_markdown(run_dir, runs, problems, tables, figures):
         'The paper\'s verdicts are its text\'s: FF converges except at L = 1 and mu = 10, '
         'PIDOC converges for every L at mu = 1 and fails for mu != 1, FB and C fail. Ours '
         'use the RMS criterion above. For PIDOC, "our relerr" is the network\'s.',
-        '## Figures',
     ]
+    if 'robustness' in tables:
+        parts += [
+            '## Robustness and gains',
+            table('robustness'),
+            'Every run, the paper\'s setting ("nominal") and the variants a sweep added: sensor '
+            'noise, force disturbances, a model mu that differs from the plant\'s, other gains '
+            '(FB and C with \'lqr\' against \'cooper2017\'), PIDOC with feedback. The tables '
+            'above hold the nominal runs only. robustness.png plots the error against each '
+            'perturbation\'s size, one axis at a time.']
+    parts += ['## Figures']
     parts += [f'![{name}]({name})' for name in figures]
     if problems:
         parts += ['## Bags skipped', '\n'.join(f'- {line}' for line in problems)]

@@ -5,6 +5,7 @@ and mu in {1, 3, 5, 7, 9, 10} at L = 5: ten distinct cases, for each controller.
 """
 
 import csv
+import itertools
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -15,15 +16,19 @@ import yaml
 
 from .bag import custom_data
 from .launcher import RunConfig, run
+from .perturbations import parse_disturbance
 from .registry import CONTROLLERS
 from .timebase import time_grid
 from .validation import ParameterError, finite_number, one_of
 
 PAPER_LAMS = (1.0, 3.0, 5.0, 7.0, 9.0)
 PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
-INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 't_end', 'dt', 'status', 'reason', 'steps',
-                'wall_s', 'bag')
-GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt')
+INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
+                'steps', 'wall_s', 'bag')
+GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary')
+# Axes a sweep can vary beside the case, and the controllers each one means something for.
+VARY_FIELDS = {'noise_std': None, 'noise_seed': None, 'model_mu': None, 'disturbance': None,
+               'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',)}
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,7 @@ class SweepSpec:
     controllers: list = field(default_factory=lambda: ['ff', 'fb', 'c', 'pidoc'])
     t_end: float = 50.0
     dt: float = 0.01
+    vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run
 
     def validated(self):
         if not self.cases:
@@ -55,16 +61,52 @@ class SweepSpec:
             finite_number('mu', case.mu, nonnegative=True)
             finite_number('lam', case.lam, positive=True)
         time_grid(self.dt, self.t_end)
+        for axis, values in self.vary.items():
+            one_of('vary', axis, tuple(VARY_FIELDS))
+            if not isinstance(values, list) or not values:
+                raise ParameterError(f'vary: {axis} needs a list of values, got {values!r}')
+        for _, controller, case, variant in self.runs():
+            config_for(controller, case, variant, self, 'check').validated()
         return self
 
     def runs(self):
-        """(name, controller, case) of every run, cases outermost."""
-        return [(run_name(controller, case), controller, case)
-                for case in self.cases for controller in self.controllers]
+        """(name, controller, case, variant) of every run: cases outermost, then variants,
+        then controllers.  A variant is the ((axis, value), ...) that means something for
+        that controller, so each distinct run appears once."""
+        combos = list(itertools.product(*([(axis, value) for value in values]
+                                          for axis, values in self.vary.items())))
+        runs = {}
+        for case in self.cases:
+            for combo in combos:
+                for controller in self.controllers:
+                    variant = tuple((axis, value) for axis, value in combo
+                                    if VARY_FIELDS[axis] is None or controller in VARY_FIELDS[axis])
+                    name = run_name(controller, case, variant)
+                    runs.setdefault(name, (name, controller, case, variant))
+        return list(runs.values())
 
 
-def run_name(controller, case):
-    return f'{controller}_mu{case.mu:g}_lam{case.lam:g}'
+def run_name(controller, case, variant=()):
+    suffix = ''.join(f'_{axis}{value}' for axis, value in variant).replace(':', '_')
+    return f'{controller}_mu{case.mu:g}_lam{case.lam:g}{suffix}'
+
+
+def config_for(controller, case, variant, spec, bag):
+    """The RunConfig of one run of a sweep."""
+    config = RunConfig(bag=str(bag), controller=controller, mu=case.mu, lam=case.lam,
+                       t_end=spec.t_end, dt=spec.dt, overwrite=True)
+    for axis, value in variant:
+        if axis == 'mode':
+            config.params = {'controller': {'mode': str(value)}}
+        elif axis == 'disturbance':
+            config.disturbance = parse_disturbance(value)
+        elif axis == 'gains':
+            config.gains = str(value)
+        elif axis == 'noise_seed':
+            config.noise_seed = int(value)
+        else:
+            setattr(config, axis, finite_number(axis, value, nonnegative=True))
+    return config
 
 
 def _numbers(name, values):
@@ -91,6 +133,11 @@ def grid_from_mapping(mapping, source):
         cases = [Case(mu, lam) for mu in _numbers('mu', mapping.get('mu', 1.0))
                  for lam in _numbers('lam', mapping.get('lam', 5.0))]
     spec = SweepSpec(cases=cases)
+    if 'vary' in mapping:
+        if not isinstance(mapping['vary'], dict):
+            raise ParameterError(f'vary: must map axes to lists of values in {source}')
+        spec.vary = {axis: values if isinstance(values, list) else [values]
+                     for axis, values in mapping['vary'].items()}
     if 'controllers' in mapping:
         spec.controllers = [str(c) for c in mapping['controllers']]
     spec.t_end = finite_number('t_end', mapping.get('t_end', spec.t_end), positive=True)
@@ -156,17 +203,16 @@ def sweep(spec, out, jobs=None, progress=True):
     jobs = jobs or os.cpu_count() or 1
     previous = read_index(out)
     rows, todo = {}, []
-    for name, controller, case in spec.runs():
+    for name, controller, case, variant in spec.runs():
         row = {'name': name, 'controller': controller, 'mu': case.mu, 'lam': case.lam,
+               'variant': ' '.join(f'{axis}={value}' for axis, value in variant),
                't_end': spec.t_end, 'dt': spec.dt, 'bag': str(out / name)}
         if finished_bag(out / name):
             old = previous.get(name, {})
             rows[name] = {**row, 'status': 'finished', 'reason': 'kept from an earlier sweep',
                           'steps': old.get('steps', ''), 'wall_s': old.get('wall_s', '')}
         else:
-            todo.append((row, RunConfig(bag=str(out / name), controller=controller,
-                                        mu=case.mu, lam=case.lam, t_end=spec.t_end,
-                                        dt=spec.dt, overwrite=True)))
+            todo.append((row, config_for(controller, case, variant, spec, out / name)))
     failed = 0
     bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
     interrupt = threading.Event()
@@ -181,7 +227,7 @@ def sweep(spec, out, jobs=None, progress=True):
                 bar.write(f"failed: {row['name']}: {rows[row['name']]['reason']}")
             bar.update()
             bar.set_postfix(failed=failed)
-            write_index(out, [rows[name] for name, _, _ in spec.runs() if name in rows])
+            write_index(out, [rows[run[0]] for run in spec.runs() if run[0] in rows])
     except KeyboardInterrupt:
         # Stop the runs under way (their bags are closed, marked incomplete), start no other.
         interrupt.set()
@@ -189,11 +235,11 @@ def sweep(spec, out, jobs=None, progress=True):
         for future, row in futures.items():
             if future.done() and not future.cancelled() and row['name'] not in rows:
                 rows[row['name']] = index_row(row, future)
-        write_index(out, [rows[name] for name, _, _ in spec.runs() if name in rows])
+        write_index(out, [rows[run[0]] for run in spec.runs() if run[0] in rows])
         raise
     finally:
         pool.shutdown(wait=True)
         bar.close()
-    ordered = [rows[name] for name, _, _ in spec.runs()]
+    ordered = [rows[run[0]] for run in spec.runs()]
     write_index(out, ordered)
     return ordered
