@@ -55,7 +55,7 @@ def test_plant_and_controller_on_two_hosts_give_the_same_bag(two_hosts, tmp_path
     config = RunConfig(bag=str(tmp_path / 'two_hosts'), controller='c', t_end=5.0)
     placement = {'recorder': 'h1', 'plant': 'h1', 'controller': 'h2'}
     workdir = tempfile.mkdtemp(dir=tmp_path)
-    argvs = commands(config, write_params_file(workdir, config, 'combined_controller'))
+    argvs = commands(config, write_params_file(workdir, config))
     processes = {}
     for role, argv in argvs.items():
         host = placement[role]

@@ -58,6 +58,8 @@ class ControllerNode(LoopNode):
 
     def on_state(self, msg):
         self.plant_active()
+        if msg.header.frame_id and msg.header.frame_id != self.get_name():
+            return  # another controller is active for this step
         ns = ns_from_stamp(msg.header.stamp)
         if ns != self.last_ns:  # a resent state is answered with the same messages
             self.last_ns = ns

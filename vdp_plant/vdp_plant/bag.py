@@ -162,6 +162,7 @@ class RunRecord:
     ap: np.ndarray
     x_measured: np.ndarray  # what the controller saw: x and v plus sensor noise, if any
     v_measured: np.ndarray
+    active: list  # the controller node that was to answer each state ('' = any)
     run_info: dict
     status: dict
     counts: dict
@@ -208,6 +209,7 @@ def read_run(path):
         ap=aligned('/vdp/reference', point('accelerations')),
         x_measured=np.array([m.position[0] for m in measured]),
         v_measured=np.array([m.velocity[0] for m in measured]),
+        active=[m.header.frame_id for m in measured],
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts={topic: len(entry.messages) for topic, entry in topics.items()})

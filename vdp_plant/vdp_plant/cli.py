@@ -52,6 +52,18 @@ def node_param(text):
         raise argparse.ArgumentTypeError(f'value of {key} is not valid YAML: {value!r}') from None
 
 
+def switch(text):
+    """'20:fb' -> (20.0, 'fb')."""
+    when, sep, controller = text.partition(':')
+    if not sep or controller not in CONTROLLERS:
+        raise argparse.ArgumentTypeError(
+            f"must be T:CONTROLLER with CONTROLLER one of {', '.join(CONTROLLERS)}, got {text!r}")
+    try:
+        return finite_number('switch_at', when, nonnegative=True), controller
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+
+
 def disturbance(text):
     from .perturbations import parse_disturbance
     try:
@@ -86,12 +98,19 @@ def add_run_arguments(parser):
     parser.add_argument('--disturbance', type=disturbance, default=('none', 0.0, 0.0, 1.0),
                         metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
                         help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
+    parser.add_argument('--switch-at', type=switch, action='append', default=[],
+                        metavar='T:CONTROLLER', help='switch the active controller at time T, '
+                        'e.g. 20:fb (repeatable; the controllers run side by side)')
+    parser.add_argument('--standby', default='', metavar='C1,C2',
+                        help='more controllers side by side, to switch to with vdp switch')
     parser.add_argument('--param', type=node_param, action='append', default=[],
                         metavar='NODE.NAME=VALUE',
                         help='any node parameter, e.g. plant.step_timeout=2.0 (repeatable)')
     parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
                         help='ROS parameter file for every node, applied after the options '
                         '(e.g. share/vdp_plant/config/paper_mu3_lam5.yaml; repeatable)')
+    parser.add_argument('--domain-id', type=int, help='ROS domain of the run (default: a free '
+                        'one); name it to reach the run from outside, e.g. with vdp switch')
     parser.add_argument('--composed', action='store_true',
                         help='all nodes in one process on one executor')
     parser.add_argument('--overwrite', action='store_true',
@@ -108,6 +127,8 @@ def config_from(args):
                      integrator=args.integrator, gains=args.gains, params=params,
                      model_mu=args.model_mu, noise_std=args.noise_std,
                      noise_seed=args.noise_seed, disturbance=args.disturbance,
+                     switch_at=tuple(args.switch_at), domain_id=args.domain_id,
+                     standby=tuple(filter(None, args.standby.split(','))),
                      composed=args.composed, overwrite=args.overwrite,
                      params_files=tuple(args.params_file))
 
@@ -222,6 +243,13 @@ def command_replay(args):
     return 0
 
 
+def command_switch(args):
+    from .switch import switch_controller
+    node = switch_controller(args.to, args.plant, args.timeout)
+    print(f'switch: {node} commands {args.plant} from the next step')
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
     commands = parser.add_subparsers(dest='command', required=True)
@@ -277,6 +305,13 @@ def build_parser():
     replay.add_argument('--wait-for', type=int, default=0, metavar='N',
                         help='wait until every topic has N subscribers before playing')
     replay.set_defaults(handler=command_replay)
+
+    switch_parser = commands.add_parser(
+        'switch', help='make another controller active in a running loop (this ROS domain)')
+    switch_parser.add_argument('to', help='ff, fb, c, pidoc, or a controller node name')
+    switch_parser.add_argument('--plant', default='/plant', help='the plant node (default /plant)')
+    switch_parser.add_argument('--timeout', type=number('timeout', positive=True), default=5.0)
+    switch_parser.set_defaults(handler=command_switch)
     return parser
 
 

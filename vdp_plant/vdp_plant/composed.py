@@ -19,7 +19,9 @@ from .registry import CONTROLLERS
 def main(args=None):
     args = sys.argv if args is None else args
     parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
-    parser.add_argument('--controller', choices=sorted(CONTROLLERS), required=True)
+    parser.add_argument('--controller', choices=sorted(CONTROLLERS), required=True,
+                        action='append', help='repeat for controllers side by side')
     options = parser.parse_args(remove_ros_args(args)[1:])
-    factories = [RecorderNode, CONTROLLERS[options.controller].load_class(), PlantNode]
+    controllers = [CONTROLLERS[name].load_class() for name in dict.fromkeys(options.controller)]
+    factories = [RecorderNode, *controllers, PlantNode]
     sys.exit(run_nodes(factories, args))

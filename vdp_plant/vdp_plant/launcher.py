@@ -54,6 +54,14 @@ class RunConfig:
     composed: bool = False
     overwrite: bool = False
     params_files: tuple = ()  # ROS parameter files given to every node after ours
+    switch_at: tuple = ()  # ((t, controller), ...): switches of the active controller
+    domain_id: int = None  # None: a free one
+    standby: tuple = ()  # more controllers side by side, to switch to at run time
+
+    def controllers(self):
+        """The controllers of the run, side by side: the first is active at t = 0."""
+        return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
+                                  + list(self.standby)))
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
 
     def validated(self):
@@ -77,6 +85,13 @@ class RunConfig:
             one_of('param', role, ROLES)
         if not self.bag:
             raise ParameterError('bag: must name the bag directory to create')
+        for when, controller in self.switch_at:
+            finite_number('switch_at', when, nonnegative=True)
+            one_of('switch_at', controller, tuple(CONTROLLERS))
+        for controller in self.standby:
+            one_of('standby', controller, tuple(CONTROLLERS))
+        if len(self.controllers()) > 1 and 'pidoc' in self.controllers():
+            raise ParameterError('switch_at: switching to or from pidoc is not supported yet')
         for path in self.params_files:
             if not Path(path).is_file():
                 raise ParameterError(f'params_file: no file at {path}')
@@ -104,6 +119,11 @@ class RunConfig:
             params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
         if CONTROLLERS[self.controller].uses_gains:
             params['controller']['gains'] = self.gains
+        if len(self.controllers()) > 1:
+            params['plant']['active_controller'] = CONTROLLERS[self.controller].node_name
+        if self.switch_at:
+            params['plant']['switch_at'] = ';'.join(
+                f'{float(when):g}:{CONTROLLERS[c].node_name}' for when, c in self.switch_at)
         for role, extra in self.params.items():
             params[role].update(extra)
         return params
@@ -161,6 +181,8 @@ def domain_lease(domain_id=None):
         finally:
             lock.close()
         return
+    if domain_id is not None:
+        raise ParameterError(f'domain_id: {domain_id} is held by another run on this host')
     raise RuntimeError(f'every ROS domain id in {candidates[0]}..{candidates[-1]} is in use')
 
 
@@ -177,10 +199,19 @@ def prepare_bag_path(bag, overwrite):
         raise ParameterError(f'bag: the folder {path.parent} does not exist')
 
 
-def write_params_file(folder, config, controller_node):
-    names = {'plant': PLANT[2], 'controller': controller_node, 'recorder': RECORDER[2]}
-    document = {f'/{names[role]}': {'ros__parameters': values}
-                for role, values in config.node_parameters().items()}
+def write_params_file(folder, config):
+    """The run's parameters as a ROS parameter file, one section per node."""
+    params = config.node_parameters()
+    document = {f'/{PLANT[2]}': {'ros__parameters': params['plant']},
+                f'/{RECORDER[2]}': {'ros__parameters': params['recorder']}}
+    for controller in config.controllers():
+        spec = CONTROLLERS[controller]
+        values = dict(params['controller'])
+        if not spec.uses_gains:
+            values.pop('gains', None)
+        elif 'gains' not in values:
+            values['gains'] = config.gains
+        document[f'/{spec.node_name}'] = {'ros__parameters': values}
     path = Path(folder, 'params.yaml')
     path.write_text(yaml.safe_dump(document, sort_keys=True))
     return str(path)
@@ -193,11 +224,16 @@ def commands(config, params_file):
     for extra in config.params_files:
         ros_args += ['--params-file', str(Path(extra).resolve())]
     if config.composed:
-        return {'composed': [executable(*COMPOSED), '--controller', config.controller,
-                             *ros_args]}
-    return {'recorder': [executable(*RECORDER[:2]), *ros_args],
-            'controller': [executable(spec.package, spec.executable), *ros_args],
-            'plant': [executable(*PLANT[:2]), *ros_args]}
+        chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
+        return {'composed': [executable(*COMPOSED), *chosen, *ros_args]}
+    argvs = {'recorder': [executable(*RECORDER[:2]), *ros_args],
+             'controller': [executable(spec.package, spec.executable), *ros_args]}
+    for controller in config.controllers()[1:]:  # side by side, inactive until switched to
+        other = CONTROLLERS[controller]
+        argvs[f'controller_{controller}'] = [executable(other.package, other.executable),
+                                             *ros_args]
+    argvs['plant'] = [executable(*PLANT[:2]), *ros_args]
+    return argvs
 
 
 def stop(processes, grace_s=5.0):
@@ -304,9 +340,9 @@ def run(config, interrupt=None, on_start=None):
     processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
     started = time.monotonic()
     try:
-        params_file = write_params_file(workdir, config, CONTROLLERS[config.controller].node_name)
+        params_file = write_params_file(workdir, config)
         argvs = commands(config, params_file)
-        with domain_lease() as domain_id:
+        with domain_lease(config.domain_id) as domain_id:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
             env.pop('ROS_LOCALHOST_ONLY', None)

@@ -9,6 +9,7 @@ repeated.  See protocol.py for the handshake before step 0.
 import math
 import time
 
+from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
@@ -18,7 +19,18 @@ from .protocol import (CLOCK, COMMAND, LATCHED_QOS, RUN_INFO, RUN_STATUS, STATE,
                        STEP_TOPIC_TYPES, LoopNode, json_message, main_for, ns_from_stamp,
                        parse_json_message, stamp_from_ns)
 from .timebase import time_grid
-from .validation import finite_number, one_of
+from .validation import ParameterError, finite_number, one_of
+
+
+def parse_switches(text):
+    """'20:fb_controller;35:ff_controller' -> [(20.0, 'fb_controller'), ...], in time order."""
+    switches = []
+    for item in filter(None, (part.strip() for part in text.split(';'))):
+        when, sep, node = item.partition(':')
+        if not sep or not node:
+            raise ParameterError(f"switch_at: must be 'T:NODE;T:NODE', got {text!r}")
+        switches.append((finite_number('switch_at', when, nonnegative=True), node))
+    return sorted(switches)
 
 
 class PlantNode(LoopNode):
@@ -44,9 +56,17 @@ class PlantNode(LoopNode):
         self.startup_timeout = finite_number('startup_timeout', self.parameter(
             'startup_timeout', 30.0, 'wall seconds to wait for the peers before step 0'),
             positive=True)
-        resend_period = finite_number('resend_period', self.parameter(
-            'resend_period', 0.05, 'wall seconds between resends of state 0 during the handshake'),
-            positive=True)
+        self.resend_period = finite_number('resend_period', self.parameter(
+            'resend_period', 0.05, 'wall seconds after which a state without its command is '
+            'sent again (the handshake of step 0, a switch)'), positive=True)
+        self.active = self.parameter(
+            'active_controller', '', "name of the controller node that commands the plant; ''"
+            ': whichever answers.  Settable at run time (ros2 param set, vdp switch): the change '
+            'takes effect at the next step', read_only=False)
+        self.switches = parse_switches(self.parameter(
+            'switch_at', '', "scheduled switches 'T:NODE;T:NODE', e.g. '20:fb_controller'"))
+        self.awaited_controllers = {node for _, node in self.switches}
+        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.wait_for_recorder = self.parameter(
             'wait_for_recorder', True, "hold step 0 until the recorder's run info arrives")
         self.state_bound = finite_number('state_bound', self.parameter(
@@ -68,6 +88,7 @@ class PlantNode(LoopNode):
         self.k = 0
         self.x, self.v = x0, v0
         self.pending_force = None
+        self.requested = None
         self.recorder_ready = not self.wait_for_recorder
         self.status = None
 
@@ -87,13 +108,29 @@ class PlantNode(LoopNode):
         self.announce(steps=self.grid.n_steps + 1)
         self.started = time.monotonic()
         self.last_progress = self.started
-        self.watchdog = self.wall_timer(resend_period, self.on_watchdog)
+        self.watchdog = self.wall_timer(self.resend_period, self.on_watchdog)
         self.publish_step()
+
+    def on_set_parameters(self, parameters):
+        """Accept a new active controller; it takes effect at the next step boundary."""
+        for parameter in parameters:
+            if parameter.name == 'active_controller':
+                if not isinstance(parameter.value, str):
+                    return SetParametersResult(successful=False,
+                                               reason='active_controller: must be a node name')
+                self.requested = parameter.value
+        return SetParametersResult(successful=True)
 
     def publish_step(self, resend=False):
         ns = self.grid.stamp_ns(self.k)
         if not resend:  # a resent state carries the same noise sample
             self.measured = self.noise.measure(self.x, self.v)
+            # A step boundary: a requested or scheduled switch takes effect now.
+            if self.requested is not None:
+                self.active, self.requested = self.requested, None
+            while self.switches and self.switches[0][0] <= self.grid.t(self.k) + 1e-12:
+                self.active = self.switches.pop(0)[1]
+            self.state_msg.header.frame_id = self.active  # who is to answer this state
         stamp_from_ns(ns, self.clock_msg.clock)
         self.clock_pub.publish(self.clock_msg)
         if self.true_state_pub:
@@ -110,17 +147,26 @@ class PlantNode(LoopNode):
         if self.status or ns_from_stamp(msg.header.stamp) != self.grid.stamp_ns(self.k):
             return  # a resent or stale command: only the one for t_k counts
         force = msg.wrench.force.x
-        if self.k == 0 and not self.recorder_ready:
+        if self.k == 0 and not self.peers_ready():
             self.pending_force = force
             return
         self.advance(force)
 
+    def peers_ready(self):
+        """The recorder, and every controller a switch will hand over to, have announced
+        themselves: step 0 may be left."""
+        return self.recorder_ready and not self.awaited_controllers
+
     def on_run_info(self, msg):
         info = parse_json_message(msg)
-        if info and info.get('role') == 'recorder' and not self.recorder_ready:
+        if not info:
+            return
+        if info.get('role') == 'recorder':
             self.recorder_ready = True
-            if self.pending_force is not None and not self.status:
-                self.advance(self.pending_force)
+        self.awaited_controllers.discard(info.get('node', '').lstrip('/'))
+        if self.k == 0 and self.pending_force is not None and not self.status and \
+                self.peers_ready():
+            self.advance(self.pending_force)
 
     def advance(self, force):
         self.last_progress = time.monotonic()
@@ -147,6 +193,7 @@ class PlantNode(LoopNode):
         if self.k == 0:  # still in the handshake: step 0 is never left half-done
             if now - self.started > self.startup_timeout:
                 missing = [] if self.recorder_ready else ['recorder (no run info)']
+                missing += [f'{node} (no run info)' for node in sorted(self.awaited_controllers)]
                 if self.pending_force is None:
                     missing.insert(0, 'controller (no command for t=0)')
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
@@ -157,6 +204,9 @@ class PlantNode(LoopNode):
             self.end_run('failed', f'no command from the controller for step {self.k} '
                          f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
                          f'last step done: {self.k - 1}')
+        elif now - self.last_progress > self.resend_period:
+            # A stalled step (a controller just switched to may not have had it): again.
+            self.publish_step(resend=True)
 
     def end_run(self, state, reason=''):
         """Announce the end of the run, let every reader get it, then stop."""

@@ -119,9 +119,10 @@ class LoopNode(Node):
         self._steady_clock = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self._run_info_pub = self.create_publisher(String, RUN_INFO, LATCHED_QOS)
 
-    def parameter(self, name, default, description, **constraints):
-        """Declare a read-only parameter with a descriptor and return its value."""
-        descriptor = ParameterDescriptor(description=description, read_only=True, **constraints)
+    def parameter(self, name, default, description, read_only=True):
+        """Declare a parameter (read-only unless said otherwise) with a descriptor and return
+        its value."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only)
         self._declared.append(name)
         return self.declare_parameter(name, default, descriptor).value
 
