@@ -102,3 +102,13 @@ def test_perturbation_sweep_and_its_robustness_table(tmp_path):
         assert len(list(csv.reader(stream))) == 3  # header, L = 5, mu = 1: nominal runs only
     with pytest.raises(ParameterError, match="vary: must be one of noise_std"):
         SweepSpec(cases=[Case(1.0, 5.0)], vary={'friction': [1]}).validated()
+
+
+def test_each_distinct_run_once():
+    from vdp_plant.sweep import Case, SweepSpec
+    spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff', 'c', 'pidoc'],
+                     vary={'gains': ['cooper2017', 'lqr'], 'mode': ['feedforward', 'feedback']})
+    assert [run[0] for run in spec.runs()] == [
+        'ff_mu1_lam5', 'c_mu1_lam5_gainscooper2017', 'pidoc_mu1_lam5_modefeedforward',
+        'pidoc_mu1_lam5_gainscooper2017_modefeedback', 'c_mu1_lam5_gainslqr',
+        'pidoc_mu1_lam5_gainslqr_modefeedback']  # no gains for FF, nor for PIDOC feedforward

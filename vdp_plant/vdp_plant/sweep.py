@@ -81,6 +81,10 @@ class SweepSpec:
                 for controller in self.controllers:
                     variant = tuple((axis, value) for axis, value in combo
                                     if VARY_FIELDS[axis] is None or controller in VARY_FIELDS[axis])
+                    if controller == 'pidoc' and \
+                            str(dict(variant).get('mode', 'feedforward')) == 'feedforward':
+                        # PIDOC uses its gains in feedback mode only.
+                        variant = tuple(p for p in variant if p[0] != 'gains')
                     name = run_name(controller, case, variant)
                     runs.setdefault(name, (name, controller, case, variant))
         return list(runs.values())
