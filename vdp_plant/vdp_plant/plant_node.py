@@ -3,7 +3,7 @@
 It is the clock master.  For k = 0..N it publishes /clock and the state at
 t_k, waits for the command stamped t_k, and advances one step holding that
 force.  A command with any other stamp is ignored, so no step is skipped or
-repeated.  See protocol.py for the handshake before step 0.
+repeated.  See protocol.py for the handshake before step 0 and for resends.
 """
 
 import math

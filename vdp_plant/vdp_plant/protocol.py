@@ -8,8 +8,10 @@ The handshake before step 0, which makes DDS discovery safe without knowing
 the graph's shape: the plant publishes state 0 again every `resend_period`
 until it has both the command for stamp 0 and the recorder's run info; the
 recorder announces itself only once it holds step 0 on every topic it records.
-That proves every data path with real data.  Receivers ignore what they
-already have, so a resent message changes nothing.
+That proves every data path with real data.  Later, a state that goes
+unanswered for `resend_period` is sent again too (a controller just switched
+to may not have had it).  Receivers ignore what they already have, by stamp,
+so a resent message changes nothing.
 """
 
 import json

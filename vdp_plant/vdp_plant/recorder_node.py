@@ -1,7 +1,7 @@
 """The recorder node: every topic of the run, serialized, into a rosbag2 MCAP bag.
 
 Message time is the simulated time (the message's own stamp), so the same
-run gives the same bag.  Resent messages of the handshake are recognised by
+run gives the same bag.  Resent messages (the handshake, a stalled step) are recognised by
 their stamp and written once.  The bag is closed when the plant announces the
 end of the run, on Ctrl-C or SIGTERM, or when the plant falls silent.
 """
@@ -66,7 +66,7 @@ class RecorderNode(LoopNode):
     def on_step_message(self, topic, raw):
         ns = cdr_stamp_ns(raw)
         if ns <= self.last_stamp[topic]:
-            return  # resent during the handshake: already recorded
+            return  # resent (handshake or stalled step): already recorded
         self.last_stamp[topic] = ns
         self.writer.write(topic, ns, raw)
         self.counts[topic] += 1
