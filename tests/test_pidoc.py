@@ -6,8 +6,11 @@ import pytest
 import torch
 
 from vdp_pidoc.checkpoint import CheckpointError, load, save
-from vdp_pidoc.network import NumpyPidoc, PidocNet, ReferenceTrajectory, with_derivatives
-from vdp_pidoc.training import TrainConfig, loss_terms, train, training_tensors, unforced_response
+from vdp_pidoc import training
+from vdp_pidoc.network import (NumpyPidoc, PidocNet, ReferenceTrajectory, autograd_derivatives,
+                               with_derivatives)
+from vdp_pidoc.training import (TrainConfig, loss_terms, stop_reason, train, training_tensors,
+                                unforced_response)
 
 
 def tiny_net():
@@ -49,17 +52,29 @@ def test_loss_terms_match_a_hand_computation(reduction, ic_target):
         assert float(got[key]) == pytest.approx(value, rel=1e-12, abs=1e-15)
 
 
-def test_autograd_second_derivative_matches_finite_differences():
+def test_derivatives_match_autograd_and_finite_differences():
+    """The forward propagation used for the loss against nested reverse-mode autograd and
+    against central differences of the network's output."""
     torch.manual_seed(3)
     net = PidocNet()
     t = torch.linspace(0.5, 49.5, 25, dtype=torch.float64).reshape(-1, 1)
-    _, v, a = with_derivatives(net, t)
+    x, v, a = with_derivatives(net, t)
+    for mine, theirs in zip((x, v, a), autograd_derivatives(net, t)):
+        assert torch.allclose(mine, theirs, rtol=1e-11, atol=1e-14)
     h = 1e-3
     with torch.no_grad():
         fd_v = (net(t + h) - net(t - h)) / (2 * h)
         fd_a = (net(t + h) - 2 * net(t) + net(t - h)) / h ** 2
     assert torch.allclose(v, fd_v, atol=1e-6, rtol=1e-5)
     assert torch.allclose(a, fd_a, atol=1e-5, rtol=1e-4)
+    # and the loss's gradient in the weights is autograd's too
+    grads = []
+    for derivatives in (with_derivatives, autograd_derivatives):
+        net.zero_grad()
+        x, _, a = derivatives(net, t)
+        ((a + x) ** 2).mean().backward()
+        grads.append(torch.cat([p.grad.ravel() for p in net.parameters()]))
+    assert torch.allclose(grads[0], grads[1], rtol=1e-9, atol=1e-13)
 
 
 def test_numpy_inference_equals_autograd():
@@ -117,6 +132,44 @@ def test_training_is_deterministic_for_a_seed():
     nets = [train(TrainConfig(**SMALL, max_iter=15)).net for _ in range(2)]
     for a, b in zip(nets[0].state_dict().values(), nets[1].state_dict().values()):
         assert torch.equal(a, b)
+
+
+def test_training_in_chunks_follows_the_same_iterates(monkeypatch):
+    """L-BFGS runs CHUNK iterations per step() call and its history carries over, so
+    the chunks change nothing: the same weights as one long call."""
+    nets = []
+    for chunk in (40, 7):
+        monkeypatch.setattr(training, 'CHUNK', chunk)
+        result = train(TrainConfig(**SMALL, max_iter=40))
+        assert result.metadata['iterations'] == 40 and result.metadata['stop'] == 'iteration cap'
+        nets.append(result.net)
+    for a, b in zip(nets[0].state_dict().values(), nets[1].state_dict().values()):
+        assert torch.allclose(a, b, rtol=1e-9, atol=1e-12)
+    history = result.metadata['history']
+    assert [row[0] for row in history] == [7, 14, 21, 28, 35, 40]
+    assert all(later[1] <= earlier[1] for earlier, later in zip(history, history[1:]))
+
+
+def test_stop_rules():
+    config = TrainConfig(mu=1.0, lam=5.0, max_iter=1000, plateau_window=200, plateau_rtol=0.01,
+                         max_time_s=60.0)
+    flat = [[100, 1.0, 1.0], [200, 0.999, 2.0], [300, 0.995, 3.0]]
+    steep = [[100, 1.0, 1.0], [200, 0.9, 2.0], [300, 0.8, 3.0]]
+    assert stop_reason(config, True, 300, 400, steep, 3.0) == 'converged (ftol/gtol)'
+    assert stop_reason(config, False, 1000, 1100, steep, 3.0) == 'iteration cap'
+    assert stop_reason(config, False, 300, 1250, steep, 3.0) == 'evaluation cap'
+    assert stop_reason(config, False, 300, 400, flat, 3.0).startswith('converged (plateau')
+    assert stop_reason(config, False, 300, 400, flat[1:], 3.0) == 'interrupted'  # too short
+    assert stop_reason(config, False, 300, 400, steep, 3.0) == 'interrupted'  # go on
+    assert stop_reason(config, False, 300, 400, steep, 61.0) == 'time budget'
+
+
+def test_compiled_loss_equals_the_plain_one():
+    """--compile (used for the shipped networks) must not change the training."""
+    config = TrainConfig(**SMALL, max_iter=3)
+    plain = train(config).metadata['final_loss']
+    compiled = train(TrainConfig(**SMALL, max_iter=3, compile=True)).metadata['final_loss']
+    assert compiled == pytest.approx(plain, rel=1e-9)
 
 
 def test_checkpoint_round_trip_and_clear_errors(tmp_path):

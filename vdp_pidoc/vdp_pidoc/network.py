@@ -17,6 +17,8 @@ class PidocNet(nn.Module):
         sizes = [1] + [width] * depth + [1]
         self.layers = nn.ModuleList(nn.Linear(a, b, dtype=dtype) for a, b in zip(sizes, sizes[1:]))
         self.register_buffer('t_span', torch.tensor(t_span, dtype=dtype))
+        # Python floats beside the buffer: a compiled loss then has no graph break.
+        self.span = tuple(float(v) for v in t_span)
         for layer in self.layers:
             nn.init.xavier_normal_(layer.weight)
             nn.init.zeros_(layer.bias)
@@ -25,18 +27,51 @@ class PidocNet(nn.Module):
     def architecture(self):
         return [1] + [self.width] * self.depth + [1]
 
+    def scaled(self, t):
+        """t mapped to [-1, 1] over the training span, and d(scaled)/dt."""
+        t0, t1 = self.span
+        return 2.0 * (t - t0) / (t1 - t0) - 1.0, 2.0 / (t1 - t0)
+
     def forward(self, t):
         """x(t) for a column of times t (shape [n, 1])."""
-        t0, t1 = self.t_span
-        h = 2.0 * (t - t0) / (t1 - t0) - 1.0
+        h, _ = self.scaled(t)
         for layer in self.layers[:-1]:
             h = torch.tanh(layer(h))
         return self.layers[-1](h)
 
+    def weights(self):
+        return [(layer.weight, layer.bias) for layer in self.layers]
+
+
+def propagate(weights, h, dh, tanh):
+    """(x, x', x'') of a tanh network, propagated forward exactly (Taylor mode).
+
+    `h` is the column of scaled inputs [n, 1] and `dh` its constant derivative in
+    t.  Per layer z = h W^T + b and h = tanh z, so h' = (1 - h^2) z' and
+    h'' = (1 - h^2) z'' - 2 h (1 - h^2) z'^2.  One pass gives all three, and the
+    loss's gradient then needs one backward pass instead of autograd's nested
+    ones (measured ~15% faster, and it compiles: ~2.6x).  Works on torch
+    tensors and numpy arrays alike.
+    """
+    dh = dh + 0.0 * h
+    ddh = 0.0 * h
+    for w, b in weights[:-1]:
+        z, dz, ddz = h @ w.T + b, dh @ w.T, ddh @ w.T
+        h = tanh(z)
+        slope = 1.0 - h * h
+        dh, ddh = slope * dz, slope * ddz - 2.0 * h * slope * dz * dz
+    w, b = weights[-1]
+    return h @ w.T + b, dh @ w.T, ddh @ w.T
+
 
 def with_derivatives(net, t):
-    """(x, x', x'') at times t (shape [n, 1]) by automatic differentiation; differentiable
-    with respect to the weights, for the loss."""
+    """(x, x', x'') at times t (shape [n, 1]); differentiable in the weights, for the loss."""
+    h, dh = net.scaled(t)
+    return propagate(net.weights(), h, dh, torch.tanh)
+
+
+def autograd_derivatives(net, t):
+    """The same by nested reverse-mode autograd: the independent check of `propagate`."""
     t = t.detach().requires_grad_(True)
     x = net(t)
     v = torch.autograd.grad(x, t, torch.ones_like(x), create_graph=True)[0]
@@ -45,34 +80,20 @@ def with_derivatives(net, t):
 
 
 class NumpyPidoc:
-    """The same network evaluated with numpy, derivatives propagated forward exactly.
-
-    For inference in the controller node: no autograd graph, ~10x cheaper than
-    torch per point.  Per layer z = W h + b, h = tanh z, so h' = (1 - h^2) z' and
-    h'' = (1 - h^2) z'' - 2 h (1 - h^2) z'^2.
-    """
+    """The same network evaluated with numpy, for inference in the controller node:
+    no autograd graph, ~10x cheaper than torch per point."""
 
     def __init__(self, net):
-        self.weights = [(layer.weight.detach().numpy().copy(), layer.bias.detach().numpy().copy())
-                        for layer in net.layers]
-        t0, t1 = (float(v) for v in net.t_span)
-        self.t_span = (t0, t1)
-        self.scale = 2.0 / (t1 - t0)
+        self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
+                        for w, b in net.weights()]
+        self.t_span = net.span
+        self.scaled = net.scaled
 
     def __call__(self, t):
         """(x, x', x'') as arrays for an array (or scalar) of times."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        t0 = self.t_span[0]
-        h = (self.scale * (t - t0) - 1.0)[None, :]
-        dh = np.full_like(h, self.scale)
-        ddh = np.zeros_like(h)
-        for w, b in self.weights[:-1]:
-            z, dz, ddz = w @ h + b[:, None], w @ dh, w @ ddh
-            h = np.tanh(z)
-            slope = 1.0 - h * h
-            h, dh, ddh = h, slope * dz, slope * ddz - 2.0 * h * slope * dz * dz
-        w, b = self.weights[-1]
-        return (w @ h + b[:, None])[0], (w @ dh)[0], (w @ ddh)[0]
+        t = np.atleast_1d(np.asarray(t, dtype=float))[:, None]
+        h, dh = self.scaled(t)
+        return tuple(c[:, 0] for c in propagate(self.weights, h, dh, np.tanh))
 
 
 class ReferenceTrajectory:
@@ -85,14 +106,16 @@ class ReferenceTrajectory:
 
     def __init__(self, evaluator, dt, t_end):
         self.evaluate = evaluator
-        self.dt, self.t_end = dt, t_end
+        self.rate = 1.0 / dt
         n = int(round(t_end / dt))
+        self.tolerance = 1e-9 * max(1.0, t_end) * self.rate  # in steps
         # Tuples of floats: a step's look-up is then a list index, no numpy call.
         self.table = [tuple(map(float, row))
                       for row in np.stack(evaluator(np.arange(n + 1) * dt), axis=1)]
 
     def __call__(self, t):
-        k = int(round(t / self.dt))
-        if 0 <= k < len(self.table) and abs(k * self.dt - t) <= 1e-9 * max(1.0, t):
+        steps = t * self.rate
+        k = round(steps)
+        if 0 <= k < len(self.table) and abs(steps - k) <= self.tolerance:
             return self.table[k]
         return tuple(float(v[0]) for v in self.evaluate(t))

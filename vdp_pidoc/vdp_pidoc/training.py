@@ -40,9 +40,16 @@ class TrainConfig:
     ftol: float = MACHINE_EPSILON  # L-BFGS-B's ftol as in the paper (absolute below 1)
     gtol: float = 1e-5  # L-BFGS-B's default pgtol
     history: int = 50  # maxcor
+    # The plateau test: training has converged when the best loss fell by less than
+    # plateau_rtol (relative) over the last plateau_window iterations; 0 turns it off.
+    # In float64 the paper's ftol = eps is met only when a step changes nothing at all.
+    plateau_window: int = 0
+    plateau_rtol: float = 1e-3
+    max_time_s: float = 0.0  # a wall-time budget; 0: none
     adam_steps: int = 0  # optional warm start
     adam_lr: float = 1e-3
     seed: int = 0
+    compile: bool = False  # torch.compile the loss (needs a C++ compiler; ~2.6x faster)
 
 
 def unforced_response(mu, t, x0=1.0, v0=0.0):
@@ -82,6 +89,9 @@ def training_tensors(config):
     return as_column(t), as_column(x_train)
 
 
+CHUNK = 100  # L-BFGS iterations per step() call; its history carries over between calls
+
+
 def train(config, progress=None, init=None):
     """Train a network for `config`; `progress(iteration, terms, elapsed)` is called after
     every loss evaluation.  Ctrl-C ends training early and keeps the best network so far.
@@ -92,33 +102,45 @@ def train(config, progress=None, init=None):
     net = PidocNet(config.depth, config.width, (0.0, config.t_end))
     if init is not None:
         net.load_state_dict(init[0].state_dict())
-    weights = config.weights
+    earlier = init[1] if init is not None else {}
+    names = ('mse_nn', 'mse_i', 'mse_d')
+
+    def weighted_loss():
+        terms = loss_terms(net, t, x_train, config.lam, config.reduction, config.ic_target,
+                           config.x0)
+        return sum(w * terms[k] for w, k in zip(config.weights, names)), terms
+    loss_of = torch.compile(weighted_loss) if config.compile else weighted_loss
     started, cpu_started = time.perf_counter(), time.process_time()
     best = {'loss': math.inf, 'state': None, 'terms': None}
     evaluations = [0]
+    lbfgs = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=CHUNK, max_eval=CHUNK * 25,
+                              tolerance_grad=config.gtol, tolerance_change=config.ftol,
+                              history_size=config.history, line_search_fn='strong_wolfe')
+
+    def iterations():
+        """Of this training (torch's count goes on across step() calls)."""
+        return lbfgs.state[lbfgs._params[0]].get('n_iter', 0) if lbfgs.state else 0
 
     def objective():
-        terms = loss_terms(net, t, x_train, config.lam, config.reduction, config.ic_target,
-                           config.x0)
-        loss = sum(w * terms[k] for w, k in zip(weights, ('mse_nn', 'mse_i', 'mse_d')))
+        loss, terms = loss_of()
         evaluations[0] += 1
         value = loss.item()
         if value < best['loss']:
             best.update(loss=value, state={k: v.clone() for k, v in net.state_dict().items()},
                         terms={k: v.item() for k, v in terms.items()})
         if progress:
-            progress(iterations(), best['terms'], time.perf_counter() - started)
+            progress(earlier.get('iterations', 0) + iterations(), best['terms'],
+                     time.perf_counter() - started)
         return loss
 
-    lbfgs = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=config.max_iter,
-                              max_eval=int(config.max_iter * 1.25),
-                              tolerance_grad=config.gtol, tolerance_change=config.ftol,
-                              history_size=config.history, line_search_fn='strong_wolfe')
+    def closure():
+        lbfgs.zero_grad()
+        loss = objective()
+        loss.backward()
+        return loss
 
-    def iterations():
-        return lbfgs.state[lbfgs._params[0]].get('n_iter', 0) if lbfgs.state else 0
-
-    interrupted = False
+    history = list(earlier.get('history', []))
+    stop = 'interrupted'
     try:
         if config.adam_steps:
             adam = torch.optim.Adam(net.parameters(), lr=config.adam_lr)
@@ -126,38 +148,58 @@ def train(config, progress=None, init=None):
                 adam.zero_grad()
                 objective().backward()
                 adam.step()
-
-        def closure():
-            lbfgs.zero_grad()
-            loss = objective()
-            loss.backward()
-            return loss
-        lbfgs.step(closure)
+        while stop == 'interrupted':
+            chunk = min(CHUNK, config.max_iter - iterations())
+            lbfgs.param_groups[0]['max_iter'] = chunk
+            before = iterations()
+            lbfgs.step(closure)
+            history.append([earlier.get('iterations', 0) + iterations(), best['loss'],
+                            round(time.perf_counter() - started + earlier.get('wall_s', 0.0), 1)])
+            stop = stop_reason(config, iterations() - before < chunk, iterations(),
+                               evaluations[0], history, time.perf_counter() - started)
     except KeyboardInterrupt:
-        interrupted = True
+        stop = 'interrupted'
     net.load_state_dict(best['state'])
-    n_iter = iterations()
-    earlier = init[1] if init is not None else {}
-    stop = ('interrupted' if interrupted else 'iteration cap' if n_iter >= config.max_iter
-            else 'evaluation cap' if evaluations[0] >= int(config.max_iter * 1.25)
-            else 'converged (ftol/gtol)')
     metadata = {
         'case': {'mu': config.mu, 'lam': config.lam, 't_end': config.t_end, 'dt': config.dt,
                  'n_points': int(t.shape[0]), 'x0': config.x0, 'v0': config.v0},
         'architecture': net.architecture,
         'loss': {'reduction': config.reduction, 'ic_target': config.ic_target,
-                 'weights': list(weights)},
+                 'weights': list(config.weights)},
         'optimizer': {k: v for k, v in asdict(config).items()
-                      if k in ('max_iter', 'ftol', 'gtol', 'history', 'adam_steps', 'adam_lr')},
+                      if k in ('max_iter', 'ftol', 'gtol', 'history', 'plateau_window',
+                               'plateau_rtol', 'adam_steps', 'adam_lr')},
         'seed': config.seed,
-        'iterations': n_iter + earlier.get('iterations', 0),
+        'iterations': earlier.get('iterations', 0) + iterations(),
         'evaluations': evaluations[0] + earlier.get('evaluations', 0),
         'stop': stop,
         'final_loss': best['terms'],
         'wall_s': time.perf_counter() - started + earlier.get('wall_s', 0.0),
         'cpu_s': time.process_time() - cpu_started + earlier.get('cpu_s', 0.0),
         'continued_from': earlier.get('continued_from', 0) + (1 if init else 0),
+        'history': history,  # [iteration, best loss, wall s] after every CHUNK iterations
         'torch': torch.__version__,
         'threads': torch.get_num_threads(),
+        'compiled': config.compile,
     }
     return TrainResult(net, metadata)
+
+
+def stop_reason(config, ended_early, iterations, evaluations, history, elapsed):
+    """Why training ends after a chunk of L-BFGS iterations, or 'interrupted' to go on.
+    `iterations` and `evaluations` count this sitting; `history` every sitting."""
+    if ended_early:
+        return 'converged (ftol/gtol)'  # torch's tolerances ended the step() call early
+    if iterations >= config.max_iter:
+        return 'iteration cap'
+    if evaluations >= int(config.max_iter * 1.25):  # torch's default ratio
+        return 'evaluation cap'
+    lag = config.plateau_window // CHUNK
+    if lag and len(history) > lag:
+        then, now = history[-1 - lag][1], history[-1][1]
+        if then - now <= config.plateau_rtol * abs(then):
+            return (f'converged (plateau: the loss fell by less than {config.plateau_rtol:g} '
+                    f'in {config.plateau_window} iterations)')
+    if config.max_time_s and elapsed >= config.max_time_s:
+        return 'time budget'
+    return 'interrupted'

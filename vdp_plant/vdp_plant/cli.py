@@ -26,14 +26,16 @@ def number(name, **constraints):
     return parse
 
 
-def positive_int(name):
+def whole_number(name, minimum=1, multiple_of=1):
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            value = 0
-        if value < 1:
-            raise argparse.ArgumentTypeError(f'must be a whole number >= 1, got {text!r}')
+            value = None
+        if value is None or value < minimum or value % multiple_of:
+            multiple = f' and a multiple of {multiple_of}' if multiple_of > 1 else ''
+            raise argparse.ArgumentTypeError(
+                f'must be a whole number >= {minimum}{multiple}, got {text!r}')
         return value
     parse.__name__ = name
     return parse
@@ -149,7 +151,9 @@ def command_train_pidoc(args):
         torch.set_num_threads(args.threads)
     config = TrainConfig(mu=args.mu, lam=args.lam, t_end=args.t_end, dt=args.dt,
                          max_iter=args.max_iter, seed=args.seed, reduction=args.reduction,
-                         ic_target=args.ic_target, adam_steps=args.adam_steps)
+                         ic_target=args.ic_target, adam_steps=args.adam_steps,
+                         plateau_window=args.plateau_window, plateau_rtol=args.plateau_rtol,
+                         max_time_s=args.max_time, compile=args.compile)
     out = args.out or f'runs/pidoc/{checkpoint_name(args.mu, args.lam)}'
     init = None
     if args.init:
@@ -263,7 +267,7 @@ def build_parser():
     train.add_argument('--t-end', type=number('t_end', positive=True), default=50.0)
     train.add_argument('--dt', type=number('dt', positive=True), default=0.01)
     train.add_argument('--out', help='checkpoint path (default runs/pidoc/pidoc_muM_lamL.pt)')
-    train.add_argument('--max-iter', type=positive_int('max_iter'), default=200_000,
+    train.add_argument('--max-iter', type=whole_number('max_iter'), default=200_000,
                        help="L-BFGS iteration cap (default the paper's 2e5)")
     train.add_argument('--seed', type=int, default=0)
     train.add_argument('--reduction', choices=('mean', 'sum'), default='mean',
@@ -271,6 +275,17 @@ def build_parser():
     train.add_argument('--ic-target', choices=('desired', 'plant'), default='desired',
                        help="x(0) = x_d(0) (paper) or x(0) = 1 (reference code)")
     train.add_argument('--adam-steps', type=int, default=0, help='Adam warm-start steps')
+    train.add_argument('--plateau-window', type=whole_number('plateau_window', 0, 100), default=0,
+                       metavar='N', help='converged when the loss fell by less than '
+                       '--plateau-rtol over the last N iterations (a multiple of 100; '
+                       'default 0: off, only the paper\'s ftol/gtol test)')
+    train.add_argument('--plateau-rtol', type=number('plateau_rtol', positive=True),
+                       default=1e-3, help='relative fall of the plateau test (default 1e-3)')
+    train.add_argument('--max-time', type=number('max_time', nonnegative=True), default=0.0,
+                       metavar='S', help='stop after S seconds of this sitting (default: none)')
+    train.add_argument('--compile', action='store_true',
+                       help='torch.compile the loss: ~2.6x faster, ~25 s to compile, '
+                       'needs a C++ compiler')
     train.add_argument('--threads', type=int, default=0, help='torch threads (default all)')
     train.add_argument('--init', metavar='CHECKPOINT',
                        help='continue the training of this checkpoint (same case)')
@@ -287,7 +302,7 @@ def build_parser():
     sweep.add_argument('--vary', type=vary_axis, action='append', default=[],
                        metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
                        'disturbance, gains or mode (repeatable; every combination runs)')
-    sweep.add_argument('--jobs', type=positive_int('jobs'), help='parallel runs (default: cores)')
+    sweep.add_argument('--jobs', type=whole_number('jobs'), help='parallel runs (default: cores)')
     sweep.add_argument('--quiet', action='store_true', help='no progress bar')
     sweep.add_argument('--out', required=True, help='folder of the bags and index.csv')
     sweep.set_defaults(handler=command_sweep)
