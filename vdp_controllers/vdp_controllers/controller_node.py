@@ -87,13 +87,16 @@ class ControllerNode(LoopNode):
 
 def trajectory_message():
     """A one-point JointTrajectory for joint x, as /vdp/desired and /vdp/reference carry."""
-    return STEP_TOPIC_TYPES[DESIRED](joint_names=['x'], points=[JointTrajectoryPoint()])
+    point = JointTrajectoryPoint(positions=[0.0], velocities=[0.0], accelerations=[0.0])
+    return STEP_TOPIC_TYPES[DESIRED](joint_names=['x'], points=[point])
 
 
 def fill_trajectory_point(msg, stamp, values):
+    """(x, x', x'') into a message from trajectory_message(), written in place: the field
+    setters validate every new list (about 1 us each), an element write does not."""
     msg.header.stamp = stamp
     point = msg.points[0]
-    point.positions, point.velocities, point.accelerations = [values[0]], [values[1]], [values[2]]
+    point.positions[0], point.velocities[0], point.accelerations[0] = values
 
 
 def declare_gains(node):

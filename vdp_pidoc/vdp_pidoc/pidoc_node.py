@@ -49,11 +49,12 @@ class PidocController(ControllerNode):
                                                    STEP_QOS)
         self.reference_msg = trajectory_message()
         mu = self.mu
+        # The force uses the point fill_messages() just looked up and published.
         if self.mode == 'feedforward':
-            return lambda t, x, v: inverse_dynamics_force(*self.reference(t), mu)
+            return lambda t, x, v: inverse_dynamics_force(*self.point, mu)
 
         def with_feedback(t, x, v):
-            xp, vp, ap = self.reference(t)
+            xp, vp, ap = self.point
             return inverse_dynamics_force(xp, vp, ap, mu) + pd_force(xp, vp, x, v, gains.kp,
                                                                      gains.kd)
         return with_feedback
@@ -76,7 +77,8 @@ class PidocController(ControllerNode):
     def fill_messages(self, stamp, t, x, v):
         if self.refuse_beyond_span(t):
             return
-        fill_trajectory_point(self.reference_msg, stamp, self.reference(t))
+        self.point = self.reference(t)
+        fill_trajectory_point(self.reference_msg, stamp, self.point)
         super().fill_messages(stamp, t, x, v)
 
     def announce(self, **extra):

@@ -100,8 +100,10 @@ class PlantNode(LoopNode):
         self.create_subscription(STEP_TOPIC_TYPES[COMMAND], COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
         self.clock_msg = STEP_TOPIC_TYPES[CLOCK]()
-        self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'])
-        self.true_state_msg = STEP_TOPIC_TYPES[TRUE_STATE](name=['x'])
+        # One-element arrays written in place each step (no setter validating a new list).
+        self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'], position=[0.0], velocity=[0.0])
+        self.true_state_msg = STEP_TOPIC_TYPES[TRUE_STATE](name=['x'], position=[0.0],
+                                                            velocity=[0.0])
         self.measured = (x0, v0)
 
         self.reject_unknown_parameters()
@@ -135,12 +137,11 @@ class PlantNode(LoopNode):
         self.clock_pub.publish(self.clock_msg)
         if self.true_state_pub:
             stamp_from_ns(ns, self.true_state_msg.header.stamp)
-            self.true_state_msg.position = [self.x]
-            self.true_state_msg.velocity = [self.v]
+            self.true_state_msg.position[0] = self.x
+            self.true_state_msg.velocity[0] = self.v
             self.true_state_pub.publish(self.true_state_msg)
         stamp_from_ns(ns, self.state_msg.header.stamp)
-        self.state_msg.position = [self.measured[0]]
-        self.state_msg.velocity = [self.measured[1]]
+        self.state_msg.position[0], self.state_msg.velocity[0] = self.measured
         self.state_pub.publish(self.state_msg)
 
     def on_command(self, msg):
