@@ -4,8 +4,9 @@
          processes and composed; steps/s of a bare rclpy ping-pong with the same
          message types, QoS and executor (the ceiling of this stack); the ratio of
          each mode to its ceiling; each run's wall time and each process's peak memory.
-  pidoc: PIDOC training iterations/s (5001 points, 6x30, float64); the PIDOC
-         controller's per-step compute time as a ratio of FF's.
+  pidoc: PIDOC training iterations/s (5001 points, 6x30, float64), plain and
+         compiled; the PIDOC controller's per-step control-law time (its compute_s)
+         and whole callback, each as a ratio of FF's.
   sweep: the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
          and the analysis throughput (bags/s).
 """
@@ -122,8 +123,8 @@ def loop_run(composed, steps):
 
 def controller_step_time(node_class, steps):
     """Mean wall seconds per state of a controller node called directly: (whole callback,
-    publishing included with no subscriber; computing the messages alone, as the node's
-    own compute_s counts it)."""
+    messages and publishing included, with no subscriber; the control law alone, as the
+    node's own compute_s counts it)."""
     rclpy.init()
     try:
         node = node_class()
@@ -144,10 +145,14 @@ def bench_pidoc(args):
     from vdp_controllers.ff_node import FeedforwardController
     from vdp_pidoc.pidoc_node import PidocController
     from vdp_pidoc.training import TrainConfig, train
-    meta = train(TrainConfig(mu=1.0, lam=5.0, max_iter=60)).metadata
-    print(f"pidoc: training {meta['iterations'] / meta['wall_s']:.1f} iterations/s "
-          f"({meta['iterations']} iterations, {meta['evaluations']} loss evaluations, "
-          f"{meta['case']['n_points']} points, 6x30 float64, {meta['threads']} threads)")
+    for compiled in (False, True):
+        meta = train(TrainConfig(mu=1.0, lam=5.0, max_iter=300, compile=compiled)).metadata
+        # From the first chunk's end on: compiling happens in the first chunk.
+        (first, _, started), (last, _, ended) = meta['history'][0], meta['history'][-1]
+        print(f"pidoc: training {(last - first) / (ended - started):.1f} iterations/s "
+              f"{'compiled' if compiled else 'not compiled'} ({meta['iterations']} iterations, "
+              f"{meta['evaluations']} loss evaluations, {meta['case']['n_points']} points, "
+              f"6x30 float64, {meta['threads']} threads)")
     with domain_lease() as domain:
         os.environ['ROS_DOMAIN_ID'] = str(domain)
         ff = [controller_step_time(FeedforwardController, args.steps)
@@ -155,10 +160,10 @@ def bench_pidoc(args):
         pidoc = [controller_step_time(PidocController, args.steps)
                  for _ in range(args.repeat)]
     best = lambda runs, i: min(run[i] for run in runs)  # noqa: E731
-    print(f'pidoc: per-step compute {best(pidoc, 1) * 1e6:.1f} us, FF {best(ff, 1) * 1e6:.1f} '
-          f'us: ratio {best(pidoc, 1) / best(ff, 1):.2f} (target <= 1.5)')
-    print(f'pidoc: whole callback with publishing {best(pidoc, 0) * 1e6:.1f} us, FF '
-          f'{best(ff, 0) * 1e6:.1f} us: ratio {best(pidoc, 0) / best(ff, 0):.2f} '
+    print(f'pidoc: per-step control law (compute_s) {best(pidoc, 1) * 1e6:.2f} us, FF '
+          f'{best(ff, 1) * 1e6:.2f} us: ratio {best(pidoc, 1) / best(ff, 1):.2f} (target <= 1.5)')
+    print(f'pidoc: whole callback with messages and publishing {best(pidoc, 0) * 1e6:.1f} us, '
+          f'FF {best(ff, 0) * 1e6:.1f} us: ratio {best(pidoc, 0) / best(ff, 0):.2f} '
           '(PIDOC publishes /vdp/reference too)')
 
 

@@ -62,27 +62,37 @@ class ControllerNode(LoopNode):
             return  # another controller is active for this step
         ns = ns_from_stamp(msg.header.stamp)
         if ns != self.last_ns:  # a resent state is answered with the same messages
+            t = seconds(ns)
+            if not self.accepts(t):
+                return
             self.last_ns = ns
+            # compute_s times the control law alone, as the paper's computation time
+            # does; filling the messages is the same ROS work for every controller.
             started = time.perf_counter()
-            self.fill_messages(msg.header.stamp, seconds(ns), msg.position[0], msg.velocity[0])
+            force = self.force_law(t, msg.position[0], msg.velocity[0])
             self.compute_s += time.perf_counter() - started
+            self.fill_messages(msg.header.stamp, t, force)
             self.steps += 1
             if self.step_delay:
                 time.sleep(self.step_delay)
         for publisher, message in self.outgoing:
             publisher.publish(message)
 
+    def accepts(self, t):
+        """Whether this controller answers a state at t (False: it has ended the run)."""
+        return True
+
     def on_run_end(self, status):
         self.publish_stats(compute_s=self.compute_s, steps=self.steps)
-        self.finish(0, f"run {status['state']}: {self.steps} steps, control computed in "
+        self.finish(0, f"run {status['state']}: {self.steps} steps, control law computed in "
                     f"{self.compute_s * 1e3:.1f} ms")
 
-    def fill_messages(self, stamp, t, x, v):
-        """Set the outgoing messages for the state (t, x, v).  The command goes last: when
-        the plant sees the last command, everything else of that step is already out."""
+    def fill_messages(self, stamp, t, force):
+        """Set the outgoing messages of the step at t.  The command goes last: when the
+        plant sees the last command, everything else of that step is already out."""
         fill_trajectory_point(self.desired_msg, stamp, desired_trajectory(t, self.lam))
         self.command_msg.header.stamp = stamp
-        self.command_msg.wrench.force.x = self.force_law(t, x, v)
+        self.command_msg.wrench.force.x = force
 
 
 def trajectory_message():

@@ -49,12 +49,15 @@ class PidocController(ControllerNode):
                                                    STEP_QOS)
         self.reference_msg = trajectory_message()
         mu = self.mu
-        # The force uses the point fill_messages() just looked up and published.
+        # The law keeps the point it looked up: fill_messages() publishes it.
         if self.mode == 'feedforward':
-            return lambda t, x, v: inverse_dynamics_force(*self.point, mu)
+            def feedforward(t, x, v):
+                self.point = self.reference(t)
+                return inverse_dynamics_force(*self.point, mu)
+            return feedforward
 
         def with_feedback(t, x, v):
-            xp, vp, ap = self.point
+            self.point = xp, vp, ap = self.reference(t)
             return inverse_dynamics_force(xp, vp, ap, mu) + pd_force(xp, vp, x, v, gains.kp,
                                                                      gains.kd)
         return with_feedback
@@ -74,12 +77,12 @@ class PidocController(ControllerNode):
         if info and info.get('role') == 'plant':
             self.refuse_beyond_span(float(info['parameters'].get('t_end', 0.0)))
 
-    def fill_messages(self, stamp, t, x, v):
-        if self.refuse_beyond_span(t):
-            return
-        self.point = self.reference(t)
+    def accepts(self, t):
+        return not self.refuse_beyond_span(t)
+
+    def fill_messages(self, stamp, t, force):
         fill_trajectory_point(self.reference_msg, stamp, self.point)
-        super().fill_messages(stamp, t, x, v)
+        super().fill_messages(stamp, t, force)
 
     def announce(self, **extra):
         super().announce(checkpoint=self.checkpoint, mode=self.mode, **extra)
