@@ -189,6 +189,24 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
         load(path, architecture=[1, 30, 30, 30, 30, 30, 30, 1])
 
 
+def test_pidoc_info_tells_how_a_network_was_trained(tmp_path, capsys):
+    from vdp_plant.cli import main
+    result = train(TrainConfig(**SMALL, max_iter=5))
+    save(tmp_path / 'net.pt', result.net, result.metadata)
+    assert main(['pidoc-info', str(tmp_path / 'net.pt')]) == 0
+    line = capsys.readouterr().out.strip()
+    meta = result.metadata
+    assert line.startswith(f"{tmp_path / 'net.pt'}: mu=1 L=2 t=[0, 5] dt=0.05: 5 iterations")
+    assert f"loss {sum(meta['final_loss'].values()):.5g}" in line
+    assert line.endswith('stop: iteration cap')
+    assert main(['pidoc-info']) == 0  # the shipped networks: one line each
+    shipped = capsys.readouterr().out.splitlines()
+    assert len(shipped) == 10 and all('iterations in' in row for row in shipped)
+    assert main(['pidoc-info', str(tmp_path / 'missing.pt')]) == 2
+    assert capsys.readouterr().err.strip() == \
+        f"vdp pidoc-info: error: checkpoint: no file at {tmp_path / 'missing.pt'}"
+
+
 def test_pidoc_node_over_dds_with_a_shipped_checkpoint(tmp_path):
     from vdp_controllers.laws import inverse_dynamics_force
     from vdp_pidoc.checkpoint import shipped_checkpoint

@@ -60,3 +60,14 @@ def load(path, architecture=None):
         raise CheckpointError(f'checkpoint: {path} does not fit its architecture: '
                               f'{str(error).splitlines()[0]}') from None
     return net, metadata
+
+
+def describe(metadata):
+    """One line on how a network was trained, for `vdp pidoc-info`."""
+    case, loss = metadata['case'], metadata['final_loss']
+    terms = ' '.join(f'{k} {v:.4g}' for k, v in loss.items())
+    sittings = metadata.get('continued_from', 0) + 1
+    return (f"mu={case['mu']:g} L={case['lam']:g} t=[0, {case['t_end']:g}] dt={case['dt']:g}: "
+            f"{metadata['iterations']} iterations in {sittings} sitting(s), "
+            f"{metadata['wall_s']:.0f} s wall, {metadata['cpu_s']:.0f} s CPU; "
+            f"loss {sum(loss.values()):.5g} ({terms}); stop: {metadata['stop']}")

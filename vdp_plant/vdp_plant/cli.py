@@ -239,6 +239,17 @@ def command_analyze(args):
     return 0
 
 
+def command_pidoc_info(args):
+    from ament_index_python.packages import get_package_share_directory
+
+    from vdp_pidoc.checkpoint import describe, load
+    paths = args.checkpoints or sorted(
+        Path(get_package_share_directory('vdp_pidoc'), 'checkpoints').glob('*.pt'))
+    for path in paths:
+        print(f'{path}: {describe(load(path)[1])}')
+    return 0
+
+
 def command_replay(args):
     from .replay import replay
     topics = args.topics.split(',') if args.topics else None
@@ -327,6 +338,10 @@ def build_parser():
     switch_parser.add_argument('--plant', default='/plant', help='the plant node (default /plant)')
     switch_parser.add_argument('--timeout', type=number('timeout', positive=True), default=5.0)
     switch_parser.set_defaults(handler=command_switch)
+    info = commands.add_parser('pidoc-info', help='how PIDOC checkpoints were trained')
+    info.add_argument('checkpoints', nargs='*', metavar='CHECKPOINT',
+                      help='checkpoint files (default: the shipped networks)')
+    info.set_defaults(handler=command_pidoc_info)
     return parser
 
 
