@@ -104,7 +104,8 @@ SMALL = dict(mu=1.0, lam=2.0, t_end=5.0, dt=0.05, depth=2, width=8, seed=1)
 def initial_terms(config):
     torch.manual_seed(config.seed)
     t, x_train = training_tensors(config)
-    net = PidocNet(config.depth, config.width, (0.0, config.t_end))
+    net = PidocNet(config.depth, config.width, (0.0, config.t_end),
+                   dtype=getattr(torch, config.precision))
     return {k: float(v) for k, v in loss_terms(net, t, x_train, config.lam).items()}
 
 
@@ -170,6 +171,18 @@ def test_compiled_loss_equals_the_plain_one():
     plain = train(config).metadata['final_loss']
     compiled = train(TrainConfig(**SMALL, max_iter=3, compile=True)).metadata['final_loss']
     assert compiled == pytest.approx(plain, rel=1e-9)
+
+
+def test_float32_training_as_the_reference_code(tmp_path):
+    config = TrainConfig(**SMALL, max_iter=60, precision='float32')
+    result = train(config)
+    assert result.metadata['precision'] == 'float32'
+    assert all(p.dtype == torch.float32 for p in result.net.parameters())
+    assert sum(result.metadata['final_loss'].values()) < 0.7 * sum(initial_terms(config).values())
+    save(tmp_path / 'f32.pt', result.net, result.metadata)  # loads as float64 for inference
+    net, _ = load(tmp_path / 'f32.pt')
+    t = torch.linspace(0, 5, 11, dtype=torch.float64).reshape(-1, 1)
+    assert torch.allclose(net(t), result.net(t.float()).double(), atol=1e-5)
 
 
 def test_checkpoint_round_trip_and_clear_errors(tmp_path):

@@ -19,6 +19,7 @@ from vdp_plant.timebase import time_grid
 from .network import PidocNet, with_derivatives
 
 REDUCTIONS = ('mean', 'sum')
+PRECISIONS = ('float64', 'float32')
 IC_TARGETS = ('desired', 'plant')
 MACHINE_EPSILON = float(np.finfo(float).eps)
 
@@ -50,6 +51,7 @@ class TrainConfig:
     adam_lr: float = 1e-3
     seed: int = 0
     compile: bool = False  # torch.compile the loss (needs a C++ compiler; ~2.6x faster)
+    precision: str = 'float64'  # or 'float32', the reference code's (TensorFlow 1's default)
 
 
 def unforced_response(mu, t, x0=1.0, v0=0.0):
@@ -85,7 +87,8 @@ def training_tensors(config):
     grid = time_grid(config.dt, config.t_end)
     t = np.array([grid.t(k) for k in range(grid.n_steps + 1)])
     x_train = unforced_response(config.mu, t, config.x0, config.v0)
-    as_column = lambda a: torch.tensor(a, dtype=torch.float64).reshape(-1, 1)  # noqa: E731
+    dtype = getattr(torch, config.precision)
+    as_column = lambda a: torch.tensor(a, dtype=dtype).reshape(-1, 1)  # noqa: E731
     return as_column(t), as_column(x_train)
 
 
@@ -99,7 +102,8 @@ def train(config, progress=None, init=None):
     times then count from the start of the first training."""
     torch.manual_seed(config.seed)
     t, x_train = training_tensors(config)
-    net = PidocNet(config.depth, config.width, (0.0, config.t_end))
+    net = PidocNet(config.depth, config.width, (0.0, config.t_end),
+                   dtype=getattr(torch, config.precision))
     if init is not None:
         net.load_state_dict(init[0].state_dict())
     earlier = init[1] if init is not None else {}
@@ -181,6 +185,7 @@ def train(config, progress=None, init=None):
         'torch': torch.__version__,
         'threads': torch.get_num_threads(),
         'compiled': config.compile,
+        'precision': config.precision,
     }
     return TrainResult(net, metadata)
 

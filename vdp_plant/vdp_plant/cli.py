@@ -153,7 +153,8 @@ def command_train_pidoc(args):
                          max_iter=args.max_iter, seed=args.seed, reduction=args.reduction,
                          ic_target=args.ic_target, adam_steps=args.adam_steps,
                          plateau_window=args.plateau_window, plateau_rtol=args.plateau_rtol,
-                         max_time_s=args.max_time, compile=args.compile)
+                         max_time_s=args.max_time, compile=args.compile,
+                         precision=args.precision)
     out = args.out or f'runs/pidoc/{checkpoint_name(args.mu, args.lam)}'
     init = None
     if args.init:
@@ -297,6 +298,8 @@ def build_parser():
     train.add_argument('--compile', action='store_true',
                        help='torch.compile the loss: ~2.6x faster, ~25 s to compile, '
                        'needs a C++ compiler')
+    train.add_argument('--precision', choices=('float64', 'float32'), default='float64',
+                       help="float32 as the reference code's TensorFlow 1 (default float64)")
     train.add_argument('--threads', type=int, default=0, help='torch threads (default all)')
     train.add_argument('--init', metavar='CHECKPOINT',
                        help='continue the training of this checkpoint (same case)')
