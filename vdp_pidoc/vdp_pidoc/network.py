@@ -9,6 +9,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from vdp_plant.timebase import time_grid
+
 
 class PidocNet(nn.Module):
     def __init__(self, depth=6, width=30, t_span=(0.0, 50.0), dtype=torch.float64):
@@ -99,23 +101,20 @@ class NumpyPidoc:
 class ReferenceTrajectory:
     """(x_p, x_p', x_p'') of a trained network at any t of its training span.
 
-    The whole training grid is evaluated once, in one vectorised pass, so that a
-    controller step on that grid is a table look-up; other times are evaluated
-    on demand.  The network depends on t alone, so this changes no value.
+    The whole training grid is evaluated once, in one vectorised pass, and kept
+    by the grid's times exactly as the loop computes them (timebase.TimeGrid.t),
+    so that a controller step on that grid is one dict look-up; other times are
+    evaluated on demand.  The network depends on t alone, so this changes no value.
     """
 
     def __init__(self, evaluator, dt, t_end):
         self.evaluate = evaluator
-        self.rate = 1.0 / dt
-        n = int(round(t_end / dt))
-        self.tolerance = 1e-9 * max(1.0, t_end) * self.rate  # in steps
-        # Tuples of floats: a step's look-up is then a list index, no numpy call.
-        self.table = [tuple(map(float, row))
-                      for row in np.stack(evaluator(np.arange(n + 1) * dt), axis=1)]
+        grid = time_grid(dt, t_end)
+        times = [grid.t(k) for k in range(grid.n_steps + 1)]
+        # Tuples of floats: a step then needs no numpy call.
+        self.table = {t: tuple(map(float, row))
+                      for t, row in zip(times, np.stack(evaluator(np.array(times)), axis=1))}
 
     def __call__(self, t):
-        steps = t * self.rate
-        k = round(steps)
-        if 0 <= k < len(self.table) and abs(steps - k) <= self.tolerance:
-            return self.table[k]
-        return tuple(float(v[0]) for v in self.evaluate(t))
+        point = self.table.get(t)
+        return point if point is not None else tuple(float(v[0]) for v in self.evaluate(t))
