@@ -160,8 +160,8 @@ def test_stop_rules():
     assert stop_reason(config, False, 1000, 1100, steep, 3.0) == 'iteration cap'
     assert stop_reason(config, False, 300, 1250, steep, 3.0) == 'evaluation cap'
     assert stop_reason(config, False, 300, 400, flat, 3.0).startswith('converged (plateau')
-    assert stop_reason(config, False, 300, 400, flat[1:], 3.0) == 'interrupted'  # too short
-    assert stop_reason(config, False, 300, 400, steep, 3.0) == 'interrupted'  # go on
+    assert stop_reason(config, False, 300, 400, flat[1:], 3.0) is None  # too short: go on
+    assert stop_reason(config, False, 300, 400, steep, 3.0) is None  # go on
     assert stop_reason(config, False, 300, 400, steep, 61.0) == 'time budget'
 
 

@@ -88,7 +88,6 @@ class NumpyPidoc:
     def __init__(self, net):
         self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
                         for w, b in net.weights()]
-        self.t_span = net.span
         self.scaled = net.scaled
 
     def __call__(self, t):
@@ -109,8 +108,7 @@ class ReferenceTrajectory:
 
     def __init__(self, evaluator, dt, t_end):
         self.evaluate = evaluator
-        grid = time_grid(dt, t_end)
-        times = [grid.t(k) for k in range(grid.n_steps + 1)]
+        times = time_grid(dt, t_end).times()
         # Tuples of floats: a step then needs no numpy call.
         self.table = {t: tuple(map(float, row))
                       for t, row in zip(times, np.stack(evaluator(np.array(times)), axis=1))}

@@ -14,7 +14,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.timebase import time_grid
+from vdp_plant.validation import one_of
 
 from .network import PidocNet, with_derivatives
 
@@ -53,11 +55,16 @@ class TrainConfig:
     compile: bool = False  # torch.compile the loss (needs a C++ compiler; ~2.6x faster)
     precision: str = 'float64'  # or 'float32', the reference code's (TensorFlow 1's default)
 
+    def __post_init__(self):
+        one_of('reduction', self.reduction, REDUCTIONS)
+        one_of('ic_target', self.ic_target, IC_TARGETS)
+        one_of('precision', self.precision, PRECISIONS)
+
 
 def unforced_response(mu, t, x0=1.0, v0=0.0):
     """x of the unforced van der Pol oscillator at times t (odeint's LSODA, as the paper)."""
     from scipy.integrate import solve_ivp
-    sol = solve_ivp(lambda _, y: (y[1], mu * (1.0 - y[0] ** 2) * y[1] - y[0]),
+    sol = solve_ivp(lambda _, y: (y[1], vdp_acceleration(y[0], y[1], 0.0, mu)),
                     (float(t[0]), float(t[-1])), (x0, v0), method='LSODA', t_eval=t,
                     rtol=1e-6, atol=1e-10)
     if not sol.success:
@@ -84,8 +91,7 @@ class TrainResult:
 
 
 def training_tensors(config):
-    grid = time_grid(config.dt, config.t_end)
-    t = np.array([grid.t(k) for k in range(grid.n_steps + 1)])
+    t = np.array(time_grid(config.dt, config.t_end).times())
     x_train = unforced_response(config.mu, t, config.x0, config.v0)
     dtype = getattr(torch, config.precision)
     as_column = lambda a: torch.tensor(a, dtype=dtype).reshape(-1, 1)  # noqa: E731
@@ -107,6 +113,7 @@ def train(config, progress=None, init=None):
     if init is not None:
         net.load_state_dict(init[0].state_dict())
     earlier = init[1] if init is not None else {}
+    iterations_before, wall_before = earlier.get('iterations', 0), earlier.get('wall_s', 0.0)
     names = ('mse_nn', 'mse_i', 'mse_d')
 
     def weighted_loss():
@@ -133,7 +140,7 @@ def train(config, progress=None, init=None):
             best.update(loss=value, state={k: v.clone() for k, v in net.state_dict().items()},
                         terms={k: v.item() for k, v in terms.items()})
         if progress:
-            progress(earlier.get('iterations', 0) + iterations(), best['terms'],
+            progress(iterations_before + iterations(), best['terms'],
                      time.perf_counter() - started)
         return loss
 
@@ -144,7 +151,7 @@ def train(config, progress=None, init=None):
         return loss
 
     history = list(earlier.get('history', []))
-    stop = 'interrupted'
+    stop = None
     try:
         if config.adam_steps:
             adam = torch.optim.Adam(net.parameters(), lr=config.adam_lr)
@@ -152,13 +159,13 @@ def train(config, progress=None, init=None):
                 adam.zero_grad()
                 objective().backward()
                 adam.step()
-        while stop == 'interrupted':
+        while stop is None:
             chunk = min(CHUNK, config.max_iter - iterations())
             lbfgs.param_groups[0]['max_iter'] = chunk
             before = iterations()
             lbfgs.step(closure)
-            history.append([earlier.get('iterations', 0) + iterations(), best['loss'],
-                            round(time.perf_counter() - started + earlier.get('wall_s', 0.0), 1)])
+            history.append([iterations_before + iterations(), best['loss'],
+                            round(time.perf_counter() - started + wall_before, 1)])
             stop = stop_reason(config, iterations() - before < chunk, iterations(),
                                evaluations[0], history, time.perf_counter() - started)
     except KeyboardInterrupt:
@@ -174,11 +181,11 @@ def train(config, progress=None, init=None):
                       if k in ('max_iter', 'ftol', 'gtol', 'history', 'plateau_window',
                                'plateau_rtol', 'adam_steps', 'adam_lr')},
         'seed': config.seed,
-        'iterations': earlier.get('iterations', 0) + iterations(),
+        'iterations': iterations_before + iterations(),
         'evaluations': evaluations[0] + earlier.get('evaluations', 0),
         'stop': stop,
         'final_loss': best['terms'],
-        'wall_s': time.perf_counter() - started + earlier.get('wall_s', 0.0),
+        'wall_s': time.perf_counter() - started + wall_before,
         'cpu_s': time.process_time() - cpu_started + earlier.get('cpu_s', 0.0),
         'continued_from': earlier.get('continued_from', 0) + (1 if init else 0),
         'history': history,  # [iteration, best loss, wall s] after every CHUNK iterations
@@ -191,7 +198,7 @@ def train(config, progress=None, init=None):
 
 
 def stop_reason(config, ended_early, iterations, evaluations, history, elapsed):
-    """Why training ends after a chunk of L-BFGS iterations, or 'interrupted' to go on.
+    """Why training ends after a chunk of L-BFGS iterations, or None to go on.
     `iterations` and `evaluations` count this sitting; `history` every sitting."""
     if ended_early:
         return 'converged (ftol/gtol)'  # torch's tolerances ended the step() call early
@@ -207,4 +214,4 @@ def stop_reason(config, ended_early, iterations, evaluations, history, elapsed):
                     f'in {config.plateau_window} iterations)')
     if config.max_time_s and elapsed >= config.max_time_s:
         return 'time budget'
-    return 'interrupted'
+    return None

@@ -39,6 +39,10 @@ class TimeGrid:
     def t(self, k):
         return seconds(k * self.dt_ns)
 
+    def times(self):
+        """Every sample time t_0 .. t_N, as the loop computes them."""
+        return [self.t(k) for k in range(self.n_steps + 1)]
+
 
 def time_grid(dt, t_end):
     """The grid for step `dt` up to `t_end` (seconds); dt must divide t_end."""
