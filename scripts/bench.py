@@ -48,7 +48,7 @@ def ping_node(n_round_trips):
         if counter['n'] == WARMUP + n_round_trips:
             done.set_result(time.perf_counter() - counter['t0'])
             return
-        state.position = [float(counter['n'])]
+        state.position[0] = float(counter['n'])  # in place, as the plant writes its state
         state_pub.publish(state)
     ping.create_subscription(COMMAND_TYPE, '/bench/command', on_command, STEP_QOS)
     return ping, state_pub, state, counter, done

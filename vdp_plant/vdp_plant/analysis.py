@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .bag import custom_data, read_run
+from .bag import read_run
+from .dynamics import vdp_acceleration
 from .metrics import run_metrics
 from .sweep import Case
 from .validation import ParameterError
@@ -31,11 +32,6 @@ class AnalyzedRun:
     timing: dict = field(default_factory=dict)
     arrays: dict = field(default_factory=dict, repr=False)
     variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
-
-
-def acceleration(x, v, force, mu):
-    """x'' of the plant at each state under the force applied from it."""
-    return force + mu * (1.0 - x * x) * v - x
 
 
 def run_variant(plant, controller):
@@ -61,7 +57,8 @@ def run_variant(plant, controller):
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
                    status='finished', timing=None, variant=None):
     """The metrics of one run from its arrays (what analyze_bag reads from a bag)."""
-    arrays = {'t': t, 'x': x, 'v': v, 'a': acceleration(x, v, force, mu), 'force': force,
+    # x'' of the plant at each state under the force applied from it
+    arrays = {'t': t, 'x': x, 'v': v, 'a': vdp_acceleration(x, v, force, mu), 'force': force,
               'xd': xd}
     network = None
     if xp is not None and np.isfinite(xp).all():
@@ -85,7 +82,6 @@ def analyze_bag(path):
     path = Path(path)
     try:
         record = read_run(path)
-        custom = custom_data(path)
     except Exception as error:  # noqa: BLE001 - every unreadable bag is reported the same way
         raise BagProblem(f'{path.name}: unreadable ({type(error).__name__}: '
                          f'{str(error).splitlines()[0] if str(error) else "no detail"})') from None
@@ -99,7 +95,7 @@ def analyze_bag(path):
     if np.isnan(record.force).any() or np.isnan(record.xd).any():
         raise BagProblem(f'{path.name}: a step lacks its command or desired trajectory')
     controller_info = record.run_info['controller']
-    stats = {role: custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
+    stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
     timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
               'training_s': training_time(controller_info['checkpoint'])

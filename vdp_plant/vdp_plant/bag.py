@@ -166,6 +166,7 @@ class RunRecord:
     run_info: dict
     status: dict
     counts: dict
+    custom: dict  # the bag's custom data (recorder's completeness, the nodes' timings)
 
 
 def _stamp_ns(msg):
@@ -175,7 +176,7 @@ def _stamp_ns(msg):
 def read_run(path):
     """The run recorded in the bag at `path`.  Commands and desired values are matched to
     states by stamp; a step without one holds NaN."""
-    topics, _ = read_messages(path)
+    topics, custom = read_messages(path)
     measured = topics.get('/vdp/state', TopicMessages()).messages
     # With sensor noise the plant's true state has a topic of its own.
     states = topics.get('/vdp/true_state', TopicMessages()).messages or measured
@@ -212,4 +213,5 @@ def read_run(path):
         active=[m.header.frame_id for m in measured],
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
-        counts={topic: len(entry.messages) for topic, entry in topics.items()})
+        counts={topic: len(entry.messages) for topic, entry in topics.items()},
+        custom=custom)

@@ -16,14 +16,20 @@ from .registry import CONTROLLERS
 from .validation import ParameterError, finite_number
 
 
-def number(name, **constraints):
-    def parse(text):
+def argument_type(name, parse):
+    """An argparse type from `parse`, which raises ParameterError('name: why') on bad text:
+    argparse then prints 'argument --name: why'."""
+    def checked(text):
         try:
-            return finite_number(name, text, **constraints)
+            return parse(text)
         except ParameterError as error:
             raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
-    parse.__name__ = name  # argparse names the type in its messages
-    return parse
+    checked.__name__ = name  # argparse names the type in its messages
+    return checked
+
+
+def number(name, **constraints):
+    return argument_type(name, lambda text: finite_number(name, text, **constraints))
 
 
 def whole_number(name, minimum=1, multiple_of=1):
@@ -60,18 +66,12 @@ def switch(text):
     if not sep or controller not in CONTROLLERS:
         raise argparse.ArgumentTypeError(
             f"must be T:CONTROLLER with CONTROLLER one of {', '.join(CONTROLLERS)}, got {text!r}")
-    try:
-        return finite_number('switch_at', when, nonnegative=True), controller
-    except ParameterError as error:
-        raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+    return number('switch_at', nonnegative=True)(when), controller
 
 
 def disturbance(text):
     from .perturbations import parse_disturbance
-    try:
-        return parse_disturbance(text)
-    except ParameterError as error:
-        raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
+    return argument_type('disturbance', parse_disturbance)(text)
 
 
 def add_run_arguments(parser):
@@ -181,13 +181,8 @@ def command_train_pidoc(args):
 
 
 def number_list(name):
-    def parse(text):
-        try:
-            return [finite_number(name, item) for item in text.split(',')]
-        except ParameterError as error:
-            raise argparse.ArgumentTypeError(str(error).split(': ', 1)[1]) from None
-    parse.__name__ = name
-    return parse
+    return argument_type(name, lambda text: [finite_number(name, item)
+                                             for item in text.split(',')])
 
 
 def vary_axis(text):
@@ -215,7 +210,7 @@ def command_sweep(args):
     for axis, values in args.vary:
         spec.vary[axis] = values
     from .sweep import sweep
-    rows = sweep(spec.validated(), args.out, args.jobs, progress=not args.quiet)
+    rows = sweep(spec, args.out, args.jobs, progress=not args.quiet)  # it validates spec
     failed = [row for row in rows if row['status'] != 'finished']
     print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
           f'{args.out}/index.csv')

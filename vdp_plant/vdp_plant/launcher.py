@@ -23,7 +23,7 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from .bag import bag_metadata, custom_data, salvageable_messages
 from .dynamics import INTEGRATORS
 from .perturbations import Disturbance, SensorNoise
-from .protocol import ACK_TIMEOUT_S, DEFAULT_RECORDED_TOPICS, TRUE_STATE
+from .protocol import ACK_TIMEOUT_S, DEFAULT_RECORDED_TOPICS, STATE, TRUE_STATE
 from .registry import COMPOSED, CONTROLLERS, PLANT, RECORDER
 from .timebase import time_grid
 from .validation import ParameterError, finite_number, one_of
@@ -57,12 +57,12 @@ class RunConfig:
     switch_at: tuple = ()  # ((t, controller), ...): switches of the active controller
     domain_id: int = None  # None: a free one
     standby: tuple = ()  # more controllers side by side, to switch to at run time
+    timeout: float = None  # wall seconds for the whole run; default from the number of steps
 
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
         return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
                                   + list(self.standby)))
-    timeout: float = None  # wall seconds for the whole run; default from the number of steps
 
     def validated(self):
         """Check every field; raises ParameterError with a one-line message."""
@@ -314,7 +314,7 @@ def read_outcome(bag):
     try:
         custom = custom_data(bag)
         states = [t for t in bag_metadata(bag)['topics_with_message_count']
-                  if t['topic_metadata']['name'] == '/vdp/state']
+                  if t['topic_metadata']['name'] == STATE]
     except (OSError, KeyError, TypeError, ValueError):  # a missing or broken bag is reported
         return None, None, 0
     return custom.get('vdp.status'), custom.get('vdp.recorder'), \
@@ -324,7 +324,7 @@ def read_outcome(bag):
 def last_error_line(log):
     lines = [line for line in log.splitlines() if line.strip()]
     for line in reversed(lines):
-        if 'error' in line.lower() or 'ERROR' in line:
+        if 'error' in line.lower():
             return line.split(']: ', 1)[-1].strip()
     return lines[-1].strip() if lines else ''
 

@@ -11,9 +11,10 @@ import time
 import rclpy
 import rclpy.duration
 from rosbags.rosbag2 import Reader
+from std_msgs.msg import String
 
 from .bag import custom_data
-from .protocol import RUN_STATS, TOPIC_TYPES, json_message, qos_for, LATCHED_QOS
+from .protocol import LATCHED_QOS, RUN_STATS, TOPIC_TYPES, json_message, qos_for
 from .validation import ParameterError
 
 MATCH_SETTLE_S = 0.5  # after the writers see their readers, for the readers to see them
@@ -38,7 +39,7 @@ def replay(bag, rate=1.0, topics=None, wait_for=0, wait_timeout=30.0, log=print)
         node = rclpy.create_node('replay')
         publishers = {c.topic: node.create_publisher(TOPIC_TYPES[c.topic], c.topic,
                                                      qos_for(c.topic)) for c in selected}
-        stats = node.create_publisher(TOPIC_TYPES['/vdp/run_info'], RUN_STATS, LATCHED_QOS)
+        stats = node.create_publisher(String, RUN_STATS, LATCHED_QOS)
         deadline = time.monotonic() + wait_timeout
         while wait_for and min(p.get_subscription_count() for p in publishers.values()) < \
                 wait_for:

@@ -9,8 +9,9 @@ import numpy as np
 
 from .analysis import load_runs
 from .closed_loop import simulate
+from .dynamics import vdp_acceleration
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
-from .sweep import PAPER_LAMS, PAPER_MUS, Case
+from .sweep import PAPER_LAMS, PAPER_MUS, VARY_FIELDS, Case
 from .timebase import time_grid
 
 ORDER = ('pidoc', 'ff', 'fb', 'c')
@@ -160,7 +161,7 @@ def inherent_cycle(mu):
     if mu not in _CYCLES:
         traj = simulate(lambda t, x, v: 0.0, time_grid(0.01, 50.0), mu)
         x, v = np.array(traj.x), np.array(traj.v)
-        _CYCLES[mu] = (x, v, mu * (1 - x * x) * v - x)
+        _CYCLES[mu] = (x, v, vdp_acceleration(x, v, 0.0, mu))
     return _CYCLES[mu]
 
 
@@ -256,7 +257,7 @@ def robustness_figure(path, runs):
     axes_used = [a for a in NUMERIC_AXES if any(a in r.variant for r in runs)]
     fig, axes = plt.subplots(1, len(axes_used), squeeze=False, figsize=(4.5 * len(axes_used), 3.6))
     for ax, axis in zip(axes[0], axes_used):
-        others = [a for a in ('noise_std', 'model_mu', 'disturbance', 'gains', 'mode') if a != axis]
+        others = [a for a in VARY_FIELDS if a not in (axis, 'noise_seed')]
         lines = {}
         for r in runs:
             if any(a in r.variant for a in others):

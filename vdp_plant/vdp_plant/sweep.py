@@ -14,8 +14,7 @@ from pathlib import Path
 
 import yaml
 
-from .bag import custom_data
-from .launcher import RunConfig, run
+from .launcher import RunConfig, read_outcome, run
 from .perturbations import parse_disturbance
 from .registry import CONTROLLERS
 from .timebase import time_grid
@@ -162,12 +161,8 @@ def load_grid(path):
 
 def finished_bag(path):
     """Whether `path` holds the complete bag of a finished run."""
-    try:
-        custom = custom_data(path)
-    except (OSError, KeyError, TypeError, ValueError):
-        return False
-    status, recorder = custom.get('vdp.status') or {}, custom.get('vdp.recorder') or {}
-    return status.get('state') == 'finished' and recorder.get('complete') is True
+    status, recorder, _ = read_outcome(path)
+    return (status or {}).get('state') == 'finished' and (recorder or {}).get('complete') is True
 
 
 def read_index(out):
@@ -206,8 +201,13 @@ def sweep(spec, out, jobs=None, progress=True):
     out.mkdir(parents=True, exist_ok=True)
     jobs = jobs or os.cpu_count() or 1
     previous = read_index(out)
+    runs = spec.runs()
     rows, todo = {}, []
-    for name, controller, case, variant in spec.runs():
+
+    def ordered():
+        """The index rows so far, in the sweep's order."""
+        return [rows[name] for name, *_ in runs if name in rows]
+    for name, controller, case, variant in runs:
         row = {'name': name, 'controller': controller, 'mu': case.mu, 'lam': case.lam,
                'variant': ' '.join(f'{axis}={value}' for axis, value in variant),
                't_end': spec.t_end, 'dt': spec.dt, 'bag': str(out / name)}
@@ -231,7 +231,7 @@ def sweep(spec, out, jobs=None, progress=True):
                 bar.write(f"failed: {row['name']}: {rows[row['name']]['reason']}")
             bar.update()
             bar.set_postfix(failed=failed)
-            write_index(out, [rows[run[0]] for run in spec.runs() if run[0] in rows])
+            write_index(out, ordered())
     except KeyboardInterrupt:
         # Stop the runs under way (their bags are closed, marked incomplete), start no other.
         interrupt.set()
@@ -239,11 +239,11 @@ def sweep(spec, out, jobs=None, progress=True):
         for future, row in futures.items():
             if future.done() and not future.cancelled() and row['name'] not in rows:
                 rows[row['name']] = index_row(row, future)
-        write_index(out, [rows[run[0]] for run in spec.runs() if run[0] in rows])
+        write_index(out, ordered())
         raise
     finally:
         pool.shutdown(wait=True)
         bar.close()
-    ordered = [rows[run[0]] for run in spec.runs()]
-    write_index(out, ordered)
-    return ordered
+    final = ordered()
+    write_index(out, final)
+    return final
