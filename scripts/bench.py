@@ -24,11 +24,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
-from vdp_plant.launcher import RunConfig, domain_lease, run
-from vdp_plant.protocol import STEP_QOS, STEP_TOPIC_TYPES
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
+from vdp_plant.protocol import STEP_QOS, message_type
+from vdp_plant.topics import COMMAND, STATE
 
-STATE_TYPE = STEP_TOPIC_TYPES['/vdp/state']
-COMMAND_TYPE = STEP_TOPIC_TYPES['/vdp/command']
+STATE_TYPE = message_type(STATE)
+COMMAND_TYPE = message_type(COMMAND)
 WARMUP = 20
 
 
@@ -168,8 +170,9 @@ def bench_pidoc(args):
 
 
 def bench_sweep(args):
-    from vdp_plant.report import write_report
-    from vdp_plant.sweep import Case, SweepSpec, sweep
+    from vdp_bringup.analysis.report import write_report
+    from vdp_bringup.study import Case
+    from vdp_bringup.sweep import SweepSpec, sweep
     spec = SweepSpec(cases=[Case(1.0, 3.0), Case(1.0, 5.0)], controllers=['ff', 'fb'],
                      t_end=10.0)
     walls = {}

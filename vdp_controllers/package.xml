@@ -3,7 +3,7 @@
 <package format="3">
   <name>vdp_controllers</name>
   <version>0.1.0</version>
-  <description>The paper's deterministic controllers of the van der Pol loop: feed-forward (ff), linearized feedback (fb) and combined (combined).</description>
+  <description>The paper's deterministic controllers of the van der Pol loop: feed-forward (ff), linearized feedback (fb) and their combination (c).</description>
   <maintainer email="vdp-control@users.noreply.github.com">vdp-control developers</maintainer>
   <license>Apache-2.0</license>
 

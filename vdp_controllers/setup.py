@@ -20,7 +20,7 @@ setup(
         'console_scripts': [
             'ff = vdp_controllers.ff_node:main',
             'fb = vdp_controllers.fb_node:main',
-            'combined = vdp_controllers.combined_node:main',
+            'c = vdp_controllers.c_node:main',
         ],
     },
 )

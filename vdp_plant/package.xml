@@ -3,13 +3,11 @@
 <package format="3">
   <name>vdp_plant</name>
   <version>0.1.0</version>
-  <description>Forced van der Pol plant in lockstep on simulated time, the loop protocol, the MCAP recorder and the run launcher.</description>
+  <description>The loop's foundation: the functional core (dynamics, time grid, validation, perturbations, the closed loop computed directly, topic names and stamps), the lockstep loop protocol and its node base, the plant node and the MCAP recorder node. It imports no other vdp package.</description>
   <maintainer email="vdp-control@users.noreply.github.com">vdp-control developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -19,6 +17,9 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

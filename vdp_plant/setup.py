@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'vdp_plant'
@@ -11,21 +9,17 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='vdp-control developers',
     maintainer_email='vdp-control@users.noreply.github.com',
-    description='Forced van der Pol plant, loop protocol, MCAP recorder and run launcher.',
+    description='The loop foundation: the van der Pol plant, the loop protocol, the MCAP recorder.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'plant = vdp_plant.plant_node:main',
             'recorder = vdp_plant.recorder_node:main',
-            'composed = vdp_plant.composed:main',
-            'vdp = vdp_plant.cli:main',
         ],
     },
 )

@@ -7,37 +7,37 @@ force.x = F, stamp = the state's stamp).  Subclasses only say which law.
 
 import time
 
-from vdp_plant.protocol import (COMMAND, DESIRED, STATE, STEP_QOS, STEP_TOPIC_TYPES, LoopNode,
-                                ns_from_stamp)
-from vdp_plant.timebase import seconds
-from vdp_plant.validation import ParameterError, finite_number, one_of
-
 from trajectory_msgs.msg import JointTrajectoryPoint
+from vdp_plant.errors import ParameterError
+from vdp_plant.protocol import STEP_QOS, LoopNode, message_type
+from vdp_plant.timebase import seconds
+from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node, stamp_ns
+from vdp_plant.validation import check, finite_number, one_of
 
 from .laws import GAIN_SETS, desired_trajectory, resolve_gains
 
 
 class ControllerNode(LoopNode):
     role = 'controller'
-    controller = None  # the law's short name, set by each subclass
+    controller = None  # the controller's name ('ff', 'c', ...), set by each subclass
     gains = None  # the resolved (Kp, Kd) of a law with feedback, set by declare_gains()
 
-    def __init__(self, node_name):
-        super().__init__(node_name)
-        self.lam = finite_number('lam', self.parameter(
-            'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'), positive=True)
-        self.mu = finite_number('mu', self.parameter(
-            'mu', 1.0, "the controller's model of the plant's mu (>= 0)"), nonnegative=True)
+    def __init__(self):
+        super().__init__(controller_node(self.controller))
+        self.lam = check('lam', self.parameter(
+            'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'))
+        self.mu = check('mu', self.parameter(
+            'mu', 1.0, "the controller's model of the plant's mu (>= 0)"))
         self.step_delay = finite_number('step_delay', self.parameter(
             'step_delay', 0.0, 'artificial delay per step, s (fault injection: a slow '
             'controller)'), nonnegative=True)
         self.force_law = self.make_force_law()
 
-        self.command_pub = self.create_publisher(STEP_TOPIC_TYPES[COMMAND], COMMAND, STEP_QOS)
-        self.desired_pub = self.create_publisher(STEP_TOPIC_TYPES[DESIRED], DESIRED, STEP_QOS)
-        self.create_subscription(STEP_TOPIC_TYPES[STATE], STATE, self.on_state, STEP_QOS)
+        self.command_pub = self.create_publisher(message_type(COMMAND), COMMAND, STEP_QOS)
+        self.desired_pub = self.create_publisher(message_type(DESIRED), DESIRED, STEP_QOS)
+        self.create_subscription(message_type(STATE), STATE, self.on_state, STEP_QOS)
         self.watch_plant(self.on_run_end)
-        self.command_msg = STEP_TOPIC_TYPES[COMMAND]()
+        self.command_msg = message_type(COMMAND)()
         self.command_msg.header.frame_id = 'x'
         self.desired_msg = trajectory_message()
         self.outgoing = [(self.desired_pub, self.desired_msg)] + self.extra_outgoing() + \
@@ -60,7 +60,7 @@ class ControllerNode(LoopNode):
         self.plant_active()
         if msg.header.frame_id and msg.header.frame_id != self.get_name():
             return  # another controller is active for this step
-        ns = ns_from_stamp(msg.header.stamp)
+        ns = stamp_ns(msg.header.stamp)
         if ns != self.last_ns:  # a resent state is answered with the same messages
             t = seconds(ns)
             if not self.accepts(t):
@@ -98,7 +98,7 @@ class ControllerNode(LoopNode):
 def trajectory_message():
     """A one-point JointTrajectory for joint x, as /vdp/desired and /vdp/reference carry."""
     point = JointTrajectoryPoint(positions=[0.0], velocities=[0.0], accelerations=[0.0])
-    return STEP_TOPIC_TYPES[DESIRED](joint_names=['x'], points=[point])
+    return message_type(DESIRED)(joint_names=['x'], points=[point])
 
 
 def fill_trajectory_point(msg, stamp, values):

@@ -9,9 +9,6 @@ from .laws import make_control_law
 class FeedbackController(ControllerNode):
     controller = 'fb'
 
-    def __init__(self):
-        super().__init__('fb_controller')
-
     def make_force_law(self):
         return make_control_law('fb', self.lam, self.mu, declare_gains(self))
 

@@ -9,9 +9,6 @@ from .laws import make_control_law
 class FeedforwardController(ControllerNode):
     controller = 'ff'
 
-    def __init__(self):
-        super().__init__('ff_controller')
-
     def make_force_law(self):
         return make_control_law('ff', self.lam, self.mu)
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import torch
 
-from vdp_plant.validation import ParameterError
+from vdp_plant.errors import ParameterError
 
 from .network import PidocNet
 

@@ -6,14 +6,13 @@ idealized inverse dynamics of the learned trajectory ('feedforward', the
 paper's PIDOC), optionally plus the FB law toward x_p ('feedback').
 """
 
+from std_msgs.msg import String
 from vdp_controllers.controller_node import (ControllerNode, declare_gains,
                                              fill_trajectory_point, trajectory_message)
 from vdp_controllers.laws import inverse_dynamics_force, pd_force
-from vdp_plant.protocol import (REFERENCE, RUN_INFO, LATCHED_QOS, STEP_QOS, STEP_TOPIC_TYPES,
-                                main_for, parse_json_message)
+from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, main_for, message_type, parse_json_message
+from vdp_plant.topics import REFERENCE, RUN_INFO
 from vdp_plant.validation import one_of
-
-from std_msgs.msg import String
 
 from .checkpoint import CheckpointError, load, shipped_checkpoint
 from .network import NumpyPidoc, ReferenceTrajectory
@@ -25,7 +24,7 @@ class PidocController(ControllerNode):
     controller = 'pidoc'
 
     def __init__(self):
-        super().__init__('pidoc_controller')
+        super().__init__()
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
 
     def make_force_law(self):
@@ -45,7 +44,7 @@ class PidocController(ControllerNode):
         self.span = float(case['t_end'])
         self.checkpoint = str(path)
         self.reference = ReferenceTrajectory(NumpyPidoc(net), case['dt'], self.span)
-        self.reference_pub = self.create_publisher(STEP_TOPIC_TYPES[REFERENCE], REFERENCE,
+        self.reference_pub = self.create_publisher(message_type(REFERENCE), REFERENCE,
                                                    STEP_QOS)
         self.reference_msg = trajectory_message()
         mu = self.mu

@@ -99,6 +99,9 @@ def training_tensors(config):
 
 
 CHUNK = 100  # L-BFGS iterations per step() call; its history carries over between calls
+LOSS_TERMS = ('mse_nn', 'mse_i', 'mse_d')
+OPTIMIZER_FIELDS = ('max_iter', 'ftol', 'gtol', 'history', 'plateau_window', 'plateau_rtol',
+                    'adam_steps', 'adam_lr')
 
 
 def train(config, progress=None, init=None):
@@ -112,89 +115,109 @@ def train(config, progress=None, init=None):
                    dtype=getattr(torch, config.precision))
     if init is not None:
         net.load_state_dict(init[0].state_dict())
-    earlier = init[1] if init is not None else {}
-    iterations_before, wall_before = earlier.get('iterations', 0), earlier.get('wall_s', 0.0)
-    names = ('mse_nn', 'mse_i', 'mse_d')
+    sitting = Sitting(config, net, t, x_train, init[1] if init is not None else {}, progress)
+    stop = sitting.run()
+    net.load_state_dict(sitting.best['state'])
+    return TrainResult(net, sitting.metadata(stop, int(t.shape[0]), continued=init is not None))
 
-    def weighted_loss():
-        terms = loss_terms(net, t, x_train, config.lam, config.reduction, config.ic_target,
-                           config.x0)
-        return sum(w * terms[k] for w, k in zip(config.weights, names)), terms
-    loss_of = torch.compile(weighted_loss) if config.compile else weighted_loss
-    started, cpu_started = time.perf_counter(), time.process_time()
-    best = {'loss': math.inf, 'state': None, 'terms': None}
-    evaluations = [0]
-    lbfgs = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=CHUNK, max_eval=CHUNK * 25,
-                              tolerance_grad=config.gtol, tolerance_change=config.ftol,
-                              history_size=config.history, line_search_fn='strong_wolfe')
 
-    def iterations():
-        """Of this training (torch's count goes on across step() calls)."""
-        return lbfgs.state[lbfgs._params[0]].get('n_iter', 0) if lbfgs.state else 0
+class Sitting:
+    """One training sitting: the loss, the best network so far, L-BFGS in chunks."""
 
-    def objective():
-        loss, terms = loss_of()
-        evaluations[0] += 1
+    def __init__(self, config, net, t, x_train, earlier, progress):
+        self.config, self.net, self.t, self.x_train = config, net, t, x_train
+        self.earlier, self.progress = earlier, progress
+        self.iterations_before = earlier.get('iterations', 0)
+        self.history = list(earlier.get('history', []))
+        self.best = {'loss': math.inf, 'state': None, 'terms': None}
+        self.evaluations = 0
+        self.loss_of = torch.compile(self.weighted_loss) if config.compile else self.weighted_loss
+        self.lbfgs = torch.optim.LBFGS(
+            net.parameters(), lr=1.0, max_iter=CHUNK, max_eval=CHUNK * 25,
+            tolerance_grad=config.gtol, tolerance_change=config.ftol,
+            history_size=config.history, line_search_fn='strong_wolfe')
+        self.started, self.cpu_started = time.perf_counter(), time.process_time()
+
+    def weighted_loss(self):
+        config = self.config
+        terms = loss_terms(self.net, self.t, self.x_train, config.lam, config.reduction,
+                           config.ic_target, config.x0)
+        return sum(w * terms[k] for w, k in zip(config.weights, LOSS_TERMS)), terms
+
+    def iterations(self):
+        """Of this sitting: torch's count in the optimizer's state of the first parameter
+        (it goes on across step() calls)."""
+        first = self.lbfgs.param_groups[0]['params'][0]
+        return self.lbfgs.state[first].get('n_iter', 0) if first in self.lbfgs.state else 0
+
+    def elapsed(self):
+        return time.perf_counter() - self.started
+
+    def objective(self):
+        loss, terms = self.loss_of()
+        self.evaluations += 1
         value = loss.item()
-        if value < best['loss']:
-            best.update(loss=value, state={k: v.clone() for k, v in net.state_dict().items()},
-                        terms={k: v.item() for k, v in terms.items()})
-        if progress:
-            progress(iterations_before + iterations(), best['terms'],
-                     time.perf_counter() - started)
+        if value < self.best['loss']:
+            self.best.update(loss=value, terms={k: v.item() for k, v in terms.items()},
+                             state={k: v.clone() for k, v in self.net.state_dict().items()})
+        if self.progress:
+            self.progress(self.iterations_before + self.iterations(), self.best['terms'],
+                          self.elapsed())
         return loss
 
-    def closure():
-        lbfgs.zero_grad()
-        loss = objective()
+    def closure(self):
+        self.lbfgs.zero_grad()
+        loss = self.objective()
         loss.backward()
         return loss
 
-    history = list(earlier.get('history', []))
-    stop = None
-    try:
-        if config.adam_steps:
-            adam = torch.optim.Adam(net.parameters(), lr=config.adam_lr)
-            for _ in range(config.adam_steps):
-                adam.zero_grad()
-                objective().backward()
-                adam.step()
-        while stop is None:
-            chunk = min(CHUNK, config.max_iter - iterations())
-            lbfgs.param_groups[0]['max_iter'] = chunk
-            before = iterations()
-            lbfgs.step(closure)
-            history.append([iterations_before + iterations(), best['loss'],
-                            round(time.perf_counter() - started + wall_before, 1)])
-            stop = stop_reason(config, iterations() - before < chunk, iterations(),
-                               evaluations[0], history, time.perf_counter() - started)
-    except KeyboardInterrupt:
-        stop = 'interrupted'
-    net.load_state_dict(best['state'])
-    metadata = {
-        'case': {'mu': config.mu, 'lam': config.lam, 't_end': config.t_end, 'dt': config.dt,
-                 'n_points': int(t.shape[0]), 'x0': config.x0, 'v0': config.v0},
-        'architecture': net.architecture,
-        'loss': {'reduction': config.reduction, 'ic_target': config.ic_target,
-                 'weights': list(config.weights)},
-        'optimizer': {k: v for k, v in asdict(config).items()
-                      if k in ('max_iter', 'ftol', 'gtol', 'history', 'plateau_window',
-                               'plateau_rtol', 'adam_steps', 'adam_lr')},
-        'seed': config.seed,
-        'iterations': iterations_before + iterations(),
-        'evaluations': evaluations[0] + earlier.get('evaluations', 0),
-        'stop': stop,
-        'final_loss': best['terms'],
-        'wall_s': time.perf_counter() - started + wall_before,
-        'cpu_s': time.process_time() - cpu_started + earlier.get('cpu_s', 0.0),
-        'continued_from': earlier.get('continued_from', 0) + (1 if init else 0),
-        'history': history,  # [iteration, best loss, wall s] after every CHUNK iterations
-        'torch': torch.__version__,
-        'threads': torch.get_num_threads(),
-        'compiled': config.compile,
-        'precision': config.precision,
-    }
-    return TrainResult(net, metadata)
+    def run(self):
+        """Train until a stop reason; returns it ('interrupted' on Ctrl-C)."""
+        config, stop = self.config, None
+        try:
+            if config.adam_steps:
+                adam = torch.optim.Adam(self.net.parameters(), lr=config.adam_lr)
+                for _ in range(config.adam_steps):
+                    adam.zero_grad()
+                    self.objective().backward()
+                    adam.step()
+            while stop is None:
+                chunk = min(CHUNK, config.max_iter - self.iterations())
+                self.lbfgs.param_groups[0]['max_iter'] = chunk
+                before = self.iterations()
+                self.lbfgs.step(self.closure)
+                self.history.append([self.iterations_before + self.iterations(),
+                                     self.best['loss'],
+                                     round(self.elapsed() + self.earlier.get('wall_s', 0.0), 1)])
+                stop = stop_reason(config, self.iterations() - before < chunk, self.iterations(),
+                                   self.evaluations, self.history, self.elapsed())
+        except KeyboardInterrupt:
+            stop = 'interrupted'
+        return stop
+
+    def metadata(self, stop, n_points, continued):
+        config, earlier = self.config, self.earlier
+        return {
+            'case': {'mu': config.mu, 'lam': config.lam, 't_end': config.t_end, 'dt': config.dt,
+                     'n_points': n_points, 'x0': config.x0, 'v0': config.v0},
+            'architecture': self.net.architecture,
+            'loss': {'reduction': config.reduction, 'ic_target': config.ic_target,
+                     'weights': list(config.weights)},
+            'optimizer': {k: v for k, v in asdict(config).items() if k in OPTIMIZER_FIELDS},
+            'seed': config.seed,
+            'iterations': self.iterations_before + self.iterations(),
+            'evaluations': self.evaluations + earlier.get('evaluations', 0),
+            'stop': stop,
+            'final_loss': self.best['terms'],
+            'wall_s': self.elapsed() + earlier.get('wall_s', 0.0),
+            'cpu_s': time.process_time() - self.cpu_started + earlier.get('cpu_s', 0.0),
+            'continued_from': earlier.get('continued_from', 0) + (1 if continued else 0),
+            'history': self.history,  # [iteration, best loss, wall s] after every CHUNK
+            'torch': torch.__version__,
+            'threads': torch.get_num_threads(),
+            'compiled': config.compile,
+            'precision': config.precision,
+        }
 
 
 def stop_reason(config, ended_early, iterations, evaluations, history, elapsed):

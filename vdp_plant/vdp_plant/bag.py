@@ -10,13 +10,13 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from .validation import ParameterError
+from .errors import ParameterError
+from .timebase import NS_PER_S
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
@@ -41,7 +41,7 @@ def cdr_stamp_ns(raw):
     if raw[1] != 1:
         raise ValueError('expected little-endian CDR')
     sec, nanosec = struct.unpack_from('<iI', raw, 4)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NS_PER_S + nanosec
 
 
 def deserialize(raw, msgtype):
@@ -144,74 +144,3 @@ def read_messages(path):
             entry.times_ns.append(time_ns)
             entry.messages.append(deserialize(raw, connection.msgtype))
     return topics, custom_data(path)
-
-
-@dataclass
-class RunRecord:
-    """One recorded run as arrays, aligned on the state stamps."""
-
-    t: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    force: np.ndarray
-    xd: np.ndarray
-    vd: np.ndarray
-    ad: np.ndarray
-    xp: np.ndarray  # the PIDOC network's trajectory (/vdp/reference); NaN for other controllers
-    vp: np.ndarray
-    ap: np.ndarray
-    x_measured: np.ndarray  # what the controller saw: x and v plus sensor noise, if any
-    v_measured: np.ndarray
-    active: list  # the controller node that was to answer each state ('' = any)
-    run_info: dict
-    status: dict
-    counts: dict
-    custom: dict  # the bag's custom data (recorder's completeness, the nodes' timings)
-
-
-def _stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def read_run(path):
-    """The run recorded in the bag at `path`.  Commands and desired values are matched to
-    states by stamp; a step without one holds NaN."""
-    topics, custom = read_messages(path)
-    measured = topics.get('/vdp/state', TopicMessages()).messages
-    # With sensor noise the plant's true state has a topic of its own.
-    states = topics.get('/vdp/true_state', TopicMessages()).messages or measured
-    stamps = [_stamp_ns(m) for m in states]
-    index = {ns: i for i, ns in enumerate(stamps)}
-
-    def aligned(topic, value):
-        out = np.full(len(stamps), np.nan)
-        for msg in topics.get(topic, TopicMessages()).messages:
-            i = index.get(_stamp_ns(msg))
-            if i is not None:
-                out[i] = value(msg)
-        return out
-
-    point = lambda attr: lambda m: getattr(m.points[0], attr)[0]  # noqa: E731
-    infos = {}
-    for msg in topics.get('/vdp/run_info', TopicMessages()).messages:
-        info = json.loads(msg.data)
-        infos[info.get('role', '?')] = info
-    statuses = topics.get('/vdp/run_status', TopicMessages()).messages
-    return RunRecord(
-        t=np.array(stamps, dtype=float) / 1e9,
-        x=np.array([m.position[0] for m in states]),
-        v=np.array([m.velocity[0] for m in states]),
-        force=aligned('/vdp/command', lambda m: m.wrench.force.x),
-        xd=aligned('/vdp/desired', point('positions')),
-        vd=aligned('/vdp/desired', point('velocities')),
-        ad=aligned('/vdp/desired', point('accelerations')),
-        xp=aligned('/vdp/reference', point('positions')),
-        vp=aligned('/vdp/reference', point('velocities')),
-        ap=aligned('/vdp/reference', point('accelerations')),
-        x_measured=np.array([m.position[0] for m in measured]),
-        v_measured=np.array([m.velocity[0] for m in measured]),
-        active=[m.header.frame_id for m in measured],
-        run_info=infos,
-        status=json.loads(statuses[-1].data) if statuses else {},
-        counts={topic: len(entry.messages) for topic, entry in topics.items()},
-        custom=custom)

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validation import ParameterError, finite_number, one_of
+from .errors import ParameterError
+from .validation import finite_number, one_of
 
 DISTURBANCES = ('none', 'step', 'impulse', 'sine')
 _EPS_S = 1e-12

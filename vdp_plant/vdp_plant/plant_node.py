@@ -13,24 +13,13 @@ from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
+from .handover import Handover, parse_switches
 from .perturbations import DISTURBANCES, Disturbance, SensorNoise
-from .protocol import (CLOCK, COMMAND, LATCHED_QOS, RUN_INFO, RUN_STATUS, STATE, STEP_QOS,
-                       TRUE_STATE,
-                       STEP_TOPIC_TYPES, LoopNode, json_message, main_for, ns_from_stamp,
+from .protocol import (LATCHED_QOS, STEP_QOS, LoopNode, json_message, main_for, message_type,
                        parse_json_message, stamp_from_ns)
 from .timebase import time_grid
-from .validation import ParameterError, finite_number, one_of
-
-
-def parse_switches(text):
-    """'20:fb_controller;35:ff_controller' -> [(20.0, 'fb_controller'), ...], in time order."""
-    switches = []
-    for item in filter(None, (part.strip() for part in text.split(';'))):
-        when, sep, node = item.partition(':')
-        if not sep or not node:
-            raise ParameterError(f"switch_at: must be 'T:NODE;T:NODE', got {text!r}")
-        switches.append((finite_number('switch_at', when, nonnegative=True), node))
-    return sorted(switches)
+from .topics import CLOCK, COMMAND, RUN_INFO, RUN_STATUS, STATE, TRUE_STATE, stamp_ns
+from .validation import check, finite_number, one_of
 
 
 class PlantNode(LoopNode):
@@ -38,10 +27,37 @@ class PlantNode(LoopNode):
 
     def __init__(self):
         super().__init__('plant')
-        self.mu = finite_number('mu', self.parameter(
-            'mu', 1.0, 'van der Pol nonlinearity of the simulated plant (>= 0)'), nonnegative=True)
-        x0 = finite_number('x0', self.parameter('x0', 1.0, 'initial position x(0)'))
-        v0 = finite_number('v0', self.parameter('v0', 0.0, "initial velocity x'(0)"))
+        x0, v0, integrator, rtol, atol = self.declare_loop()
+        self.declare_timeouts()
+        self.handover = Handover(self.parameter(
+            'active_controller', '', "name of the controller node that commands the plant; ''"
+            ': whichever answers.  Settable at run time (ros2 param set, vdp switch): the change '
+            'takes effect at the next step', read_only=False), parse_switches(self.parameter(
+                'switch_at', '', "scheduled switches 'T:NODE;T:NODE', e.g. '20:fb_controller'")))
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.declare_perturbations()
+        self.step = make_integrator(integrator, self.mu, rtol, atol).step
+        self.dt = self.grid.dt
+        self.k = 0
+        self.x, self.v = x0, v0
+        self.measured = (x0, v0)
+        self.pending_force = None
+        self.recorder_ready = not self.wait_for_recorder
+        self.status = None
+        self.create_interfaces()
+        self.reject_unknown_parameters()
+        self.announce(steps=self.grid.n_steps + 1)
+        self.started = time.monotonic()
+        self.last_progress = self.started
+        self.watchdog = self.wall_timer(self.resend_period, self.on_watchdog)
+        self.publish_step()
+
+    def declare_loop(self):
+        """The plant's model, start and time grid; returns (x0, v0, integrator, rtol, atol)."""
+        self.mu = check('mu', self.parameter(
+            'mu', 1.0, 'van der Pol nonlinearity of the simulated plant (>= 0)'))
+        x0 = check('x0', self.parameter('x0', 1.0, 'initial position x(0)'))
+        v0 = check('v0', self.parameter('v0', 0.0, "initial velocity x'(0)"))
         self.grid = time_grid(self.parameter('dt', 0.01, 'step of the loop, s'),
                               self.parameter('t_end', 50.0, 'end of the run, s (a multiple of dt)'))
         integrator = one_of('integrator', self.parameter(
@@ -51,6 +67,12 @@ class PlantNode(LoopNode):
                              positive=True)
         atol = finite_number('atol', self.parameter('atol', 1e-10, 'dopri5 absolute tolerance'),
                              positive=True)
+        self.state_bound = finite_number('state_bound', self.parameter(
+            'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
+            positive=True)
+        return x0, v0, integrator, rtol, atol
+
+    def declare_timeouts(self):
         self.step_timeout = finite_number('step_timeout', self.parameter(
             'step_timeout', 5.0, 'wall seconds to wait for a command before failing'), positive=True)
         self.startup_timeout = finite_number('startup_timeout', self.parameter(
@@ -59,20 +81,10 @@ class PlantNode(LoopNode):
         self.resend_period = finite_number('resend_period', self.parameter(
             'resend_period', 0.05, 'wall seconds after which a state without its command is '
             'sent again (the handshake of step 0, a switch)'), positive=True)
-        self.active = self.parameter(
-            'active_controller', '', "name of the controller node that commands the plant; ''"
-            ': whichever answers.  Settable at run time (ros2 param set, vdp switch): the change '
-            'takes effect at the next step', read_only=False)
-        self.switches = parse_switches(self.parameter(
-            'switch_at', '', "scheduled switches 'T:NODE;T:NODE', e.g. '20:fb_controller'"))
-        self.awaited_controllers = {node for _, node in self.switches}
-        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.wait_for_recorder = self.parameter(
             'wait_for_recorder', True, "hold step 0 until the recorder's run info arrives")
-        self.state_bound = finite_number('state_bound', self.parameter(
-            'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
-            positive=True)
 
+    def declare_perturbations(self):
         self.noise = SensorNoise(
             self.parameter('noise_std', 0.0, "std of Gaussian noise on the published x and x' "
                            '(the true state then goes out on /vdp/true_state)'),
@@ -83,35 +95,21 @@ class PlantNode(LoopNode):
                            'for an impulse)'),
             self.parameter('disturbance_start', 0.0, 'time the disturbance starts, s'),
             self.parameter('disturbance_frequency', 1.0, 'angular frequency of a sine, rad/s'))
-        self.step = make_integrator(integrator, self.mu, rtol, atol).step
-        self.dt = self.grid.dt
-        self.k = 0
-        self.x, self.v = x0, v0
-        self.pending_force = None
-        self.requested = None
-        self.recorder_ready = not self.wait_for_recorder
-        self.status = None
 
-        self.clock_pub = self.create_publisher(STEP_TOPIC_TYPES[CLOCK], CLOCK, STEP_QOS)
-        self.state_pub = self.create_publisher(STEP_TOPIC_TYPES[STATE], STATE, STEP_QOS)
+    def create_interfaces(self):
+        """Publishers, subscriptions and the messages written in place each step."""
+        self.clock_pub = self.create_publisher(message_type(CLOCK), CLOCK, STEP_QOS)
+        self.state_pub = self.create_publisher(message_type(STATE), STATE, STEP_QOS)
         self.true_state_pub = self.create_publisher(
-            STEP_TOPIC_TYPES[TRUE_STATE], TRUE_STATE, STEP_QOS) if self.noise.std else None
+            message_type(TRUE_STATE), TRUE_STATE, STEP_QOS) if self.noise.std else None
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
-        self.create_subscription(STEP_TOPIC_TYPES[COMMAND], COMMAND, self.on_command, STEP_QOS)
+        self.create_subscription(message_type(COMMAND), COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
-        self.clock_msg = STEP_TOPIC_TYPES[CLOCK]()
+        self.clock_msg = message_type(CLOCK)()
         # One-element arrays written in place each step (no setter validating a new list).
-        self.state_msg = STEP_TOPIC_TYPES[STATE](name=['x'], position=[0.0], velocity=[0.0])
-        self.true_state_msg = STEP_TOPIC_TYPES[TRUE_STATE](name=['x'], position=[0.0],
-                                                            velocity=[0.0])
-        self.measured = (x0, v0)
-
-        self.reject_unknown_parameters()
-        self.announce(steps=self.grid.n_steps + 1)
-        self.started = time.monotonic()
-        self.last_progress = self.started
-        self.watchdog = self.wall_timer(self.resend_period, self.on_watchdog)
-        self.publish_step()
+        self.state_msg = message_type(STATE)(name=['x'], position=[0.0], velocity=[0.0])
+        self.true_state_msg = message_type(TRUE_STATE)(name=['x'], position=[0.0],
+                                                       velocity=[0.0])
 
     def on_set_parameters(self, parameters):
         """Accept a new active controller; it takes effect at the next step boundary."""
@@ -120,19 +118,16 @@ class PlantNode(LoopNode):
                 if not isinstance(parameter.value, str):
                     return SetParametersResult(successful=False,
                                                reason='active_controller: must be a node name')
-                self.requested = parameter.value
+                self.handover.request(parameter.value)
         return SetParametersResult(successful=True)
 
     def publish_step(self, resend=False):
         ns = self.grid.stamp_ns(self.k)
         if not resend:  # a resent state carries the same noise sample
             self.measured = self.noise.measure(self.x, self.v)
-            # A step boundary: a requested or scheduled switch takes effect now.
-            if self.requested is not None:
-                self.active, self.requested = self.requested, None
-            while self.switches and self.switches[0][0] <= self.grid.t(self.k) + 1e-12:
-                self.active = self.switches.pop(0)[1]
-            self.state_msg.header.frame_id = self.active  # who is to answer this state
+            # A step boundary: a requested or scheduled switch takes effect now; the state
+            # names who is to answer it.
+            self.state_msg.header.frame_id = self.handover.at_step(self.grid.t(self.k))
         stamp_from_ns(ns, self.clock_msg.clock)
         self.clock_pub.publish(self.clock_msg)
         if self.true_state_pub:
@@ -145,7 +140,7 @@ class PlantNode(LoopNode):
         self.state_pub.publish(self.state_msg)
 
     def on_command(self, msg):
-        if self.status or ns_from_stamp(msg.header.stamp) != self.grid.stamp_ns(self.k):
+        if self.status or stamp_ns(msg.header.stamp) != self.grid.stamp_ns(self.k):
             return  # a resent or stale command: only the one for t_k counts
         force = msg.wrench.force.x
         if self.k == 0 and not self.peers_ready():
@@ -156,7 +151,7 @@ class PlantNode(LoopNode):
     def peers_ready(self):
         """The recorder, and every controller a switch will hand over to, have announced
         themselves: step 0 may be left."""
-        return self.recorder_ready and not self.awaited_controllers
+        return self.recorder_ready and not self.handover.awaited
 
     def on_run_info(self, msg):
         info = parse_json_message(msg)
@@ -164,7 +159,7 @@ class PlantNode(LoopNode):
             return
         if info.get('role') == 'recorder':
             self.recorder_ready = True
-        self.awaited_controllers.discard(info.get('node', '').lstrip('/'))
+        self.handover.announced(info.get('node', ''))
         if self.k == 0 and self.pending_force is not None and not self.status and \
                 self.peers_ready():
             self.advance(self.pending_force)
@@ -194,7 +189,7 @@ class PlantNode(LoopNode):
         if self.k == 0:  # still in the handshake: step 0 is never left half-done
             if now - self.started > self.startup_timeout:
                 missing = [] if self.recorder_ready else ['recorder (no run info)']
-                missing += [f'{node} (no run info)' for node in sorted(self.awaited_controllers)]
+                missing += [f'{node} (no run info)' for node in sorted(self.handover.awaited)]
                 if self.pending_force is None:
                     missing.insert(0, 'controller (no command for t=0)')
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "

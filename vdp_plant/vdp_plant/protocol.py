@@ -1,4 +1,4 @@
-"""The lockstep loop protocol: topics, QoS, stamps and the node base class.
+"""The lockstep loop protocol over ROS: message classes, QoS and the node base class.
 
 Every node of a run (plant, controllers, recorder) derives from LoopNode, so
 parameter declaration, run-info announcements, exit handling and `main()` are
@@ -36,33 +36,20 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
-from .timebase import NS_PER_S
-from .validation import ParameterError
+from .errors import ParameterError
+from .topics import (FINAL_STATES, LATCHED_TOPIC_TYPES, RUN_INFO, RUN_STATS, RUN_STATUS,
+                     TOPIC_TYPES, parse_json, split_ns)
 
-CLOCK = '/clock'
-STATE = '/vdp/state'
-COMMAND = '/vdp/command'
-DESIRED = '/vdp/desired'
-REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
-TRUE_STATE = '/vdp/true_state'  # the plant's state before sensor noise, when there is noise
-RUN_INFO = '/vdp/run_info'
-RUN_STATUS = '/vdp/run_status'
-# Wall-clock timings of a run: kept out of the recorded messages (they would make two
-# runs of the same loop differ); the recorder files them under the bag's custom data.
-RUN_STATS = '/vdp/run_stats'
+MESSAGE_CLASSES = {'rosgraph_msgs/msg/Clock': Clock, 'sensor_msgs/msg/JointState': JointState,
+                   'geometry_msgs/msg/WrenchStamped': WrenchStamped,
+                   'trajectory_msgs/msg/JointTrajectory': JointTrajectory,
+                   'std_msgs/msg/String': String}
 
-# Topics with one message per step, each starting with its stamp.
-STEP_TOPIC_TYPES = {
-    CLOCK: Clock,
-    STATE: JointState,
-    COMMAND: WrenchStamped,
-    DESIRED: JointTrajectory,
-    REFERENCE: JointTrajectory,
-    TRUE_STATE: JointState,
-}
-LATCHED_TOPIC_TYPES = {RUN_INFO: String, RUN_STATUS: String}
-TOPIC_TYPES = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}
-DEFAULT_RECORDED_TOPICS = [CLOCK, STATE, COMMAND, DESIRED, RUN_INFO, RUN_STATUS]
+
+def message_type(topic):
+    """The message class of one of the loop's topics."""
+    return MESSAGE_CLASSES[TOPIC_TYPES[topic]]
+
 
 # Reliable and KEEP_ALL: a slow reader slows the writer down, it never loses
 # a sample.  Run info and status are latched for late joiners.
@@ -72,7 +59,6 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-FINAL_STATES = ('finished', 'failed', 'diverged')
 ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
 
 
@@ -80,20 +66,11 @@ def qos_for(topic):
     return LATCHED_QOS if topic in LATCHED_TOPIC_TYPES else STEP_QOS
 
 
-def type_name(msg_type):
-    """'sensor_msgs/msg/JointState' for the class JointState."""
-    module = msg_type.__module__.split('.')
-    return f'{module[0]}/{module[1]}/{msg_type.__name__}'
-
-
 def stamp_from_ns(ns, stamp=None):
+    """A builtin_interfaces/Time for `ns` nanoseconds, written into `stamp` if given."""
     stamp = stamp if stamp is not None else Time()
-    stamp.sec, stamp.nanosec = divmod(ns, NS_PER_S)
+    stamp.sec, stamp.nanosec = split_ns(ns)
     return stamp
-
-
-def ns_from_stamp(stamp):
-    return stamp.sec * NS_PER_S + stamp.nanosec
 
 
 def json_message(payload):
@@ -101,11 +78,7 @@ def json_message(payload):
 
 
 def parse_json_message(msg):
-    try:
-        payload = json.loads(msg.data)
-    except ValueError:
-        return None
-    return payload if isinstance(payload, dict) else None
+    return parse_json(msg.data)
 
 
 class LoopNode(Node):
@@ -136,6 +109,8 @@ class LoopNode(Node):
         """Fail on a parameter given to this node (-p or a params file) that it does not have:
         rclpy would silently ignore it, and a typo would go unnoticed."""
         known = set(self._declared) | {'use_sim_time', 'start_type_description_service'}
+        # rclpy has no public accessor for the overrides a node was given (-p, params
+        # files): Node keeps them in `_parameter_overrides` alone.
         unknown = sorted(set(self._parameter_overrides) - known)
         if unknown:
             raise ParameterError(

@@ -14,10 +14,11 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
-from .protocol import (DEFAULT_RECORDED_TOPICS, LATCHED_QOS, RUN_INFO, RUN_STATS, RUN_STATUS,
-                       STATE, STEP_TOPIC_TYPES, TOPIC_TYPES, LoopNode, main_for,
-                       parse_json_message, qos_for, type_name)
-from .validation import ParameterError, finite_number
+from .errors import ParameterError
+from .protocol import LATCHED_QOS, LoopNode, main_for, message_type, parse_json_message, qos_for
+from .topics import (CLOCK, DEFAULT_RECORDED_TOPICS, RUN_INFO, RUN_STATS, RUN_STATUS, STATE,
+                     STEP_TOPIC_TYPES, TOPIC_TYPES)
+from .validation import finite_number
 
 
 class RecorderNode(LoopNode):
@@ -55,11 +56,11 @@ class RecorderNode(LoopNode):
         self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
         for topic in topics:
             qos = qos_for(topic)
-            self.writer.add_topic(topic, type_name(TOPIC_TYPES[topic]), offered_qos(
+            self.writer.add_topic(topic, TOPIC_TYPES[topic], offered_qos(
                 qos.history.name, qos.depth, qos.reliability.name, qos.durability.name))
             callback = (self.on_info if topic == RUN_INFO else self.on_status
                         if topic == RUN_STATUS else self.on_step_message)
-            self.create_subscription(TOPIC_TYPES[topic], topic,
+            self.create_subscription(message_type(topic), topic,
                                      lambda raw, topic=topic, cb=callback: cb(topic, raw),
                                      qos, raw=True)
 
@@ -120,7 +121,7 @@ class RecorderNode(LoopNode):
         gaps = []
         for topic in self.step_topics:
             # A failed or diverged run may end before the command of its last state.
-            enough = steps if finished or topic in ('/clock', STATE) else steps - 1
+            enough = steps if finished or topic in (CLOCK, STATE) else steps - 1
             if self.counts[topic] < enough:
                 gaps.append(f'{topic} has {self.counts[topic]} of {steps}')
         return gaps

@@ -8,7 +8,8 @@ bit-identical times.
 
 from dataclasses import dataclass
 
-from .validation import ParameterError, finite_number
+from .errors import ParameterError
+from .validation import finite_number
 
 NS_PER_S = 10**9
 

@@ -2,17 +2,32 @@
 
 Every failure is a ParameterError whose text is one line naming the parameter
 and what is allowed, so that a node or the CLI can print it and exit 2.
+`RULES` holds, once, what each of a run's numeric parameters allows; the nodes, the
+launcher and the command line all check through `check()`.
 """
 
 import math
+from collections.abc import Collection
 from numbers import Real
+from typing import Any
+
+from .errors import ParameterError
+
+# What each numeric parameter of a run allows (keyword arguments of finite_number).
+RULES: dict[str, dict[str, bool]] = {
+    'mu': {'nonnegative': True},
+    'model_mu': {'nonnegative': True},
+    'lam': {'positive': True},
+    't_end': {'positive': True},
+    'dt': {'positive': True},
+    'x0': {},
+    'v0': {},
+    'noise_std': {'nonnegative': True},
+}
 
 
-class ParameterError(ValueError):
-    """A parameter value that is not allowed; str() is the one-line message."""
-
-
-def finite_number(name, value, *, positive=False, nonnegative=False):
+def finite_number(name: str, value: Any, *, positive: bool = False,
+                  nonnegative: bool = False) -> float:
     """`value` as a float, refusing non-numbers, NaN, infinities and bad signs."""
     if isinstance(value, bool) or not isinstance(value, (Real, str)):
         raise ParameterError(f'{name}: must be a finite number, got {value!r}')
@@ -29,7 +44,12 @@ def finite_number(name, value, *, positive=False, nonnegative=False):
     return number
 
 
-def one_of(name, value, allowed):
+def check(name: str, value: Any) -> float:
+    """`value` of the run parameter `name` as a float, by that parameter's rule."""
+    return finite_number(name, value, **RULES[name])
+
+
+def one_of(name: str, value: Any, allowed: Collection) -> Any:
     """`value` if it is among `allowed`."""
     if value not in allowed:
         raise ParameterError(

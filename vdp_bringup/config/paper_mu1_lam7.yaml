@@ -1,0 +1,20 @@
+# The paper's case mu = 1, L = 7: the plant's mu and every controller's model.
+/c_controller:
+  ros__parameters:
+    lam: 7.0
+    mu: 1.0
+/fb_controller:
+  ros__parameters:
+    lam: 7.0
+    mu: 1.0
+/ff_controller:
+  ros__parameters:
+    lam: 7.0
+    mu: 1.0
+/pidoc_controller:
+  ros__parameters:
+    lam: 7.0
+    mu: 1.0
+/plant:
+  ros__parameters:
+    mu: 1.0

@@ -1,0 +1,51 @@
+"""One run of the van der Pol loop: recorder, a chosen controller and the plant.
+
+  ros2 launch vdp_bringup vdp.launch.py controller:=c mu:=1.0 lam:=5.0 bag:=runs/c
+  ros2 launch vdp_bringup vdp.launch.py controller:=ff \\
+      params_file:=$(ros2 pkg prefix vdp_bringup)/share/vdp_bringup/config/paper_mu3_lam5.yaml
+
+The same nodes and parameters as `vdp run`.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from vdp_bringup.controllers import CONTROLLERS, PLANT, RECORDER
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
+
+ARGUMENTS = {
+    'controller': ('ff', f"one of {', '.join(CONTROLLERS)}"),
+    'mu': ('1.0', 'van der Pol mu of the plant and of the controller model'),
+    'lam': ('5.0', 'amplitude L of the desired trajectory'),
+    't_end': ('50.0', 'end of the run, s'),
+    'dt': ('0.01', 'loop step, s'),
+    'bag': ('vdp_bag', 'rosbag2 directory the recorder creates'),
+    'params_file': ('', 'optional parameter file applied to every node (e.g. a paper case)'),
+}
+
+
+def launch_setup(context):
+    value = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    spec = CONTROLLERS[value['controller']]
+    extra = [value['params_file']] if value['params_file'] else []
+    mu, lam = float(value['mu']), float(value['lam'])
+    recorder = {'bag': value['bag'], 'use_sim_time': True}
+    if spec.extra_topics:
+        recorder['topics'] = DEFAULT_RECORDED_TOPICS + list(spec.extra_topics)
+    return [
+        Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
+             parameters=[recorder, *extra]),
+        Node(package=spec.package, executable=spec.executable, name=spec.node_name,
+             output='screen', parameters=[{'mu': mu, 'lam': lam, 'use_sim_time': True}, *extra]),
+        Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
+             parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt'])},
+                         *extra]),
+    ]
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=description)
+         for name, (default, description) in ARGUMENTS.items()]
+        + [OpaqueFunction(function=launch_setup)])

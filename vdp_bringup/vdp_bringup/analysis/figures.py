@@ -1,0 +1,111 @@
+"""The report's figures: phase portraits (the paper's Figures 4-7), time histories
+(Figure 8) and the robustness figure, drawn with matplotlib's Agg backend."""
+
+import numpy as np
+from vdp_plant.closed_loop import simulate
+from vdp_plant.dynamics import vdp_acceleration
+from vdp_plant.timebase import time_grid
+
+from ..controllers import label
+from ..study import AXIS_TITLES, NUMERIC_AXES, VARY_FIELDS
+from .tables import ORDER
+
+_CYCLES = {}
+
+
+def inherent_cycle(mu):
+    """The unforced van der Pol trajectory from (1, 0) over [0, 50], for the figures."""
+    if mu not in _CYCLES:
+        traj = simulate(lambda t, x, v: 0.0, time_grid(0.01, 50.0), mu)
+        x, v = np.array(traj.x), np.array(traj.v)
+        _CYCLES[mu] = (x, v, vdp_acceleration(x, v, 0.0, mu))
+    return _CYCLES[mu]
+
+
+def portrait_figure(path, runs, controllers, cases, second_order):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    by_key = {(r.controller, r.case): r for r in runs}
+    fig, axes = plt.subplots(len(controllers), len(cases), squeeze=False,
+                             figsize=(2.6 * len(cases) + 0.5, 2.5 * len(controllers)))
+    for i, c in enumerate(controllers):
+        for j, case in enumerate(cases):
+            ax = axes[i][j]
+            ax.set_title(f'{label(c)}  mu={case.mu:g}, L={case.lam:g}', fontsize=8)
+            ax.tick_params(labelsize=6)
+            cx, cv, ca = inherent_cycle(case.mu)
+            ax.plot(cx, ca if second_order else cv, color='black', lw=0.7)
+            s = np.linspace(0, 2 * np.pi, 200)
+            ax.plot(case.lam * np.sin(s), -case.lam * np.sin(s) if second_order
+                    else case.lam * np.cos(s), color='tab:gray', ls='--', lw=0.8)
+            run = by_key.get((c, case))
+            if run is None:
+                ax.text(0.5, 0.5, 'no run', transform=ax.transAxes, ha='center')
+                continue
+            a = run.arrays
+            ax.scatter(a['x'], a['a'] if second_order else a['v'], c=a['t'], s=0.3,
+                       cmap='viridis')
+            extent = 2.5 * max(case.lam, 2.2)
+            ax.set_xlim(-extent, extent)
+            ax.set_ylim(-extent * (3 if second_order else 1), extent * (3 if second_order else 1))
+    fig.supxlabel('x')
+    fig.supylabel("x''" if second_order else "x'")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def time_history_figure(path, runs, case):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    chosen = [r for c in ORDER for r in runs if r.case == case and r.controller == c]
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 6.5))
+    t = chosen[0].arrays['t']
+    desired = (case.lam * np.sin(t), case.lam * np.cos(t), -case.lam * np.sin(t))
+    for ax, key, want, name in zip(axes, ('x', 'v', 'a'), desired, ("x", "x'", "x''")):
+        ax.plot(t, want, color='black', ls='--', lw=0.8, label='desired')
+        for run in chosen:
+            ax.plot(run.arrays['t'], run.arrays[key], lw=0.7, label=label(run.controller))
+        ax.set_ylabel(name)
+    axes[0].legend(fontsize=7, ncol=5, loc='upper right')
+    axes[-1].set_xlabel('t (s)')
+    axes[0].set_title(f'Time histories, mu={case.mu:g}, L={case.lam:g}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def series_cases(runs):
+    cases = {run.case for run in runs}
+    return {'L': sorted((c for c in cases if c.mu == 1.0), key=lambda c: c.lam),
+            'mu': sorted((c for c in cases if c.lam == 5.0), key=lambda c: c.mu)}
+
+
+def robustness_figure(path, runs):
+    """Tracking error against the size of each perturbation a sweep varied."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    axes_used = [a for a in NUMERIC_AXES if any(a in r.variant for r in runs)]
+    fig, axes = plt.subplots(1, len(axes_used), squeeze=False, figsize=(4.5 * len(axes_used), 3.6))
+    for ax, axis in zip(axes[0], axes_used):
+        others = [a for a in VARY_FIELDS if a not in (axis, 'noise_seed')]
+        lines = {}
+        for r in runs:
+            if any(a in r.variant for a in others):
+                continue  # one axis at a time, the others nominal
+            lines.setdefault((r.controller, r.case), []).append(
+                (NUMERIC_AXES[axis](r.case, r.variant), r.metrics['rms_last20']))
+        for (controller, case), points in sorted(lines.items(), key=lambda item: str(item[0])):
+            points.sort()
+            ax.plot(*zip(*points), marker='o', label=f'{label(controller)} '
+                    f'mu={case.mu:g} L={case.lam:g}')
+        ax.set_xlabel(AXIS_TITLES[axis])
+        ax.set_ylabel('RMS error / L, last 20 s')
+        ax.set_yscale('log')
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,94 @@
+"""Tracking metrics of a recorded run, as plain numpy functions.
+
+The paper's metric (eq. relerr) is the mean of |(x - x_d) / x_d| over the
+samples.  It is undefined where x_d = 0 and dominated by the samples next to
+those zeros, so the robust metrics below stand beside it.
+"""
+
+import numpy as np
+
+from vdp_plant.errors import ParameterError
+from vdp_plant.validation import finite_number
+
+# Samples with |x_d| below this fraction of L are left out of the relative error: on a
+# grid through t = 0 that is t = 0 alone (x_d = L sin 0 = 0 exactly).
+ZERO_FRACTION = 1e-12
+CONVERGED_RMS = 0.05  # RMS error over the last 20 s below 5% of L counts as converged
+
+
+def relative_error(x, xd, lam):
+    """The paper's average absolute relative error; samples with x_d = 0 are left out."""
+    x, xd = np.asarray(x, float), np.asarray(xd, float)
+    keep = np.abs(xd) > ZERO_FRACTION * lam
+    if not keep.any():
+        return float('nan')
+    return float(np.mean(np.abs((x[keep] - xd[keep]) / xd[keep])))
+
+
+def _window(t, seconds):
+    t = np.asarray(t, float)
+    return t >= t[-1] - seconds
+
+
+def rms_error(t, x, xd, lam, last=20.0):
+    """RMS of x - x_d over the last `last` seconds, divided by L."""
+    w = _window(t, last)
+    return float(np.sqrt(np.mean((np.asarray(x)[w] - np.asarray(xd)[w]) ** 2)) / lam)
+
+
+def radius_error(t, x, v, lam, last=20.0):
+    """Mean |sqrt(x^2 + x'^2) - L| / L over the last `last` seconds: the distance from
+    the desired circle in the phase plane, whatever the phase."""
+    w = _window(t, last)
+    radius = np.hypot(np.asarray(x)[w], np.asarray(v)[w])
+    return float(np.mean(np.abs(radius - lam)) / lam)
+
+
+def convergence_time(t, x, xd, lam, band=0.01):
+    """First time after which |x - x_d| stays within band * L to the end; NaN if never."""
+    outside = np.abs(np.asarray(x) - np.asarray(xd)) > band * lam
+    if not outside.any():
+        return float(np.asarray(t)[0])
+    last_out = np.flatnonzero(outside)[-1]
+    return float(np.asarray(t)[last_out + 1]) if last_out + 1 < len(t) else float('nan')
+
+
+def control_effort(t, force):
+    """Integral of F^2 over the run with the force held over each step (zero-order hold)."""
+    t, force = np.asarray(t, float), np.asarray(force, float)
+    return float(np.sum(force[:-1] ** 2 * np.diff(t)))
+
+
+def converged(rms):
+    return bool(np.isfinite(rms) and rms < CONVERGED_RMS)
+
+
+def _checked(name, values, length):
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or len(values) != length:
+        raise ParameterError(f'{name}: must be {length} samples, got shape {values.shape}')
+    if not np.isfinite(values).all():
+        raise ParameterError(f'{name}: must hold finite numbers only')
+    return values
+
+
+def run_metrics(t, x, v, xd, force, lam):
+    """Every metric of one trajectory, by name; ParameterError for inputs that are not
+    one finite trajectory of at least two increasing samples."""
+    lam = finite_number('lam', lam, positive=True)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or len(t) < 2 or not np.isfinite(t).all() or not (np.diff(t) > 0).all():
+        raise ParameterError('t: must be at least two finite, increasing times')
+    x, v, xd, force = (_checked(name, values, len(t)) for name, values in
+                       (('x', x), ('v', v), ('xd', xd), ('force', force)))
+    with np.errstate(over='ignore', invalid='ignore'):
+        rms = rms_error(t, x, xd, lam)
+        metrics = {'relerr': relative_error(x, xd, lam), 'rms_last20': rms,
+                   'radius_err_last20': radius_error(t, x, v, lam),
+                   'converge_time_1pct': convergence_time(t, x, xd, lam),
+                   'effort': control_effort(t, force), 'converged': converged(rms)}
+    for name in ('rms_last20', 'radius_err_last20', 'effort'):
+        if not np.isfinite(metrics[name]):
+            raise ParameterError(f'{name}: overflows for samples this large '
+                                 f'(|x| up to {np.max(np.abs(x)):.3g})')
+    return metrics

@@ -1,0 +1,99 @@
+"""The report of a sweep: the paper's Tables 1-4 and Figures 4-8 from the bags, as
+Markdown, CSV and PNG, with the paper's own Table 4 beside ours."""
+
+from pathlib import Path
+
+from ..study import NUMERIC_AXES, Case
+from .figures import portrait_figure, robustness_figure, series_cases, time_history_figure
+from .metrics import CONVERGED_RMS, ZERO_FRACTION
+from .runs import load_runs
+from .tables import (comparison_table, computation_table, controllers_in, error_table,
+                     markdown_table, robust_table, robustness_table, table_rows, write_csv)
+
+
+def write_report(run_dir, out_dir):
+    """Analyse every bag under `run_dir`; write tables, figures and report.md to `out_dir`.
+    Returns (number of runs analysed, problem lines, files written)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    every_run, problems = load_runs(run_dir)
+    runs = [r for r in every_run if not r.variant]  # the paper's tables: its own setting
+    varied = len(runs) < len(every_run)
+    files = []
+    controllers = controllers_in(runs)
+    rows = table_rows(runs)
+    tables = {
+        'table4_relative_error': error_table(rows, controllers),
+        'robust_metrics': robust_table(rows, controllers),
+        'computation_time': computation_table(rows, controllers),
+        'paper_comparison': comparison_table(rows, controllers),
+    }
+    if varied:
+        tables['robustness'] = robustness_table(every_run)
+    for name, (header, lines) in tables.items():
+        write_csv(out / f'{name}.csv', header, lines)
+        files.append(f'{name}.csv')
+    figures = []
+    if runs:
+        for series, cases in series_cases(runs).items():
+            for second, stem in ((False, 'phase'), (True, 'acceleration')):
+                if cases:
+                    name = f'{stem}_{series}.png'
+                    portrait_figure(out / name, runs, controllers, cases, second)
+                    figures.append(name)
+        bench = Case(1.0, 5.0) if any(r.case == Case(1.0, 5.0) for r in runs) else runs[0].case
+        time_history_figure(out / 'time_history_benchmark.png', runs, bench)
+        figures.append('time_history_benchmark.png')
+    if varied and any(a in r.variant for r in every_run for a in NUMERIC_AXES):
+        robustness_figure(out / 'robustness.png', every_run)
+        figures.append('robustness.png')
+    files += figures
+    text = report_markdown(run_dir, every_run, problems, tables, figures)
+    (out / 'report.md').write_text(text)
+    files.append('report.md')
+    return len(every_run), problems, files
+
+
+def report_markdown(run_dir, runs, problems, tables, figures):
+    def table(name):
+        header, lines = tables[name]
+        return markdown_table(header, lines) if lines else '(no run)'
+    parts = [
+        f'# vdp-control report: {Path(run_dir).name}',
+        f'{len(runs)} runs analysed from the bags in `{run_dir}`; nothing was simulated again.',
+        '## Average absolute relative error (the paper\'s Table 4, eq. relerr)',
+        table('table4_relative_error'),
+        f'Mean over the samples of |(x - x_d) / x_d| for the plant\'s realized trajectory; '
+        f'samples where |x_d| <= {ZERO_FRACTION:g} L (t = 0, where x_d = 0) are left out, '
+        'every other sample counts, so the samples next to the zeros of x_d dominate. '
+        '"PIDOC network" is the error of the network\'s own trajectory x_p, the number the '
+        'paper reports for PIDOC.',
+        '## Robust metrics',
+        table('robust_metrics'),
+        f'Converged: RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L.',
+        '## Computation time (the paper\'s Tables 1-3)',
+        table('computation_time'),
+        'Loop wall: the plant\'s wall time from step 0 to the end of the run; control '
+        'compute: time spent in the controller computing its control law; training: the PIDOC '
+        'network\'s training wall time from its checkpoint; total / FF relative to FF on '
+        'the same case, as the paper\'s Table 3.',
+        '## Against the paper',
+        table('paper_comparison'),
+        'The paper\'s verdicts are its text\'s: FF converges except at L = 1 and mu = 10, '
+        'PIDOC converges for every L at mu = 1 and fails for mu != 1, FB and C fail. Ours '
+        'use the RMS criterion above. For PIDOC, "our relerr" is the network\'s.',
+    ]
+    if 'robustness' in tables:
+        parts += [
+            '## Robustness and gains',
+            table('robustness'),
+            'Every run, the paper\'s setting ("nominal") and the variants a sweep added: sensor '
+            'noise, force disturbances, a model mu that differs from the plant\'s, other gains '
+            '(FB and C with \'lqr\' against \'cooper2017\'), PIDOC with feedback. The tables '
+            'above hold the nominal runs only. robustness.png plots the error against each '
+            'perturbation\'s size, one axis at a time.']
+    parts += ['## Figures']
+    parts += [f'![{name}]({name})' for name in figures]
+    if problems:
+        parts += ['## Bags skipped', '\n'.join(f'- {line}' for line in problems)]
+    return '\n\n'.join(parts) + '\n'

@@ -1,0 +1,112 @@
+"""Offline analysis of recorded runs: the bags alone (and the PIDOC checkpoints' training
+metadata) give every number of the report; nothing is simulated again.
+
+`analyze_bag(path)` gives one run's metrics; `load_runs(folder)` all runs of a sweep
+with the bags that could not be read; tables.py, figures.py and report.py turn them
+into the report.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vdp_plant.dynamics import vdp_acceleration
+from vdp_plant.errors import ParameterError
+
+from ..study import Case, recorded_variant
+from .metrics import run_metrics
+from .records import read_run
+
+
+class BagProblem(Exception):
+    """A bag that cannot be analysed; str() names it and says why."""
+
+
+@dataclass
+class AnalyzedRun:
+    name: str
+    controller: str
+    case: Case
+    status: str
+    metrics: dict  # of the plant's realized trajectory
+    network_metrics: dict = None  # PIDOC: of the network's own trajectory (the paper's number)
+    timing: dict = field(default_factory=dict)
+    arrays: dict = field(default_factory=dict, repr=False)
+    variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
+
+
+def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
+                   status='finished', timing=None, variant=None):
+    """The metrics of one run from its arrays (what analyze_bag reads from a bag)."""
+    # x'' of the plant at each state under the force applied from it
+    arrays = {'t': t, 'x': x, 'v': v, 'a': vdp_acceleration(x, v, force, mu), 'force': force,
+              'xd': xd}
+    network = None
+    if xp is not None and np.isfinite(xp).all():
+        arrays.update(xp=xp, vp=vp)
+        network = run_metrics(t, xp, vp, xd, force, lam)
+    return AnalyzedRun(name, controller, Case(mu, lam), status,
+                       run_metrics(t, x, v, xd, force, lam), network, timing or {}, arrays,
+                       variant or {})
+
+
+def training_time(checkpoint):
+    """Wall seconds the PIDOC network took to train, from its checkpoint's metadata."""
+    try:
+        from vdp_pidoc.checkpoint import load
+        return float(load(checkpoint)[1]['wall_s'])
+    except Exception:  # noqa: BLE001 - the table then shows no training time
+        return float('nan')
+
+
+def analyze_bag(path):
+    path = Path(path)
+    try:
+        record = read_run(path)
+    except Exception as error:  # noqa: BLE001 - every unreadable bag is reported the same way
+        raise BagProblem(f'{path.name}: unreadable ({type(error).__name__}: '
+                         f'{str(error).splitlines()[0] if str(error) else "no detail"})') from None
+    if not len(record.t) or 'plant' not in record.run_info or \
+            'controller' not in record.run_info:
+        raise BagProblem(f'{path.name}: not a vdp-control run (no states or run info)')
+    status = record.status.get('state', 'unfinished')
+    if status != 'finished':
+        raise BagProblem(f"{path.name}: the run did not finish ({status}: "
+                         f"{record.status.get('reason', 'no final status')})")
+    if np.isnan(record.force).any() or np.isnan(record.xd).any():
+        raise BagProblem(f'{path.name}: a step lacks its command or desired trajectory')
+    controller_info = record.run_info['controller']
+    stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
+    timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
+              'control_compute_s': stats['controller'].get('compute_s', float('nan')),
+              'training_s': training_time(controller_info['checkpoint'])
+              if 'checkpoint' in controller_info else 0.0}
+    try:
+        return analyze_arrays(
+            path.name, controller_info['controller'],
+            record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
+            record.t, record.x, record.v, record.force, record.xd, record.xp, record.vp,
+            status, timing, recorded_variant(record.run_info['plant']['parameters'],
+                                        controller_info['parameters']))
+    except ParameterError as error:
+        raise BagProblem(f'{path.name}: {error}') from None
+
+
+def find_bags(folder):
+    folder = Path(folder)
+    if (folder / 'metadata.yaml').exists():
+        return [folder]
+    return sorted(p for p in folder.iterdir()
+                  if p.is_dir() and ((p / 'metadata.yaml').exists() or any(p.glob('*.mcap'))))
+
+
+def load_runs(folder):
+    """([AnalyzedRun], [problem line]) of every bag under `folder`."""
+    runs, problems = [], []
+    for bag in find_bags(folder):
+        try:
+            runs.append(analyze_bag(bag))
+        except BagProblem as problem:
+            problems.append(str(problem))
+    return runs, problems

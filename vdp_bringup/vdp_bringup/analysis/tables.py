@@ -1,0 +1,158 @@
+"""The report's tables as (header, lines) of strings: the paper's Tables 1-4, the robust
+metrics, the comparison with the paper and the robustness table."""
+
+import csv
+import math
+
+from ..controllers import label
+from ..study import PAPER_LAMS, PAPER_MUS, variant_label
+
+ORDER = ('pidoc', 'ff', 'fb', 'c')  # the paper's column order
+
+# The paper's Table 4 (average absolute relative error), by case and controller.
+_PAPER_T4_ROWS = {
+    ('L', 1): (2.1379, 1.7199, 2.0618, 0.2225), ('L', 3): (0.3645, 0.4124, 0.4473, 0.2102),
+    ('L', 5): (0.3884, 0.4245, 0.6694, 0.2128), ('L', 7): (0.4168, 0.4260, 0.7288, 0.3387),
+    ('L', 9): (0.4232, 0.4264, 0.7408, 0.2788), ('mu', 1): (0.3884, 0.4245, 0.6694, 0.2056),
+    ('mu', 3): (0.8889, 0.4306, 0.6327, 0.6590), ('mu', 5): (0.8819, 0.4353, 0.6387, 0.6074),
+    ('mu', 7): (0.8782, 0.4425, 0.6432, 0.6345), ('mu', 9): (0.8757, 0.4443, 0.6466, 0.7101),
+    ('mu', 10): (0.8748, 0.4847, 0.6481, 0.6690)}
+PAPER_RELERR = {row: dict(zip(('c', 'ff', 'fb', 'pidoc'), values))
+                for row, values in _PAPER_T4_ROWS.items()}
+
+
+def paper_converges(controller, row):
+    """What the paper's text reports: FF converges except at L = 1 and mu = 10, PIDOC
+    converges for every L at mu = 1 and fails for mu != 1, FB and C fail."""
+    series, value = row
+    if controller == 'ff':
+        return not (series == 'L' and value == 1 or series == 'mu' and value == 10)
+    if controller == 'pidoc':
+        return series == 'L' or value == 1
+    return False
+
+
+def rows_of(case):
+    """The paper's table rows a case belongs to: ('L', L) at mu = 1, ('mu', mu) at L = 5."""
+    rows = []
+    if case.mu == 1.0 and case.lam in PAPER_LAMS:
+        rows.append(('L', int(case.lam)))
+    if case.lam == 5.0 and case.mu in PAPER_MUS:
+        rows.append(('mu', int(case.mu)))
+    return rows or [('case', f'mu={case.mu:g}, L={case.lam:g}')]
+
+
+def row_label(row):
+    series, value = row
+    return {'L': f'L = {value}', 'mu': f'mu = {value}'}.get(series, str(value))
+
+
+def fmt(value, digits=4):
+    if value is None or isinstance(value, float) and not math.isfinite(value):
+        return '-'
+    return f'{value:.{digits}f}' if isinstance(value, float) else str(value)
+
+
+def table_rows(runs):
+    """[(row, {controller: run})] in the paper's order, then any other case."""
+    by_row = {}
+    for run in runs:
+        for row in rows_of(run.case):
+            by_row.setdefault(row, {})[run.controller] = run
+    key = lambda r: ({'L': 0, 'mu': 1}.get(r[0], 2), str(r[1]).zfill(4))  # noqa: E731
+    return [(row, by_row[row]) for row in sorted(by_row, key=key)]
+
+
+def markdown_table(header, lines):
+    out = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    out += ['| ' + ' | '.join(line) + ' |' for line in lines]
+    return '\n'.join(out)
+
+
+def write_csv(path, header, lines):
+    with open(path, 'w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(lines)
+
+
+def controllers_in(runs):
+    present = {run.controller for run in runs}
+    return [c for c in ORDER if c in present] + sorted(present - set(ORDER))
+
+
+def error_table(rows, controllers):
+    header = ['case'] + [label(c) for c in controllers]
+    if 'pidoc' in controllers:
+        header.append('PIDOC network')
+    lines = []
+    for row, cells in rows:
+        line = [row_label(row)] + [fmt(cells[c].metrics['relerr']) if c in cells else '-'
+                                   for c in controllers]
+        if 'pidoc' in controllers:
+            run = cells.get('pidoc')
+            line.append(fmt(run.network_metrics['relerr']) if run and run.network_metrics
+                        else '-')
+        lines.append(line)
+    return header, lines
+
+
+def robust_table(rows, controllers):
+    header = ['case', 'controller', 'RMS error / L (last 20 s)', 'radius error / L (last 20 s)',
+              'time to 1% of L (s)', 'effort (int F^2 dt)', 'converged']
+    lines = [[row_label(row), label(c), fmt(m['rms_last20']),
+              fmt(m['radius_err_last20']), fmt(m['converge_time_1pct'], 2),
+              fmt(m['effort'], 1), 'yes' if m['converged'] else 'no']
+             for row, cells in rows for c in controllers if c in cells
+             for m in [cells[c].metrics]]
+    return header, lines
+
+
+def computation_table(rows, controllers):
+    header = ['case', 'controller', 'loop wall (s)', 'control compute (s)', 'training (s)',
+              'total (s)', 'total / FF']
+    lines = []
+    for row, cells in rows:
+        ff_total = cells['ff'].timing['loop_wall_s'] if 'ff' in cells else float('nan')
+        for c in controllers:
+            if c not in cells:
+                continue
+            timing = cells[c].timing
+            total = timing['loop_wall_s'] + timing['training_s']
+            lines.append([row_label(row), label(c), fmt(timing['loop_wall_s'], 3),
+                          fmt(timing['control_compute_s'], 4), fmt(timing['training_s'], 1),
+                          fmt(total, 3), fmt(total / ff_total, 2)])
+    return header, lines
+
+
+def comparison_table(rows, controllers):
+    header = ['case', 'controller', 'paper relerr', 'our relerr', 'paper', 'ours', 'verdict']
+    lines = []
+    for row, cells in rows:
+        if row not in PAPER_RELERR:
+            continue
+        for c in controllers:
+            if c not in cells or c not in PAPER_RELERR[row]:
+                continue
+            run = cells[c]
+            ours = run.network_metrics if c == 'pidoc' and run.network_metrics else run.metrics
+            theirs_ok, ours_ok = paper_converges(c, row), run.metrics['converged']
+            verdict = ('both converge' if theirs_ok and ours_ok else 'both fail'
+                       if not theirs_ok and not ours_ok else 'disagree')
+            lines.append([row_label(row), label(c), fmt(PAPER_RELERR[row][c]),
+                          fmt(ours['relerr']), 'converges' if theirs_ok else 'fails',
+                          'converges' if ours_ok else 'fails', verdict])
+    return header, lines
+
+
+def robustness_table(runs):
+    """Every run of every case, nominal and varied, with its tracking error."""
+    header = ['case', 'controller', 'variant', 'RMS error / L (last 20 s)',
+              'radius error / L (last 20 s)', 'converged']
+    key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
+                     if r.controller in ORDER else 9, variant_label(r.variant))
+    lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
+              variant_label(r.variant), fmt(r.metrics['rms_last20']),
+              fmt(r.metrics['radius_err_last20']), 'yes' if r.metrics['converged'] else 'no']
+             for r in sorted(runs, key=key)]
+    return header, lines

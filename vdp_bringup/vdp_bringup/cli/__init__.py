@@ -1,0 +1,45 @@
+"""vdp: the project's command line, one module per verb.
+
+  vdp run --controller ff --mu 1 --lam 5 --bag runs/ff
+
+Bad input exits 2 with one line naming the parameter, a failure at run time exits 1
+with its cause, Ctrl-C or SIGTERM exits 130.
+"""
+
+import argparse
+import signal
+import sys
+
+from vdp_plant.errors import VdpError
+
+from . import analyze, pidoc, replay, run, sweep, switch
+
+VERBS = (run, pidoc.TRAIN, sweep, analyze, replay, switch, pidoc.INFO)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='vdp', description='van der Pol control loop over ROS 2')
+    commands = parser.add_subparsers(dest='command', required=True)
+    for verb in VERBS:
+        sub = commands.add_parser(verb.NAME, help=verb.HELP)
+        verb.add_arguments(sub)
+        sub.set_defaults(handler=verb.main)
+    return parser
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)  # stop the children as on Ctrl-C
+    try:
+        return args.handler(args)
+    except VdpError as error:
+        print(f'vdp {args.command}: error: {error}', file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print(f'vdp {args.command}: interrupted', file=sys.stderr)
+        return 130

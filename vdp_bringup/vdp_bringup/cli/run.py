@@ -1,0 +1,119 @@
+"""`vdp run`: one closed loop, recorded to a bag."""
+
+import argparse
+
+import yaml
+from vdp_controllers.laws import GAIN_SETS
+from vdp_plant.arguments import argument_type, number, run_parameter
+from vdp_plant.dynamics import INTEGRATORS
+from vdp_plant.perturbations import parse_disturbance
+
+from ..controllers import CONTROLLERS
+from ..launcher import ROLES, RunConfig, run
+
+NAME = 'run'
+HELP = 'run one closed loop and record it to a bag'
+EXIT_CODES = {'finished': 0, 'refused': 2, 'interrupted': 130}  # any other status: 1
+
+
+def node_param(text):
+    """'plant.step_timeout=2.0' -> ('plant', 'step_timeout', 2.0); the value is YAML."""
+    key, sep, value = text.partition('=')
+    role, dot, name = key.partition('.')
+    if not sep or not dot or not name or role not in ROLES:
+        raise argparse.ArgumentTypeError(
+            f"must be NODE.NAME=VALUE with NODE one of {', '.join(ROLES)}, got {text!r}")
+    try:
+        return role, name, yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f'value of {key} is not valid YAML: {value!r}') from None
+
+
+def switch(text):
+    """'20:fb' -> (20.0, 'fb')."""
+    when, sep, controller = text.partition(':')
+    if not sep or controller not in CONTROLLERS:
+        raise argparse.ArgumentTypeError(
+            f"must be T:CONTROLLER with CONTROLLER one of {', '.join(CONTROLLERS)}, got {text!r}")
+    return number('switch_at', nonnegative=True)(when), controller
+
+
+def add_case_arguments(parser):
+    """The case and the plant: what a run and a study share."""
+    parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
+                        help='ff (feed-forward), fb (feedback), c (combined), pidoc; default ff')
+    parser.add_argument('--mu', type=run_parameter('mu'), default=1.0,
+                        help='van der Pol nonlinearity (default 1)')
+    parser.add_argument('--lam', type=run_parameter('lam'), default=5.0,
+                        help='desired amplitude L of x_d = L sin t (default 5)')
+    parser.add_argument('--t-end', type=run_parameter('t_end'), default=50.0,
+                        help='end of the run in s (default 50)')
+    parser.add_argument('--dt', type=run_parameter('dt'), default=0.01,
+                        help='loop step in s (default 0.01)')
+    parser.add_argument('--x0', type=run_parameter('x0'), nargs=2, default=(1.0, 0.0),
+                        metavar=('X', 'V'), help='initial state (default 1 0)')
+    parser.add_argument('--integrator', choices=INTEGRATORS, default='rk4',
+                        help='plant integrator (default rk4, as Simulink ode4)')
+    parser.add_argument('--gains', choices=GAIN_SETS,
+                        default='cooper2017', help='FB/C gains (default cooper2017)')
+
+
+def add_perturbation_arguments(parser):
+    parser.add_argument('--model-mu', type=run_parameter('model_mu'),
+                        help="the controller's model of mu (default: the plant's --mu)")
+    parser.add_argument('--noise-std', type=run_parameter('noise_std'), default=0.0,
+                        help="Gaussian sensor noise on x and x' (default 0)")
+    parser.add_argument('--noise-seed', type=int, default=0, help='seed of the noise')
+    parser.add_argument('--disturbance', type=argument_type('disturbance', parse_disturbance),
+                        default=('none', 0.0, 0.0, 1.0),
+                        metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
+                        help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
+
+
+def add_graph_arguments(parser):
+    """Switching, node parameters, the ROS domain and the bag."""
+    parser.add_argument('--switch-at', type=switch, action='append', default=[],
+                        metavar='T:CONTROLLER', help='switch the active controller at time T, '
+                        'e.g. 20:fb (repeatable; the controllers run side by side)')
+    parser.add_argument('--standby', default='', metavar='C1,C2',
+                        help='more controllers side by side, to switch to with vdp switch')
+    parser.add_argument('--param', type=node_param, action='append', default=[],
+                        metavar='NODE.NAME=VALUE',
+                        help='any node parameter, e.g. plant.step_timeout=2.0 (repeatable)')
+    parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='ROS parameter file for every node, applied after the options '
+                        '(e.g. share/vdp_bringup/config/paper_mu3_lam5.yaml; repeatable)')
+    parser.add_argument('--domain-id', type=int, help='ROS domain of the run (default: a free '
+                        'one); name it to reach the run from outside, e.g. with vdp switch')
+    parser.add_argument('--composed', action='store_true',
+                        help='all nodes in one process on one executor')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing bag at --bag')
+    parser.add_argument('--bag', required=True, help='rosbag2 directory to create')
+
+
+def add_arguments(parser):
+    add_case_arguments(parser)
+    add_perturbation_arguments(parser)
+    add_graph_arguments(parser)
+
+
+def config_from(args) -> RunConfig:
+    params = {}
+    for role, name, value in args.param:
+        params.setdefault(role, {})[name] = value
+    return RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
+                     t_end=args.t_end, dt=args.dt, x0=tuple(args.x0),
+                     integrator=args.integrator, gains=args.gains, params=params,
+                     model_mu=args.model_mu, noise_std=args.noise_std,
+                     noise_seed=args.noise_seed, disturbance=args.disturbance,
+                     switch_at=tuple(args.switch_at), domain_id=args.domain_id,
+                     standby=tuple(filter(None, args.standby.split(','))),
+                     composed=args.composed, overwrite=args.overwrite,
+                     params_files=tuple(args.params_file))
+
+
+def main(args):
+    result = run(config_from(args))
+    print(result.summary())
+    return EXIT_CODES.get(result.status, 1)

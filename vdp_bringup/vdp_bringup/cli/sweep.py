@@ -1,0 +1,61 @@
+"""`vdp sweep`: a grid of cases and variants into bags, in parallel, with an index."""
+
+import argparse
+
+from vdp_plant.arguments import argument_type, run_parameter, whole_number
+from vdp_plant.validation import check
+
+from ..study import VARY_FIELDS, Case, paper_cases
+from ..sweep import SweepSpec, load_grid, sweep
+
+NAME = 'sweep'
+HELP = 'run a grid of cases into bags, in parallel'
+
+
+def number_list(name):
+    return argument_type(name, lambda text: [check(name, item) for item in text.split(',')])
+
+
+def vary_axis(text):
+    """'noise_std=0,0.01' -> ('noise_std', ['0', '0.01'])."""
+    axis, sep, values = text.partition('=')
+    if not sep or axis not in VARY_FIELDS or not values:
+        raise argparse.ArgumentTypeError(
+            f"must be AXIS=V1,V2 with AXIS one of {', '.join(VARY_FIELDS)}, got {text!r}")
+    return axis, values.split(',')
+
+
+def add_arguments(parser):
+    parser.add_argument('--grid', default='paper',
+                        help="'paper' (the paper's 10 cases) or a YAML grid file")
+    parser.add_argument('--controllers', help='comma-separated, default ff,fb,c,pidoc')
+    parser.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
+    parser.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
+    parser.add_argument('--t-end', type=run_parameter('t_end'))
+    parser.add_argument('--vary', type=vary_axis, action='append', default=[],
+                        metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
+                        'disturbance, gains or mode (repeatable; every combination runs)')
+    parser.add_argument('--jobs', type=whole_number('jobs'), help='parallel runs (default: cores)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
+
+
+def spec_from(args) -> SweepSpec:
+    spec = SweepSpec(cases=paper_cases()) if args.grid == 'paper' else load_grid(args.grid)
+    if args.mu or args.lam:
+        spec.cases = [Case(mu, lam) for mu in (args.mu or [1.0]) for lam in (args.lam or [5.0])]
+    if args.controllers:
+        spec.controllers = args.controllers.split(',')
+    if args.t_end is not None:
+        spec.t_end = args.t_end
+    for axis, values in args.vary:
+        spec.vary[axis] = values
+    return spec
+
+
+def main(args):
+    rows = sweep(spec_from(args), args.out, args.jobs, progress=not args.quiet)  # validates
+    failed = [row for row in rows if row['status'] != 'finished']
+    print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
+          f'{args.out}/index.csv')
+    return 1 if failed else 0

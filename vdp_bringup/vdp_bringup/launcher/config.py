@@ -1,0 +1,111 @@
+"""What to run: a RunConfig, checked field by field, and the parameters it gives each node."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vdp_controllers.laws import GAIN_SETS
+from vdp_plant.dynamics import INTEGRATORS
+from vdp_plant.errors import ParameterError
+from vdp_plant.perturbations import Disturbance, SensorNoise
+from vdp_plant.timebase import TimeGrid, time_grid
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TRUE_STATE
+from vdp_plant.validation import check, finite_number, one_of
+
+from ..controllers import CONTROLLERS
+
+ROLES = ('plant', 'controller', 'recorder')
+
+
+@dataclass
+class RunConfig:
+    """What to run.  `params` holds extra node parameters: {'plant': {'step_timeout': 2.0}}."""
+
+    bag: str
+    controller: str = 'ff'
+    mu: float = 1.0
+    lam: float = 5.0
+    t_end: float = 50.0
+    dt: float = 0.01
+    x0: tuple = (1.0, 0.0)
+    integrator: str = 'rk4'
+    gains: str = 'cooper2017'
+    model_mu: float = None  # the controllers' model of mu; None: the plant's mu
+    noise_std: float = 0.0  # sensor noise on the published state
+    noise_seed: int = 0
+    disturbance: tuple = ('none', 0.0, 0.0, 1.0)  # kind, amplitude, start, frequency
+    params: dict = field(default_factory=dict)
+    composed: bool = False
+    overwrite: bool = False
+    params_files: tuple = ()  # ROS parameter files given to every node after ours
+    switch_at: tuple = ()  # ((t, controller), ...): switches of the active controller
+    domain_id: int = None  # None: a free one
+    standby: tuple = ()  # more controllers side by side, to switch to at run time
+    timeout: float = None  # wall seconds for the whole run; default from the number of steps
+
+    def controllers(self):
+        """The controllers of the run, side by side: the first is active at t = 0."""
+        return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
+                                  + list(self.standby)))
+
+    def validated(self) -> TimeGrid:
+        """Check every field; raises ParameterError with a one-line message."""
+        one_of('controller', self.controller, tuple(CONTROLLERS))
+        one_of('integrator', self.integrator, INTEGRATORS)
+        one_of('gains', self.gains, GAIN_SETS)
+        check('mu', self.mu)
+        check('lam', self.lam)
+        if len(self.x0) != 2:
+            raise ParameterError(f'x0: must be two numbers (x, dx/dt), got {self.x0!r}')
+        for value in self.x0:
+            check('x0', value)
+        grid = time_grid(self.dt, self.t_end)
+        if self.model_mu is not None:
+            check('model_mu', self.model_mu)
+        SensorNoise(self.noise_std, self.noise_seed)
+        Disturbance(*self.disturbance)
+        for role in self.params:
+            one_of('param', role, ROLES)
+        if not self.bag:
+            raise ParameterError('bag: must name the bag directory to create')
+        for when, controller in self.switch_at:
+            finite_number('switch_at', when, nonnegative=True)
+            one_of('switch_at', controller, tuple(CONTROLLERS))
+        for controller in self.standby:
+            one_of('standby', controller, tuple(CONTROLLERS))
+        if len(self.controllers()) > 1 and 'pidoc' in self.controllers():
+            raise ParameterError('switch_at: switching to or from pidoc is not supported yet')
+        for path in self.params_files:
+            if not Path(path).is_file():
+                raise ParameterError(f'params_file: no file at {path}')
+        return grid
+
+    def node_parameters(self):
+        """{role: {parameter: value}} handed to the nodes."""
+        kind, amplitude, start, frequency = self.disturbance
+        params = {
+            'plant': {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
+                      'dt': float(self.dt), 't_end': float(self.t_end),
+                      'integrator': self.integrator, 'noise_std': float(self.noise_std),
+                      'noise_seed': int(self.noise_seed), 'disturbance': kind,
+                      'disturbance_amplitude': float(amplitude),
+                      'disturbance_start': float(start),
+                      'disturbance_frequency': float(frequency)},
+            'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
+                           'lam': float(self.lam), 'use_sim_time': True},
+            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True},
+        }
+        extra_topics = list(CONTROLLERS[self.controller].extra_topics)
+        if self.noise_std:
+            extra_topics.append(TRUE_STATE)
+        if extra_topics:
+            params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
+        if CONTROLLERS[self.controller].uses_gains:
+            params['controller']['gains'] = self.gains
+        if len(self.controllers()) > 1:
+            params['plant']['active_controller'] = CONTROLLERS[self.controller].node_name
+        if self.switch_at:
+            params['plant']['switch_at'] = ';'.join(
+                f'{float(when):g}:{CONTROLLERS[c].node_name}' for when, c in self.switch_at)
+        for role, extra in self.params.items():
+            params[role].update(extra)
+        return params

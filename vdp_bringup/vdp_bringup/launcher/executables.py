@@ -1,0 +1,41 @@
+"""Where the run's executables are, and the command line of each process."""
+
+import os
+from pathlib import Path
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from vdp_plant.errors import RunError
+
+from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER
+
+
+def executable(package, name):
+    """Path of an installed executable, looked up the way `ros2 run` does."""
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise RunError(f'package {package!r} not found: build ros_ws and source '
+                       'ros_ws/install/setup.bash (scripts/setup does both)') from None
+    path = Path(prefix, 'lib', package, name)
+    if not os.access(path, os.X_OK):
+        raise RunError(f'executable {name!r} not found in package {package!r} ({path})')
+    return str(path)
+
+
+def commands(config, params_file):
+    """{role: argv} of the processes of the run."""
+    spec = CONTROLLERS[config.controller]
+    ros_args = ['--ros-args', '--params-file', params_file]
+    for extra in config.params_files:
+        ros_args += ['--params-file', str(Path(extra).resolve())]
+    if config.composed:
+        chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
+        return {'composed': [executable(*COMPOSED), *chosen, *ros_args]}
+    argvs = {'recorder': [executable(*RECORDER), *ros_args],
+             'controller': [executable(spec.package, spec.executable), *ros_args]}
+    for controller in config.controllers()[1:]:  # side by side, inactive until switched to
+        other = CONTROLLERS[controller]
+        argvs[f'controller_{controller}'] = [executable(other.package, other.executable),
+                                             *ros_args]
+    argvs['plant'] = [executable(*PLANT), *ros_args]
+    return argvs

@@ -1,0 +1,82 @@
+"""How a run went: its RunResult, from the processes' exit codes, their logs and the bag."""
+
+from dataclasses import dataclass, field
+
+from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
+from vdp_plant.topics import STATE
+
+
+@dataclass
+class RunResult:
+    status: str  # 'finished', 'failed', 'diverged', 'refused' (bad input) or 'interrupted'
+    reason: str
+    steps: int
+    wall_s: float
+    bag: str
+    returncodes: dict
+    logs: dict = field(repr=False, default_factory=dict)
+    peak_rss_mb: dict = field(default_factory=dict)  # per process, as last seen in /proc
+
+    @property
+    def ok(self):
+        return self.status == 'finished'
+
+    def summary(self):
+        line = f'{self.status}: {self.steps} steps in {self.wall_s:.2f} s, bag {self.bag}'
+        return f'{line} ({self.reason})' if self.reason else line
+
+
+def read_outcome(bag):
+    """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
+    try:
+        custom = custom_data(bag)
+        states = [t for t in bag_metadata(bag)['topics_with_message_count']
+                  if t['topic_metadata']['name'] == STATE]
+    except (OSError, KeyError, TypeError, ValueError):  # a missing or broken bag is reported
+        return None, None, 0
+    return custom.get('vdp.status'), custom.get('vdp.recorder'), \
+        states[0]['message_count'] if states else 0
+
+
+def last_error_line(log):
+    lines = [line for line in log.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if 'error' in line.lower():
+            return line.split(']: ', 1)[-1].strip()
+    return lines[-1].strip() if lines else ''
+
+
+def outcome(config, processes, logs, culprit, interrupted, wall, timeout):
+    returncodes = {role: proc.returncode for role, proc in processes.items()}
+    status, recorder, steps = read_outcome(config.bag)
+    state, reason = 'failed', ''
+    if interrupted:
+        state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
+    elif culprit == 'timeout':
+        reason = f'the run did not end within its {timeout:g} s limit'
+    elif culprit is not None:
+        code = returncodes.get(culprit)
+        if code == 2:
+            state = 'refused'  # a node rejected its configuration
+        reason = f'{culprit} exited with code {code}: ' \
+                 f'{last_error_line(logs.get(culprit, "") or logs.get("composed", ""))}'
+        if status and status.get('state') != 'finished':
+            reason = f"{status['state']}: {status.get('reason', '')} ({culprit} exited with " \
+                     f'code {code})'
+        if culprit == 'recorder' and status is None:
+            reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
+                      'messages are readable from its MCAP, up to the last complete chunk'
+    elif status is None:
+        reason = 'the bag has no run status: ' + last_error_line(
+            logs.get('recorder', logs.get('composed', '')))
+    elif status['state'] != 'finished':
+        state, reason = status['state'], status.get('reason', '')
+    elif not (recorder and recorder.get('complete')):
+        reason = 'the bag is incomplete: ' + last_error_line(
+            logs.get('recorder', logs.get('composed', '')))
+    elif any(returncodes.values()):
+        bad = next(role for role, code in returncodes.items() if code)
+        reason = f'{bad} exited with code {returncodes[bad]}: {last_error_line(logs[bad])}'
+    else:
+        state = 'finished'
+    return RunResult(state, reason, steps, wall, str(config.bag), returncodes, logs)

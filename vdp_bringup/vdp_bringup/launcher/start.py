@@ -1,0 +1,78 @@
+"""Start a run's node graph from Python and report how it went.
+
+`run(RunConfig(...))` starts recorder, controller and plant as separate
+processes (the installed executables, found the way `ros2 run` finds them),
+or all three in one `composed` process, in a ROS domain of their own with
+localhost-only discovery, so that concurrent runs never see each other.
+"""
+
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from vdp_plant.errors import ParameterError
+from vdp_plant.protocol import ACK_TIMEOUT_S
+
+from .config import RunConfig
+from .domains import domain_lease
+from .executables import commands
+from .params_file import write_params_file
+from .processes import stop, supervise
+from .result import RunResult, outcome
+
+def prepare_bag_path(bag, overwrite):
+    path = Path(bag)
+    if path.exists():
+        if not overwrite:
+            raise ParameterError(f'bag: {path} exists already; choose a new path or overwrite')
+        if not path.is_dir() or not (path / 'metadata.yaml').exists() and \
+                not any(path.glob('*.mcap')):
+            raise ParameterError(f'bag: {path} exists and is not a bag; not overwriting it')
+        shutil.rmtree(path)
+    if not path.parent.is_dir():
+        raise ParameterError(f'bag: the folder {path.parent} does not exist')
+
+
+def run(config: RunConfig, interrupt=None, on_start=None) -> RunResult:
+    """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run).
+    Setting the threading.Event `interrupt` stops the run as Ctrl-C does; `on_start` is
+    called with {role: pid} once the processes are started (to watch them, or fault tests)."""
+    grid = config.validated()
+    prepare_bag_path(config.bag, config.overwrite)
+    timeout = config.timeout or 120.0 + 0.02 * grid.n_steps
+    workdir = tempfile.mkdtemp(prefix='vdp-run-')
+    processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
+    started = time.monotonic()
+    try:
+        params_file = write_params_file(workdir, config)
+        argvs = commands(config, params_file)
+        with domain_lease(config.domain_id) as domain_id:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+            env.pop('ROS_LOCALHOST_ONLY', None)
+            for role, argv in argvs.items():
+                with open(Path(workdir, f'{role}.log'), 'w') as log:
+                    processes[role] = subprocess.Popen(
+                        argv, env=env, stdout=log, stderr=subprocess.STDOUT,
+                        stdin=subprocess.DEVNULL, start_new_session=True)
+            if on_start:
+                on_start({role: proc.pid for role, proc in processes.items()})
+            try:
+                step_timeout = float(config.params.get('plant', {}).get('step_timeout', 5.0))
+                culprit = supervise(processes, 'composed' if config.composed else 'plant',
+                                    timeout, peaks, step_timeout + ACK_TIMEOUT_S + 5.0, interrupt)
+            except KeyboardInterrupt:
+                interrupted = True
+                stop(processes)
+        wall = time.monotonic() - started
+        for role in processes:
+            logs[role] = Path(workdir, f'{role}.log').read_text(errors='replace')
+    finally:
+        stop(processes)  # a no-op for processes that have ended
+        shutil.rmtree(workdir, ignore_errors=True)
+    result = outcome(config, processes, logs, culprit, interrupted, wall, timeout)
+    result.peak_rss_mb = peaks
+    return result

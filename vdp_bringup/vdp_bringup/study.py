@@ -1,0 +1,96 @@
+"""What a study varies, written once for the sweep that runs it and the analysis that
+reads it back: the cases (mu, L), the paper's grid, and the variant axes beside them.
+
+The paper's grid is the benchmark (L = 5, mu = 1), L in {1, 3, 5, 7, 9} at mu = 1 and
+mu in {1, 3, 5, 7, 9, 10} at L = 5: ten distinct cases, for each controller.  A variant
+is the ((axis, value), ...) a run changes from the paper's setting.
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+from vdp_plant.perturbations import parse_disturbance
+from vdp_plant.validation import check
+
+PAPER_LAMS = (1.0, 3.0, 5.0, 7.0, 9.0)
+PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
+
+# Axes a sweep can vary beside the case, and the controllers each one means something
+# for (None: every controller).
+VARY_FIELDS: dict[str, tuple | None] = {
+    'noise_std': None, 'noise_seed': None, 'model_mu': None, 'disturbance': None,
+    'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',)}
+# The axes with a size, for the robustness figure: the size of a run's variant on each.
+NUMERIC_AXES = {'noise_std': lambda case, v: float(v.get('noise_std', 0.0)),
+                'model_mu': lambda case, v: float(v.get('model_mu', case.mu)),
+                'disturbance': lambda case, v: float(v['disturbance'].split(':')[1])
+                if 'disturbance' in v else 0.0}
+AXIS_TITLES = {'noise_std': 'sensor noise std', 'model_mu': "controller's model mu",
+               'disturbance': 'disturbance amplitude'}
+
+Variant = tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class Case:
+    mu: float
+    lam: float
+
+
+def paper_cases() -> list[Case]:
+    cases = [Case(1.0, lam) for lam in PAPER_LAMS] + [Case(mu, 5.0) for mu in PAPER_MUS]
+    return list(dict.fromkeys(cases))  # the benchmark case appears in both series once
+
+
+def variant_for(controller: str, combo: Variant) -> Variant:
+    """The part of a combination of axis values that means something for `controller`."""
+    variant = tuple((axis, value) for axis, value in combo
+                    if VARY_FIELDS[axis] is None or controller in VARY_FIELDS[axis])
+    if controller == 'pidoc' and str(dict(variant).get('mode', 'feedforward')) == 'feedforward':
+        variant = tuple(p for p in variant if p[0] != 'gains')  # used in feedback mode only
+    return variant
+
+
+def run_name(controller: str, case: Case, variant: Variant = ()) -> str:
+    suffix = ''.join(f'_{axis}{value}' for axis, value in variant).replace(':', '_')
+    return f'{controller}_mu{case.mu:g}_lam{case.lam:g}{suffix}'
+
+
+def apply_variant(config: Any, variant: Variant) -> Any:
+    """Set a RunConfig's fields for `variant`; returns the config."""
+    for axis, value in variant:
+        if axis == 'mode':
+            config.params = {'controller': {'mode': str(value)}}
+        elif axis == 'disturbance':
+            config.disturbance = parse_disturbance(value)
+        elif axis == 'gains':
+            config.gains = str(value)
+        elif axis == 'noise_seed':
+            config.noise_seed = int(value)
+        else:
+            setattr(config, axis, check(axis, value))
+    return config
+
+
+def recorded_variant(plant: dict, controller: dict) -> dict[str, Any]:
+    """{axis: value} of what a run changes from the paper's setting, from the parameters
+    recorded in its run info; {} for a nominal run."""
+    variant = {}
+    if plant.get('noise_std', 0.0):
+        variant.update(noise_std=plant['noise_std'], noise_seed=plant.get('noise_seed', 0))
+    if plant.get('disturbance', 'none') != 'none' and plant.get('disturbance_amplitude', 0.0):
+        variant['disturbance'] = ':'.join(f'{plant[k]:g}' if k != 'disturbance' else plant[k]
+                                          for k in ('disturbance', 'disturbance_amplitude',
+                                                    'disturbance_start',
+                                                    'disturbance_frequency'))
+    if controller.get('mu', plant['mu']) != plant['mu']:
+        variant['model_mu'] = controller['mu']
+    if controller.get('gains', 'cooper2017') != 'cooper2017':
+        variant['gains'] = controller['gains']
+    if controller.get('mode', 'feedforward') != 'feedforward':
+        variant['mode'] = controller['mode']
+    return variant
+
+
+def variant_label(variant: dict[str, Any]) -> str:
+    return ' '.join(f'{k}={v}' for k, v in variant.items() if k != 'noise_seed') or 'nominal'

@@ -1,0 +1,214 @@
+"""Sweeps: many runs of the loop in parallel, each in its own ROS domain, with an index.
+What a sweep varies (cases, the paper's grid, variant axes) is in study.py."""
+
+import csv
+import itertools
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from vdp_plant.errors import ParameterError
+from vdp_plant.timebase import time_grid
+from vdp_plant.validation import check, finite_number, one_of
+
+from .controllers import CONTROLLERS
+from .launcher import RunConfig, read_outcome, run
+from .study import VARY_FIELDS, Case, apply_variant, run_name, variant_for
+
+INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
+                'steps', 'wall_s', 'bag')
+GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary')
+
+
+@dataclass
+class SweepSpec:
+    cases: list
+    controllers: list = field(default_factory=lambda: ['ff', 'fb', 'c', 'pidoc'])
+    t_end: float = 50.0
+    dt: float = 0.01
+    vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run
+
+    def validated(self):
+        if not self.cases:
+            raise ParameterError('cases: the grid has no case')
+        if not self.controllers:
+            raise ParameterError('controllers: the grid has no controller')
+        for controller in self.controllers:
+            one_of('controllers', controller, tuple(CONTROLLERS))
+        time_grid(self.dt, self.t_end)
+        for axis, values in self.vary.items():
+            one_of('vary', axis, tuple(VARY_FIELDS))
+            if not isinstance(values, list) or not values:
+                raise ParameterError(f'vary: {axis} needs a list of values, got {values!r}')
+        for _, controller, case, variant in self.runs():
+            config_for(controller, case, variant, self, 'check').validated()
+        return self
+
+    def runs(self):
+        """(name, controller, case, variant) of every run: cases outermost, then variants,
+        then controllers.  A variant is the ((axis, value), ...) that means something for
+        that controller, so each distinct run appears once."""
+        combos = list(itertools.product(*([(axis, value) for value in values]
+                                          for axis, values in self.vary.items())))
+        runs = {}
+        for case in self.cases:
+            for combo in combos:
+                for controller in self.controllers:
+                    variant = variant_for(controller, combo)
+                    name = run_name(controller, case, variant)
+                    runs.setdefault(name, (name, controller, case, variant))
+        return list(runs.values())
+
+
+def config_for(controller, case, variant, spec, bag):
+    """The RunConfig of one run of a sweep."""
+    return apply_variant(RunConfig(bag=str(bag), controller=controller, mu=case.mu,
+                                   lam=case.lam, t_end=spec.t_end, dt=spec.dt, overwrite=True),
+                         variant)
+
+
+def _numbers(name, values):
+    if not isinstance(values, list):
+        values = [values]
+    return [finite_number(name, value) for value in values]
+
+
+def grid_from_mapping(mapping, source):
+    """A SweepSpec from a grid file's mapping: `cases: [{mu, lam}, ...]`, or `mu` and `lam`
+    lists (all their combinations), with optional `controllers`, `t_end`, `dt`."""
+    if not isinstance(mapping, dict):
+        raise ParameterError(f'grid: {source} must hold a mapping with keys {", ".join(GRID_KEYS)}')
+    unknown = sorted(set(mapping) - set(GRID_KEYS))
+    if unknown:
+        raise ParameterError(f"grid: unknown key {unknown[0]!r} in {source}; allowed: "
+                             f"{', '.join(GRID_KEYS)}")
+    if 'cases' in mapping:
+        entries = mapping['cases'] or []
+        if not all(isinstance(e, dict) and set(e) == {'mu', 'lam'} for e in entries):
+            raise ParameterError(f'cases: every case in {source} must be {{mu: .., lam: ..}}')
+        cases = [Case(*_numbers('mu', e['mu']), *_numbers('lam', e['lam'])) for e in entries]
+    else:
+        cases = [Case(mu, lam) for mu in _numbers('mu', mapping.get('mu', 1.0))
+                 for lam in _numbers('lam', mapping.get('lam', 5.0))]
+    spec = SweepSpec(cases=cases)
+    if 'vary' in mapping:
+        if not isinstance(mapping['vary'], dict):
+            raise ParameterError(f'vary: must map axes to lists of values in {source}')
+        spec.vary = {axis: values if isinstance(values, list) else [values]
+                     for axis, values in mapping['vary'].items()}
+    if 'controllers' in mapping:
+        spec.controllers = [str(c) for c in mapping['controllers']]
+    spec.t_end = check('t_end', mapping.get('t_end', spec.t_end))
+    spec.dt = check('dt', mapping.get('dt', spec.dt))
+    return spec.validated()
+
+
+def load_grid(path):
+    try:
+        with open(path) as stream:
+            mapping = yaml.safe_load(stream)
+    except OSError as error:
+        raise ParameterError(f'grid: cannot read {path}: {error.strerror}') from None
+    except yaml.YAMLError:
+        raise ParameterError(f'grid: {path} is not valid YAML') from None
+    return grid_from_mapping(mapping, path)
+
+
+def finished_bag(path):
+    """Whether `path` holds the complete bag of a finished run."""
+    status, recorder, _ = read_outcome(path)
+    return (status or {}).get('state') == 'finished' and (recorder or {}).get('complete') is True
+
+
+def read_index(out):
+    path = Path(out, 'index.csv')
+    if not path.exists():
+        return {}
+    with open(path, newline='') as stream:
+        return {row['name']: row for row in csv.DictReader(stream)}
+
+
+def write_index(out, rows):
+    path = Path(out, 'index.csv')
+    with open(path.with_suffix('.tmp'), 'w', newline='') as stream:
+        writer = csv.DictWriter(stream, INDEX_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    path.with_suffix('.tmp').replace(path)  # never a half-written index
+
+
+def index_row(row, future):
+    """The index row of a run from its finished future."""
+    try:
+        result = future.result()
+    except Exception as error:  # noqa: BLE001 - one broken run must not end the sweep
+        return {**row, 'status': 'failed', 'reason': str(error), 'steps': 0, 'wall_s': ''}
+    return {**row, 'status': result.status, 'reason': result.reason, 'steps': result.steps,
+            'wall_s': f'{result.wall_s:.3f}'}
+
+
+def plan(spec, out):
+    """(rows, todo): the index rows of the runs whose finished bags are kept, by name, and
+    (row, RunConfig) of every run still to do."""
+    previous = read_index(out)
+    rows, todo = {}, []
+    for name, controller, case, variant in spec.runs():
+        row = {'name': name, 'controller': controller, 'mu': case.mu, 'lam': case.lam,
+               'variant': ' '.join(f'{axis}={value}' for axis, value in variant),
+               't_end': spec.t_end, 'dt': spec.dt, 'bag': str(out / name)}
+        if finished_bag(out / name):
+            old = previous.get(name, {})
+            rows[name] = {**row, 'status': 'finished', 'reason': 'kept from an earlier sweep',
+                          'steps': old.get('steps', ''), 'wall_s': old.get('wall_s', '')}
+        else:
+            todo.append((row, config_for(controller, case, variant, spec, out / name)))
+    return rows, todo
+
+
+def sweep(spec, out, jobs=None, progress=True):
+    """Run every run of `spec` under `out`, `jobs` at a time; skip those already finished.
+    Returns the index rows (also written to out/index.csv)."""
+    from tqdm import tqdm
+    spec.validated()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = [name for name, *_ in spec.runs()]
+    rows, todo = plan(spec, out)
+
+    def ordered():
+        """The index rows so far, in the sweep's order."""
+        return [rows[name] for name in names if name in rows]
+    failed = 0
+    bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
+    interrupt = threading.Event()
+    pool = ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+    futures = {pool.submit(run, config, interrupt): row for row, config in todo}
+    try:
+        for future in as_completed(futures):
+            row = futures[future]
+            rows[row['name']] = index_row(row, future)
+            if rows[row['name']]['status'] != 'finished':
+                failed += 1
+                bar.write(f"failed: {row['name']}: {rows[row['name']]['reason']}")
+            bar.update()
+            bar.set_postfix(failed=failed)
+            write_index(out, ordered())
+    except KeyboardInterrupt:
+        # Stop the runs under way (their bags are closed, marked incomplete), start no other.
+        interrupt.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for future, row in futures.items():
+            if future.done() and not future.cancelled() and row['name'] not in rows:
+                rows[row['name']] = index_row(row, future)
+        write_index(out, ordered())
+        raise
+    finally:
+        pool.shutdown(wait=True)
+        bar.close()
+    final = ordered()
+    write_index(out, final)
+    return final

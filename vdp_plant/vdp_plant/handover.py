@@ -1,0 +1,46 @@
+"""Which controller answers each step, when several run side by side: the active one,
+a switch requested at run time, and the scheduled switches.  Pure: the plant node asks
+it at every step boundary, as ros2_control's controller manager switches between
+updates."""
+
+from .errors import ParameterError
+from .validation import finite_number
+
+
+def parse_switches(text: str) -> list[tuple[float, str]]:
+    """'20:fb_controller;35:ff_controller' -> [(20.0, 'fb_controller'), ...], in time order."""
+    switches = []
+    for item in filter(None, (part.strip() for part in text.split(';'))):
+        when, sep, node = item.partition(':')
+        if not sep or not node:
+            raise ParameterError(f"switch_at: must be 'T:NODE;T:NODE', got {text!r}")
+        switches.append((finite_number('switch_at', when, nonnegative=True), node))
+    return sorted(switches)
+
+
+class Handover:
+    """The active controller node ('' = whichever answers) and the switches to come."""
+
+    def __init__(self, active: str, schedule: list[tuple[float, str]]):
+        self.active = active
+        self.requested: str | None = None
+        self.schedule = list(schedule)
+        # Every controller a scheduled switch hands over to must be there before step 0.
+        self.awaited = {node for _, node in schedule}
+
+    def request(self, node: str) -> None:
+        """A switch asked for at run time: it takes effect at the next step boundary."""
+        self.requested = node
+
+    def announced(self, node: str) -> None:
+        """A controller node has announced itself."""
+        self.awaited.discard(node.lstrip('/'))
+
+    def at_step(self, t: float) -> str:
+        """The controller that answers the step at t: a requested switch first, then every
+        scheduled one due by t."""
+        if self.requested is not None:
+            self.active, self.requested = self.requested, None
+        while self.schedule and self.schedule[0][0] <= t + 1e-12:
+            self.active = self.schedule.pop(0)[1]
+        return self.active

@@ -1,0 +1,71 @@
+"""The loop's topics, node names and stamps, without rclpy: what the nodes, the recorder,
+the launcher and the offline analysis all agree on.  protocol.py adds the message classes
+and QoS."""
+
+import json
+from typing import Any, Protocol
+
+from .timebase import NS_PER_S
+
+CLOCK = '/clock'
+STATE = '/vdp/state'
+COMMAND = '/vdp/command'
+DESIRED = '/vdp/desired'
+REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
+TRUE_STATE = '/vdp/true_state'  # the plant's state before sensor noise, when there is noise
+RUN_INFO = '/vdp/run_info'
+RUN_STATUS = '/vdp/run_status'
+# Wall-clock timings of a run: kept out of the recorded messages (they would make two
+# runs of the same loop differ); the recorder files them under the bag's custom data.
+RUN_STATS = '/vdp/run_stats'
+
+# Topics with one message per step, each starting with its stamp, by ROS type name.
+STEP_TOPIC_TYPES: dict[str, str] = {
+    CLOCK: 'rosgraph_msgs/msg/Clock',
+    STATE: 'sensor_msgs/msg/JointState',
+    COMMAND: 'geometry_msgs/msg/WrenchStamped',
+    DESIRED: 'trajectory_msgs/msg/JointTrajectory',
+    REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
+    TRUE_STATE: 'sensor_msgs/msg/JointState',
+}
+LATCHED_TOPIC_TYPES: dict[str, str] = {RUN_INFO: 'std_msgs/msg/String',
+                                       RUN_STATUS: 'std_msgs/msg/String'}
+TOPIC_TYPES: dict[str, str] = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}
+DEFAULT_RECORDED_TOPICS: list[str] = [CLOCK, STATE, COMMAND, DESIRED, RUN_INFO, RUN_STATUS]
+
+PLANT_NODE = 'plant'
+RECORDER_NODE = 'recorder'
+
+
+def controller_node(controller: str) -> str:
+    """The node name of a controller: 'c' runs as /c_controller."""
+    return f'{controller}_controller'
+
+
+FINAL_STATES = ('finished', 'failed', 'diverged')
+
+
+class Stamp(Protocol):
+    """builtin_interfaces/Time, as rclpy and rosbags both give it."""
+
+    sec: int
+    nanosec: int
+
+
+def stamp_ns(stamp: Stamp) -> int:
+    """A stamp in integer nanoseconds."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def split_ns(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of a time in nanoseconds."""
+    return divmod(ns, NS_PER_S)
+
+
+def parse_json(text: str) -> dict[str, Any] | None:
+    """The JSON object in a run info, status or stats message; None if it is not one."""
+    try:
+        payload = json.loads(text)
+    except ValueError:
+        return None
+    return payload if isinstance(payload, dict) else None
