@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='vdp-control developers',
     maintainer_email='vdp-control@users.noreply.github.com',
-    description='Launch files, parameter files, the run launcher, sweeps, the vdp command and the offline analysis.',
+    description='Launch and parameter files, the run launcher, sweeps, the vdp command, analysis.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

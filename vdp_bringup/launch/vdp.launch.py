@@ -11,6 +11,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
 from vdp_bringup.controllers import CONTROLLERS, PLANT, RECORDER
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
 

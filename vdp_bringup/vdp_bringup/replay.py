@@ -7,6 +7,7 @@ end, so a recorder fed by the replay writes the same bag.
 """
 
 import time
+from collections.abc import Callable
 
 import rclpy
 import rclpy.duration
@@ -21,7 +22,8 @@ from vdp_plant.topics import RUN_STATS, TOPIC_TYPES
 MATCH_SETTLE_S = 0.5  # after the writers see their readers, for the readers to see them
 
 
-def replay(bag, rate=1.0, topics=None, wait_for=0, wait_timeout=30.0, log=print):
+def replay(bag: str, rate: float = 1.0, topics: list[str] | None = None, wait_for: int = 0,
+           wait_timeout: float = 30.0, log: Callable[[str], None] = print) -> int:
     """Publish the bag's messages in the current ROS domain; returns how many."""
     try:
         reader = Reader(bag)

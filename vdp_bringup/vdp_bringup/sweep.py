@@ -8,6 +8,7 @@ import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -17,7 +18,7 @@ from vdp_plant.validation import check, finite_number, one_of
 
 from .controllers import CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
-from .study import VARY_FIELDS, Case, apply_variant, run_name, variant_for
+from .study import VARY_FIELDS, Case, Variant, apply_variant, run_name, variant_for
 
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
                 'steps', 'wall_s', 'bag')
@@ -32,7 +33,7 @@ class SweepSpec:
     dt: float = 0.01
     vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run
 
-    def validated(self):
+    def validated(self) -> 'SweepSpec':
         if not self.cases:
             raise ParameterError('cases: the grid has no case')
         if not self.controllers:
@@ -48,7 +49,7 @@ class SweepSpec:
             config_for(controller, case, variant, self, 'check').validated()
         return self
 
-    def runs(self):
+    def runs(self) -> list[tuple[str, str, Case, Variant]]:
         """(name, controller, case, variant) of every run: cases outermost, then variants,
         then controllers.  A variant is the ((axis, value), ...) that means something for
         that controller, so each distinct run appears once."""
@@ -64,7 +65,8 @@ class SweepSpec:
         return list(runs.values())
 
 
-def config_for(controller, case, variant, spec, bag):
+def config_for(controller: str, case: Case, variant: Variant, spec: 'SweepSpec',
+               bag: str | Path) -> RunConfig:
     """The RunConfig of one run of a sweep."""
     return apply_variant(RunConfig(bag=str(bag), controller=controller, mu=case.mu,
                                    lam=case.lam, t_end=spec.t_end, dt=spec.dt, overwrite=True),
@@ -77,7 +79,7 @@ def _numbers(name, values):
     return [finite_number(name, value) for value in values]
 
 
-def grid_from_mapping(mapping, source):
+def grid_from_mapping(mapping: Any, source: str) -> 'SweepSpec':
     """A SweepSpec from a grid file's mapping: `cases: [{mu, lam}, ...]`, or `mu` and `lam`
     lists (all their combinations), with optional `controllers`, `t_end`, `dt`."""
     if not isinstance(mapping, dict):
@@ -107,7 +109,7 @@ def grid_from_mapping(mapping, source):
     return spec.validated()
 
 
-def load_grid(path):
+def load_grid(path: str | Path) -> 'SweepSpec':
     try:
         with open(path) as stream:
             mapping = yaml.safe_load(stream)
@@ -118,7 +120,7 @@ def load_grid(path):
     return grid_from_mapping(mapping, path)
 
 
-def finished_bag(path):
+def finished_bag(path: str | Path) -> bool:
     """Whether `path` holds the complete bag of a finished run."""
     status, recorder, _ = read_outcome(path)
     return (status or {}).get('state') == 'finished' and (recorder or {}).get('complete') is True
@@ -169,7 +171,8 @@ def plan(spec, out):
     return rows, todo
 
 
-def sweep(spec, out, jobs=None, progress=True):
+def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
+          progress: bool = True) -> list[dict]:
     """Run every run of `spec` under `out`, `jobs` at a time; skip those already finished.
     Returns the index rows (also written to out/index.csv)."""
     from tqdm import tqdm

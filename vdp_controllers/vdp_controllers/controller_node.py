@@ -8,6 +8,7 @@ force.x = F, stamp = the state's stamp).  Subclasses only say which law.
 import time
 
 from trajectory_msgs.msg import JointTrajectoryPoint
+
 from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import STEP_QOS, LoopNode, message_type
 from vdp_plant.timebase import seconds

@@ -6,41 +6,43 @@ F_FB = -Kd (x_d' - x') - Kp (x_d - x), so the Simulink model's LQR gains
 """
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 GAIN_SETS = ('cooper2017', 'lqr', 'manual')
 LAWS = ('ff', 'fb', 'c')
 
 
-def desired_trajectory(t, lam):
+def desired_trajectory(t: float, lam: float) -> tuple[float, float, float]:
     """(x_d, x_d', x_d'') of the desired circle of radius `lam` at time t."""
     s, c = math.sin(t), math.cos(t)
     return lam * s, lam * c, -lam * s
 
 
-def inverse_dynamics_force(xr, vr, ar, mu):
+def inverse_dynamics_force(xr: float, vr: float, ar: float, mu: float) -> float:
     """The force under which the plant follows the reference (xr, vr, ar) exactly."""
     return ar - mu * (1.0 - xr * xr) * vr + xr
 
 
-def pd_force(xr, vr, x, v, kp, kd):
+def pd_force(xr: float, vr: float, x: float, v: float, kp: float, kd: float) -> float:
     """Linearized PD feedback toward the reference, in the paper's sign convention."""
     return -kd * (vr - v) - kp * (xr - x)
 
 
-def feedforward_force(t, lam, mu):
+def feedforward_force(t: float, lam: float, mu: float) -> float:
     """Idealized nonlinear feed-forward: the plant's own dynamics along x_d."""
     xd, vd, ad = desired_trajectory(t, lam)
     return inverse_dynamics_force(xd, vd, ad, mu)
 
 
-def feedback_force(t, x, v, lam, kp, kd):
+def feedback_force(t: float, x: float, v: float, lam: float, kp: float, kd: float) -> float:
     """Linearized PD feedback toward x_d."""
     xd, vd, _ = desired_trajectory(t, lam)
     return pd_force(xd, vd, x, v, kp, kd)
 
 
-def combined_force(t, x, v, lam, mu, kp, kd):
+def combined_force(t: float, x: float, v: float, lam: float, mu: float, kp: float,
+                   kd: float) -> float:
     """C = FF + FB."""
     return feedforward_force(t, lam, mu) + feedback_force(t, x, v, lam, kp, kd)
 
@@ -57,7 +59,7 @@ def _lqr_row(a, b, q, r):
     return float(k[0, 0]), float(k[0, 1])
 
 
-def cooper2017_gains():
+def cooper2017_gains() -> 'Gains':
     """The Simulink model's gains: LQR of A=[[1,-1],[1,0]], B=[[-1],[0]], Q=I, R=1.
 
     The model takes Kp, Kd as the first and second entries of K unchanged.
@@ -66,7 +68,7 @@ def cooper2017_gains():
     return Gains(kp, kd)
 
 
-def textbook_lqr_gains(mu, q=(1.0, 1.0), r=1.0):
+def textbook_lqr_gains(mu: float, q: Sequence[float] = (1.0, 1.0), r: float = 1.0) -> 'Gains':
     """LQR on the linearization about the origin, state [x, x'], at the plant's mu.
 
     u = -K [e, e'] with e = x - x_d, i.e. F = K1 (x_d - x) + K2 (x_d' - x'):
@@ -77,7 +79,8 @@ def textbook_lqr_gains(mu, q=(1.0, 1.0), r=1.0):
     return Gains(-k1, -k2)
 
 
-def resolve_gains(gains, mu, kp=0.0, kd=0.0, q=(1.0, 1.0), r=1.0):
+def resolve_gains(gains: str, mu: float, kp: float = 0.0, kd: float = 0.0,
+                  q: Sequence[float] = (1.0, 1.0), r: float = 1.0) -> 'Gains':
     """The (Kp, Kd) that the gain set called `gains` means."""
     if gains == 'cooper2017':
         return cooper2017_gains()
@@ -88,7 +91,8 @@ def resolve_gains(gains, mu, kp=0.0, kd=0.0, q=(1.0, 1.0), r=1.0):
     raise ValueError(f"gains: must be one of {', '.join(GAIN_SETS)}, got {gains!r}")
 
 
-def make_control_law(law, lam, mu, gains=None):
+def make_control_law(law: str, lam: float, mu: float,
+                     gains: 'Gains | None' = None) -> Callable[[float, float, float], float]:
     """force(t, x, v) for the law called 'ff', 'fb' or 'c'."""
     if law == 'ff':
         return lambda t, x, v: feedforward_force(t, lam, mu)

@@ -20,13 +20,13 @@ def checkpoint_name(mu, lam):
     return f'pidoc_mu{mu:g}_lam{lam:g}.pt'
 
 
-def shipped_checkpoint(mu, lam):
+def shipped_checkpoint(mu: float, lam: float) -> Path:
     """Path of the pretrained network for (mu, L) installed with the package."""
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory('vdp_pidoc'), 'checkpoints', checkpoint_name(mu, lam))
 
 
-def save(path, net, metadata):
+def save(path: str | Path, net: PidocNet, metadata: dict) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().clone() for k, v in net.state_dict().items()}
@@ -34,7 +34,7 @@ def save(path, net, metadata):
     torch.save({'format': FORMAT, 'state_dict': state, 'metadata': plain}, path)
 
 
-def load(path, architecture=None):
+def load(path: str | Path, architecture: list[int] | None = None) -> tuple[PidocNet, dict]:
     """(PidocNet, metadata) from `path`; CheckpointError with a one-line reason otherwise."""
     path = Path(path)
     if not path.is_file():

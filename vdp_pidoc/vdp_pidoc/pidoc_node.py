@@ -7,8 +7,13 @@ paper's PIDOC), optionally plus the FB law toward x_p ('feedback').
 """
 
 from std_msgs.msg import String
-from vdp_controllers.controller_node import (ControllerNode, declare_gains,
-                                             fill_trajectory_point, trajectory_message)
+
+from vdp_controllers.controller_node import (
+    ControllerNode,
+    declare_gains,
+    fill_trajectory_point,
+    trajectory_message,
+)
 from vdp_controllers.laws import inverse_dynamics_force, pd_force
 from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, main_for, message_type, parse_json_message
 from vdp_plant.topics import REFERENCE, RUN_INFO

@@ -9,6 +9,7 @@ plant's start) as the initial-condition term.
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -104,7 +105,8 @@ OPTIMIZER_FIELDS = ('max_iter', 'ftol', 'gtol', 'history', 'plateau_window', 'pl
                     'adam_steps', 'adam_lr')
 
 
-def train(config, progress=None, init=None):
+def train(config: TrainConfig, progress: Callable[[int, dict, float], None] | None = None,
+          init: tuple[PidocNet, dict] | None = None) -> 'TrainResult':
     """Train a network for `config`; `progress(iteration, terms, elapsed)` is called after
     every loss evaluation.  Ctrl-C ends training early and keeps the best network so far.
     `init` = (network, metadata) of a checkpoint continues its training: iterations and

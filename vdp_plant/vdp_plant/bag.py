@@ -9,9 +9,17 @@ import json
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import yaml
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -25,14 +33,14 @@ _NO_TIME = QosTime(0, 0)
 _INFINITE = QosTime(2147483647, 4294967295)
 
 
-def offered_qos(history, depth, reliability, durability):
+def offered_qos(history: str, depth: int, reliability: str, durability: str) -> Qos:
     """A QoS record for metadata.yaml from policy names ('keep_all', 'reliable', ...)."""
     return Qos(QosHistory[history.upper()], depth, QosReliability[reliability.upper()],
                QosDurability[durability.upper()], _INFINITE, _INFINITE,
                QosLiveliness.AUTOMATIC, _INFINITE, False)
 
 
-def cdr_stamp_ns(raw):
+def cdr_stamp_ns(raw: bytes) -> int:
     """Stamp in ns of a serialized message whose first field is a builtin_interfaces/Time.
 
     That holds for every step topic: Clock.clock and Header.stamp come first,
@@ -44,7 +52,7 @@ def cdr_stamp_ns(raw):
     return sec * NS_PER_S + nanosec
 
 
-def deserialize(raw, msgtype):
+def deserialize(raw: bytes, msgtype: str) -> Any:
     """A CDR message as a rosbags message object.
 
     Calls rosbags' generated deserializer directly: its `deserialize_cdr`
@@ -60,7 +68,7 @@ def deserialize(raw, msgtype):
 class BagWriter:
     """A rosbag2 MCAP bag being written; refuses to replace an existing path."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | Path):
         self.path = Path(path)
         if self.path.exists():
             raise ParameterError(f'bag: {self.path} exists already; choose a new path')
@@ -70,17 +78,17 @@ class BagWriter:
         self._writer.open()
         self._connections = {}
 
-    def add_topic(self, topic, msgtype, qos):
+    def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
         self._connections[topic] = self._writer.add_connection(
             topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos])
 
-    def write(self, topic, time_ns, raw):
+    def write(self, topic: str, time_ns: int, raw: bytes) -> None:
         self._writer.write(self._connections[topic], time_ns, raw)
 
-    def set_custom_data(self, key, value):
+    def set_custom_data(self, key: str, value: Any) -> None:
         self._writer.set_custom_data(key, value if isinstance(value, str) else json.dumps(value))
 
-    def close(self):
+    def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
@@ -94,13 +102,13 @@ class BagWriter:
                 yaml.safe_dump(document, stream, sort_keys=False)
 
 
-def bag_metadata(path):
+def bag_metadata(path: str | Path) -> dict:
     """The rosbag2_bagfile_information mapping of a bag's metadata.yaml."""
     with open(Path(path, 'metadata.yaml')) as stream:
         return yaml.safe_load(stream)['rosbag2_bagfile_information']
 
 
-def custom_data(path):
+def custom_data(path: str | Path) -> dict[str, Any]:
     """The bag's custom data with our JSON values decoded."""
     raw = bag_metadata(path).get('custom_data') or {}
     decoded = {}
@@ -112,7 +120,7 @@ def custom_data(path):
     return decoded
 
 
-def salvageable_messages(path):
+def salvageable_messages(path: str | Path) -> int:
     """How many messages the bag's MCAP files yield when read as a stream from the start:
     what survives of a bag whose writer died before finalizing it."""
     from mcap.records import Message
@@ -134,7 +142,7 @@ class TopicMessages:
     messages: list = field(default_factory=list)
 
 
-def read_messages(path):
+def read_messages(path: str | Path) -> tuple[dict[str, 'TopicMessages'], dict[str, Any]]:
     """{topic: TopicMessages} of every message in the bag, deserialized, in time order,
     and the bag's custom data."""
     topics = {}

@@ -4,9 +4,14 @@ The plant node and the controller nodes perform exactly these operations, in
 this order, so a recorded run must equal `simulate()` to the last bit.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .dynamics import make_integrator
+from .perturbations import Disturbance, SensorNoise
+from .timebase import TimeGrid
+
+ForceLaw = Callable[[float, float, float], float]  # force(t, x, v)
 
 
 @dataclass
@@ -17,8 +22,10 @@ class Trajectory:
     force: list
 
 
-def simulate(force_law, grid, mu, x0=1.0, v0=0.0, integrator='rk4', rtol=1e-6, atol=1e-10,
-             noise=None, disturbance=None):
+def simulate(force_law: ForceLaw, grid: TimeGrid, mu: float, x0: float = 1.0, v0: float = 0.0,
+             integrator: str = 'rk4', rtol: float = 1e-6, atol: float = 1e-10,
+             noise: SensorNoise | None = None,
+             disturbance: Disturbance | None = None) -> Trajectory:
     """True states and commanded forces at every step of `grid` under `force_law(t, x, v)`,
     which sees the state through `noise` (a SensorNoise); `disturbance` adds to the force."""
     step = make_integrator(integrator, mu, rtol, atol).step

@@ -6,16 +6,26 @@ step is two floats, and numpy's per-call overhead would dominate.
 """
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol, Union
+
+if TYPE_CHECKING:
+    import numpy as np
+
+Values = Union[float, 'np.ndarray']  # the ODE works on scalars and on numpy arrays alike
+
+
+class Integrator(Protocol):
+    def step(self, x: float, v: float, force: float, dt: float) -> tuple[float, float]: ...
 
 INTEGRATORS = ('rk4', 'dopri5')
 
 
-def vdp_acceleration(x, v, force, mu):
+def vdp_acceleration(x: Values, v: Values, force: Values, mu: float) -> Values:
     """x'' of the forced van der Pol oscillator."""
     return force + mu * (1.0 - x * x) * v - x
 
 
-def rk4_step(x, v, force, mu, dt):
+def rk4_step(x: float, v: float, force: float, mu: float, dt: float) -> tuple[float, float]:
     """One classical Runge-Kutta step (Simulink's ode4) with the force held."""
     k1x, k1v = v, vdp_acceleration(x, v, force, mu)
     h = 0.5 * dt
@@ -35,7 +45,7 @@ class RK4:
 
     mu: float
 
-    def step(self, x, v, force, dt):
+    def step(self, x: float, v: float, force: float, dt: float) -> tuple[float, float]:
         return rk4_step(x, v, force, self.mu, dt)
 
 
@@ -57,7 +67,7 @@ class Dopri5:
     def _rhs(self, t, y):
         return (y[1], vdp_acceleration(y[0], y[1], self._force, self.mu))
 
-    def step(self, x, v, force, dt):
+    def step(self, x: float, v: float, force: float, dt: float) -> tuple[float, float]:
         self._force = force
         self._solver.set_initial_value((x, v), 0.0)
         y = self._solver.integrate(dt)
@@ -68,7 +78,7 @@ class Dopri5:
         return float(y[0]), float(y[1])
 
 
-def make_integrator(name, mu, rtol=1e-6, atol=1e-10):
+def make_integrator(name: str, mu: float, rtol: float = 1e-6, atol: float = 1e-10) -> Integrator:
     """The integrator called `name` for the plant's mu."""
     if name == 'rk4':
         return RK4(mu)

@@ -31,7 +31,7 @@ class Disturbance:
         finite_number('disturbance_start', self.start, nonnegative=True)
         finite_number('disturbance_frequency', self.frequency)
 
-    def force(self, t, dt):
+    def force(self, t: float, dt: float) -> float:
         """The disturbance held over the step [t, t + dt)."""
         if self.kind == 'none' or t < self.start - _EPS_S:
             return 0.0
@@ -45,18 +45,18 @@ class Disturbance:
 class SensorNoise:
     """Gaussian noise of standard deviation `std` on x and x', from a seeded generator."""
 
-    def __init__(self, std=0.0, seed=0):
+    def __init__(self, std: float = 0.0, seed: int = 0):
         self.std = finite_number('noise_std', std, nonnegative=True)
         self._rng = np.random.default_rng(int(seed))
 
-    def measure(self, x, v):
+    def measure(self, x: float, v: float) -> tuple[float, float]:
         if self.std == 0.0:
             return x, v
         nx, nv = self._rng.normal(0.0, self.std, 2)
         return x + float(nx), v + float(nv)
 
 
-def parse_disturbance(text):
+def parse_disturbance(text: str) -> tuple[str, float, float, float]:
     """'step:0.5:20' -> ('step', 0.5, 20.0, 1.0): KIND:AMPLITUDE[:START[:FREQUENCY]]."""
     parts = str(text).split(':')
     if parts[0] not in DISTURBANCES or not 1 <= len(parts) <= 4:

@@ -15,8 +15,16 @@ from std_msgs.msg import String
 from .dynamics import INTEGRATORS, make_integrator
 from .handover import Handover, parse_switches
 from .perturbations import DISTURBANCES, Disturbance, SensorNoise
-from .protocol import (LATCHED_QOS, STEP_QOS, LoopNode, json_message, main_for, message_type,
-                       parse_json_message, stamp_from_ns)
+from .protocol import (
+    LATCHED_QOS,
+    STEP_QOS,
+    LoopNode,
+    json_message,
+    main_for,
+    message_type,
+    parse_json_message,
+    stamp_from_ns,
+)
 from .timebase import time_grid
 from .topics import CLOCK, COMMAND, RUN_INFO, RUN_STATUS, STATE, TRUE_STATE, stamp_ns
 from .validation import check, finite_number, one_of
@@ -74,7 +82,8 @@ class PlantNode(LoopNode):
 
     def declare_timeouts(self):
         self.step_timeout = finite_number('step_timeout', self.parameter(
-            'step_timeout', 5.0, 'wall seconds to wait for a command before failing'), positive=True)
+            'step_timeout', 5.0, 'wall seconds to wait for a command before failing'),
+            positive=True)
         self.startup_timeout = finite_number('startup_timeout', self.parameter(
             'startup_timeout', 30.0, 'wall seconds to wait for the peers before step 0'),
             positive=True)

@@ -28,8 +28,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -37,8 +37,16 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
 from .errors import ParameterError
-from .topics import (FINAL_STATES, LATCHED_TOPIC_TYPES, RUN_INFO, RUN_STATS, RUN_STATUS,
-                     TOPIC_TYPES, parse_json, split_ns)
+from .topics import (
+    FINAL_STATES,
+    LATCHED_TOPIC_TYPES,
+    RUN_INFO,
+    RUN_STATS,
+    RUN_STATUS,
+    TOPIC_TYPES,
+    parse_json,
+    split_ns,
+)
 
 MESSAGE_CLASSES = {'rosgraph_msgs/msg/Clock': Clock, 'sensor_msgs/msg/JointState': JointState,
                    'geometry_msgs/msg/WrenchStamped': WrenchStamped,

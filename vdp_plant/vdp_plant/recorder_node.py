@@ -16,8 +16,16 @@ from std_msgs.msg import String
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
 from .errors import ParameterError
 from .protocol import LATCHED_QOS, LoopNode, main_for, message_type, parse_json_message, qos_for
-from .topics import (CLOCK, DEFAULT_RECORDED_TOPICS, RUN_INFO, RUN_STATS, RUN_STATUS, STATE,
-                     STEP_TOPIC_TYPES, TOPIC_TYPES)
+from .topics import (
+    CLOCK,
+    DEFAULT_RECORDED_TOPICS,
+    RUN_INFO,
+    RUN_STATS,
+    RUN_STATUS,
+    STATE,
+    STEP_TOPIC_TYPES,
+    TOPIC_TYPES,
+)
 from .validation import finite_number
 
 

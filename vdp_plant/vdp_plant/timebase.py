@@ -14,7 +14,7 @@ from .validation import finite_number
 NS_PER_S = 10**9
 
 
-def seconds(ns):
+def seconds(ns: int) -> float:
     """Nanoseconds to seconds, the one conversion used everywhere."""
     return ns / 1e9
 
@@ -27,25 +27,25 @@ class TimeGrid:
     n_steps: int
 
     @property
-    def dt(self):
+    def dt(self) -> float:
         return seconds(self.dt_ns)
 
     @property
-    def t_end(self):
+    def t_end(self) -> float:
         return seconds(self.dt_ns * self.n_steps)
 
-    def stamp_ns(self, k):
+    def stamp_ns(self, k: int) -> int:
         return k * self.dt_ns
 
-    def t(self, k):
+    def t(self, k: int) -> float:
         return seconds(k * self.dt_ns)
 
-    def times(self):
+    def times(self) -> list[float]:
         """Every sample time t_0 .. t_N, as the loop computes them."""
         return [self.t(k) for k in range(self.n_steps + 1)]
 
 
-def time_grid(dt, t_end):
+def time_grid(dt: float, t_end: float) -> TimeGrid:
     """The grid for step `dt` up to `t_end` (seconds); dt must divide t_end."""
     dt = finite_number('dt', dt, positive=True)
     t_end = finite_number('t_end', t_end, positive=True)

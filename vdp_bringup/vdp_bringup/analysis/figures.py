@@ -2,6 +2,7 @@
 (Figure 8) and the robustness figure, drawn with matplotlib's Agg backend."""
 
 import numpy as np
+
 from vdp_plant.closed_loop import simulate
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.timebase import time_grid

@@ -6,6 +6,7 @@ those zeros, so the robust metrics below stand beside it.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vdp_plant.errors import ParameterError
 from vdp_plant.validation import finite_number
@@ -16,7 +17,7 @@ ZERO_FRACTION = 1e-12
 CONVERGED_RMS = 0.05  # RMS error over the last 20 s below 5% of L counts as converged
 
 
-def relative_error(x, xd, lam):
+def relative_error(x: ArrayLike, xd: ArrayLike, lam: float) -> float:
     """The paper's average absolute relative error; samples with x_d = 0 are left out."""
     x, xd = np.asarray(x, float), np.asarray(xd, float)
     keep = np.abs(xd) > ZERO_FRACTION * lam
@@ -30,13 +31,14 @@ def _window(t, seconds):
     return t >= t[-1] - seconds
 
 
-def rms_error(t, x, xd, lam, last=20.0):
+def rms_error(t: ArrayLike, x: ArrayLike, xd: ArrayLike, lam: float, last: float = 20.0) -> float:
     """RMS of x - x_d over the last `last` seconds, divided by L."""
     w = _window(t, last)
     return float(np.sqrt(np.mean((np.asarray(x)[w] - np.asarray(xd)[w]) ** 2)) / lam)
 
 
-def radius_error(t, x, v, lam, last=20.0):
+def radius_error(t: ArrayLike, x: ArrayLike, v: ArrayLike, lam: float,
+                 last: float = 20.0) -> float:
     """Mean |sqrt(x^2 + x'^2) - L| / L over the last `last` seconds: the distance from
     the desired circle in the phase plane, whatever the phase."""
     w = _window(t, last)
@@ -44,7 +46,8 @@ def radius_error(t, x, v, lam, last=20.0):
     return float(np.mean(np.abs(radius - lam)) / lam)
 
 
-def convergence_time(t, x, xd, lam, band=0.01):
+def convergence_time(t: ArrayLike, x: ArrayLike, xd: ArrayLike, lam: float,
+                     band: float = 0.01) -> float:
     """First time after which |x - x_d| stays within band * L to the end; NaN if never."""
     outside = np.abs(np.asarray(x) - np.asarray(xd)) > band * lam
     if not outside.any():
@@ -53,13 +56,13 @@ def convergence_time(t, x, xd, lam, band=0.01):
     return float(np.asarray(t)[last_out + 1]) if last_out + 1 < len(t) else float('nan')
 
 
-def control_effort(t, force):
+def control_effort(t: ArrayLike, force: ArrayLike) -> float:
     """Integral of F^2 over the run with the force held over each step (zero-order hold)."""
     t, force = np.asarray(t, float), np.asarray(force, float)
     return float(np.sum(force[:-1] ** 2 * np.diff(t)))
 
 
-def converged(rms):
+def converged(rms: float) -> bool:
     return bool(np.isfinite(rms) and rms < CONVERGED_RMS)
 
 
@@ -72,7 +75,8 @@ def _checked(name, values, length):
     return values
 
 
-def run_metrics(t, x, v, xd, force, lam):
+def run_metrics(t: ArrayLike, x: ArrayLike, v: ArrayLike, xd: ArrayLike, force: ArrayLike,
+                lam: float) -> dict[str, float | bool]:
     """Every metric of one trajectory, by name; ParameterError for inputs that are not
     one finite trajectory of at least two increasing samples."""
     lam = finite_number('lam', lam, positive=True)

@@ -2,11 +2,21 @@
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
 from vdp_plant.bag import TopicMessages, read_messages
-from vdp_plant.topics import (COMMAND, DESIRED, REFERENCE, RUN_INFO, RUN_STATUS, STATE,
-                              TRUE_STATE, stamp_ns)
+from vdp_plant.topics import (
+    COMMAND,
+    DESIRED,
+    REFERENCE,
+    RUN_INFO,
+    RUN_STATUS,
+    STATE,
+    TRUE_STATE,
+    stamp_ns,
+)
 
 
 @dataclass
@@ -32,7 +42,7 @@ class RunRecord:
     custom: dict  # the bag's custom data (recorder's completeness, the nodes' timings)
 
 
-def read_run(path):
+def read_run(path: str | Path) -> RunRecord:
     """The run recorded in the bag at `path`.  Commands and desired values are matched to
     states by stamp; a step without one holds NaN."""
     topics, custom = read_messages(path)

@@ -7,11 +7,20 @@ from ..study import NUMERIC_AXES, Case
 from .figures import portrait_figure, robustness_figure, series_cases, time_history_figure
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
 from .runs import load_runs
-from .tables import (comparison_table, computation_table, controllers_in, error_table,
-                     markdown_table, robust_table, robustness_table, table_rows, write_csv)
+from .tables import (
+    comparison_table,
+    computation_table,
+    controllers_in,
+    error_table,
+    markdown_table,
+    robust_table,
+    robustness_table,
+    table_rows,
+    write_csv,
+)
 
 
-def write_report(run_dir, out_dir):
+def write_report(run_dir: str | Path, out_dir: str | Path) -> tuple[int, list[str], list[str]]:
     """Analyse every bag under `run_dir`; write tables, figures and report.md to `out_dir`.
     Returns (number of runs analysed, problem lines, files written)."""
     out = Path(out_dir)

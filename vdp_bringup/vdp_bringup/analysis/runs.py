@@ -51,7 +51,7 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
                        variant or {})
 
 
-def training_time(checkpoint):
+def training_time(checkpoint: str) -> float:
     """Wall seconds the PIDOC network took to train, from its checkpoint's metadata."""
     try:
         from vdp_pidoc.checkpoint import load
@@ -60,7 +60,7 @@ def training_time(checkpoint):
         return float('nan')
 
 
-def analyze_bag(path):
+def analyze_bag(path: str | Path) -> AnalyzedRun:
     path = Path(path)
     try:
         record = read_run(path)
@@ -93,7 +93,7 @@ def analyze_bag(path):
         raise BagProblem(f'{path.name}: {error}') from None
 
 
-def find_bags(folder):
+def find_bags(folder: str | Path) -> list[Path]:
     folder = Path(folder)
     if (folder / 'metadata.yaml').exists():
         return [folder]
@@ -101,7 +101,7 @@ def find_bags(folder):
                   if p.is_dir() and ((p / 'metadata.yaml').exists() or any(p.glob('*.mcap'))))
 
 
-def load_runs(folder):
+def load_runs(folder: str | Path) -> tuple[list[AnalyzedRun], list[str]]:
     """([AnalyzedRun], [problem line]) of every bag under `folder`."""
     runs, problems = [], []
     for bag in find_bags(folder):

@@ -3,6 +3,7 @@
 import argparse
 
 import yaml
+
 from vdp_controllers.laws import GAIN_SETS
 from vdp_plant.arguments import argument_type, number, run_parameter
 from vdp_plant.dynamics import INTEGRATORS

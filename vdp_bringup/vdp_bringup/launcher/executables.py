@@ -4,6 +4,7 @@ import os
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
 from vdp_plant.errors import RunError
 
 from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import yaml
+
 from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
 from ..controllers import CONTROLLERS

@@ -18,15 +18,15 @@ class RunResult:
     peak_rss_mb: dict = field(default_factory=dict)  # per process, as last seen in /proc
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return self.status == 'finished'
 
-    def summary(self):
+    def summary(self) -> str:
         line = f'{self.status}: {self.steps} steps in {self.wall_s:.2f} s, bag {self.bag}'
         return f'{line} ({self.reason})' if self.reason else line
 
 
-def read_outcome(bag):
+def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
     """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
     try:
         custom = custom_data(bag)

@@ -10,7 +10,9 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from vdp_plant.errors import ParameterError
@@ -22,6 +24,7 @@ from .executables import commands
 from .params_file import write_params_file
 from .processes import stop, supervise
 from .result import RunResult, outcome
+
 
 def prepare_bag_path(bag, overwrite):
     path = Path(bag)
@@ -36,7 +39,8 @@ def prepare_bag_path(bag, overwrite):
         raise ParameterError(f'bag: the folder {path.parent} does not exist')
 
 
-def run(config: RunConfig, interrupt=None, on_start=None) -> RunResult:
+def run(config: RunConfig, interrupt: threading.Event | None = None,
+        on_start: Callable[[dict[str, int]], None] | None = None) -> RunResult:
     """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run).
     Setting the threading.Event `interrupt` stops the run as Ctrl-C does; `on_start` is
     called with {role: pid} once the processes are started (to watch them, or fault tests)."""
