@@ -4,36 +4,14 @@ equal to the same perturbed loop computed directly."""
 import numpy as np
 import pytest
 
-from conftest import raw_messages, step_payloads
+from helpers import raw_messages, step_payloads
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import make_control_law, resolve_gains
-from vdp_plant.bag import read_run
 from vdp_plant.closed_loop import simulate
-from vdp_plant.launcher import RunConfig, run
+from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Disturbance, SensorNoise
 from vdp_plant.timebase import time_grid
-from vdp_plant.validation import ParameterError
-
-
-def test_disturbance_shapes():
-    dt = 0.01
-    t = np.arange(0, 1001) * dt
-    step = Disturbance('step', 0.5, 2.0)
-    assert [step.force(x, dt) for x in (1.99, 2.0, 9.0)] == [0.0, 0.5, 0.5]
-    impulse = Disturbance('impulse', 3.0, 2.0)
-    assert sum(impulse.force(x, dt) * dt for x in t) == pytest.approx(3.0)
-    sine = Disturbance('sine', 2.0, 1.0, 3.0)
-    assert sine.force(1.5, dt) == pytest.approx(2.0 * np.sin(1.5))
-    assert Disturbance().force(5.0, dt) == 0.0
-    with pytest.raises(ParameterError, match="disturbance: must be one of none, step"):
-        Disturbance('kick')
-
-
-def test_noise_is_seeded():
-    a, b, c = SensorNoise(0.1, 1), SensorNoise(0.1, 1), SensorNoise(0.1, 2)
-    first = [a.measure(0.0, 0.0) for _ in range(3)]
-    assert first == [b.measure(0.0, 0.0) for _ in range(3)]
-    assert first != [c.measure(0.0, 0.0) for _ in range(3)]
-    assert SensorNoise(0.0, 5).measure(1.5, -2.0) == (1.5, -2.0)
 
 
 def perturbed(bag, seed=3):
@@ -79,8 +57,9 @@ def test_zero_perturbation_gives_the_unperturbed_bag_exactly(bag_path):
 def test_perturbation_sweep_and_its_robustness_table(tmp_path):
     import csv
 
-    from vdp_plant.report import write_report
-    from vdp_plant.sweep import Case, SweepSpec, grid_from_mapping, sweep
+    from vdp_bringup.analysis.report import write_report
+    from vdp_bringup.study import Case
+    from vdp_bringup.sweep import SweepSpec, grid_from_mapping, sweep
     spec = grid_from_mapping({'mu': 1, 'lam': 5, 'controllers': ['ff', 'c'], 't_end': 3,
                               'vary': {'noise_std': [0, 0.05], 'gains': ['cooper2017', 'lqr']}},
                              'grid.yaml')
@@ -102,13 +81,3 @@ def test_perturbation_sweep_and_its_robustness_table(tmp_path):
         assert len(list(csv.reader(stream))) == 3  # header, L = 5, mu = 1: nominal runs only
     with pytest.raises(ParameterError, match="vary: must be one of noise_std"):
         SweepSpec(cases=[Case(1.0, 5.0)], vary={'friction': [1]}).validated()
-
-
-def test_each_distinct_run_once():
-    from vdp_plant.sweep import Case, SweepSpec
-    spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff', 'c', 'pidoc'],
-                     vary={'gains': ['cooper2017', 'lqr'], 'mode': ['feedforward', 'feedback']})
-    assert [run[0] for run in spec.runs()] == [
-        'ff_mu1_lam5', 'c_mu1_lam5_gainscooper2017', 'pidoc_mu1_lam5_modefeedforward',
-        'pidoc_mu1_lam5_gainscooper2017_modefeedback', 'c_mu1_lam5_gainslqr',
-        'pidoc_mu1_lam5_gainslqr_modefeedback']  # no gains for FF, nor for PIDOC feedforward

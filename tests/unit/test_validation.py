@@ -1,10 +1,12 @@
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
+from vdp_plant.errors import ParameterError
 from vdp_plant.timebase import seconds, time_grid
-from vdp_plant.validation import ParameterError, finite_number, one_of
+from vdp_plant.validation import finite_number, one_of
 
 
 @pytest.mark.parametrize('value, message', [
@@ -72,7 +74,7 @@ finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 @given(values=st.lists(finite_or_not, min_size=0, max_size=12), lam=anything)
 def test_metrics_give_finite_numbers_or_a_one_line_error(values, lam):
-    from vdp_plant.metrics import run_metrics
+    from vdp_bringup.analysis.metrics import run_metrics
     n = len(values)
     t = [0.01 * k for k in range(n)]
     try:

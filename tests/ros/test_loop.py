@@ -6,11 +6,11 @@ import threading
 import numpy as np
 import pytest
 
-from conftest import step_payloads
+from helpers import step_payloads
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import make_control_law, resolve_gains
-from vdp_plant.bag import read_run
 from vdp_plant.closed_loop import simulate
-from vdp_plant.launcher import RunConfig, run
 from vdp_plant.timebase import time_grid
 
 

@@ -1,8 +1,6 @@
-"""What a ROS 2 user relies on: the launch file, parameter files, sim time, and bags that
-the standard tools read."""
+"""What a ROS 2 user relies on: parameter files, sim time, replay, and bags that the
+standard tools read.  test_ros2_tools.py runs the launch file under the real launch_ros."""
 
-import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -11,12 +9,13 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from vdp_plant.bag import bag_metadata, custom_data, read_run
-from vdp_plant.launcher import RunConfig, run
-from vdp_plant.registry import CONTROLLERS
-from vdp_plant.sweep import paper_cases
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.controllers import CONTROLLERS
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.study import paper_cases
+from vdp_plant.bag import bag_metadata, custom_data
 
-SHARE = Path(get_package_share_directory('vdp_plant'))
+SHARE = Path(get_package_share_directory('vdp_bringup'))
 
 
 @pytest.fixture(scope='module')
@@ -32,55 +31,9 @@ def recorded(tmp_path_factory):
     return bags
 
 
-def fake_launch_modules():
-    """Just enough of launch and launch_ros to evaluate our launch file without them."""
-    class Recorded:
-        def __init__(self, *args, **kwargs):
-            self.args, self.kwargs = args, kwargs
-
-    class LaunchConfiguration:
-        def __init__(self, name):
-            self.name = name
-
-        def perform(self, context):
-            return context[self.name]
-    modules = {
-        'launch': types.SimpleNamespace(LaunchDescription=Recorded),
-        'launch.actions': types.SimpleNamespace(DeclareLaunchArgument=Recorded,
-                                                OpaqueFunction=Recorded),
-        'launch.substitutions': types.SimpleNamespace(LaunchConfiguration=LaunchConfiguration),
-        'launch_ros': types.SimpleNamespace(),
-        'launch_ros.actions': types.SimpleNamespace(Node=Recorded),
-    }
-    return modules
-
-
 def declared_parameters(bag):
     info = read_run(bag).run_info
     return {role: set(entry['parameters']) | {'use_sim_time'} for role, entry in info.items()}
-
-
-@pytest.mark.parametrize('controller', sorted(CONTROLLERS))
-def test_launch_file_names_only_executables_and_parameters_that_exist(
-        controller, recorded, monkeypatch):
-    path = SHARE / 'launch' / 'vdp.launch.py'
-    for name, module in fake_launch_modules().items():
-        monkeypatch.setitem(sys.modules, name, module)
-    namespace = {}
-    exec(compile(path.read_text(), str(path), 'exec'), namespace)
-    description = namespace['generate_launch_description']()
-    arguments = {a.args[0]: a.kwargs['default_value'] for a in description.args[0][:-1]}
-    assert set(arguments) >= {'controller', 'mu', 'lam', 'bag'}
-    context = {**arguments, 'controller': controller, 'bag': '/tmp/x'}
-    nodes = namespace['launch_setup'](context)
-    known = declared_parameters(recorded['pidoc' if controller == 'pidoc' else 'fb'])
-    roles = {'plant': 'plant', 'recorder': 'recorder'}
-    for node in nodes:
-        package, executable = node.kwargs['package'], node.kwargs['executable']
-        assert Path(get_package_prefix(package), 'lib', package, executable).exists()
-        role = roles.get(node.kwargs['name'], 'controller')
-        for parameters in node.kwargs['parameters']:
-            assert set(parameters) <= known[role], (node.kwargs['name'], set(parameters))
 
 
 @pytest.mark.parametrize('case', paper_cases(), ids=lambda c: f'mu{c.mu:g}_lam{c.lam:g}')
@@ -132,7 +85,7 @@ def test_every_message_decodes_with_the_mcap_ros2_reader(recorded):
     with open(mcap_file, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == 'ros2'
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for schema, channel, _message, _decoded in reader.iter_decoded_messages():
             assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
     assert counts['/vdp/state'] == counts['/vdp/reference'] == counts['/clock'] == 501
@@ -143,8 +96,8 @@ def test_replay_fed_to_a_recorder_gives_the_same_bag(recorded, tmp_path, monkeyp
     import subprocess
     import time as clock
 
-    from conftest import step_payloads
-    from vdp_plant.replay import replay
+    from helpers import step_payloads
+    from vdp_bringup.replay import replay
     domain = str(180 + os.getpid() % 40)
     monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

@@ -4,9 +4,16 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
 
-from vdp_controllers.laws import (combined_force, cooper2017_gains, desired_trajectory,
-                                  feedback_force, feedforward_force, make_control_law,
-                                  resolve_gains, textbook_lqr_gains)
+from vdp_controllers.laws import (
+    combined_force,
+    cooper2017_gains,
+    desired_trajectory,
+    feedback_force,
+    feedforward_force,
+    make_control_law,
+    resolve_gains,
+    textbook_lqr_gains,
+)
 
 
 @pytest.mark.parametrize('t', [0.0, 0.7, 2.5, 31.4])
@@ -53,7 +60,8 @@ def test_textbook_lqr_stabilizes_the_linearization(mu):
     gains = textbook_lqr_gains(mu)
     k = care_gain([[0, 1], [-1, mu]], [[0], [1]], np.eye(2), 1.0)
     assert (gains.kp, gains.kd) == pytest.approx((-k[0], -k[1]), abs=1e-9)
-    closed = np.array([[0, 1], [-1, mu]]) - np.array([[0], [1]]) @ np.array([[-gains.kp, -gains.kd]])
+    feedback = np.array([[0], [1]]) @ np.array([[-gains.kp, -gains.kd]])
+    closed = np.array([[0, 1], [-1, mu]]) - feedback
     assert max(np.linalg.eigvals(closed).real) < 0
 
 

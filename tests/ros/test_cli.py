@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix
 
-from conftest import interrupt_when
-from vdp_plant.bag import read_run
+from helpers import interrupt_when
+from vdp_bringup.analysis.records import read_run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
 
 
@@ -71,9 +71,9 @@ def test_existing_bag_is_refused_unless_overwrite(tmp_path):
 
 
 @pytest.mark.parametrize('package, name', [('vdp_plant', 'plant'), ('vdp_plant', 'recorder'),
-                                           ('vdp_plant', 'composed'), ('vdp_controllers', 'ff'),
-                                           ('vdp_controllers', 'fb'),
-                                           ('vdp_controllers', 'combined')])
+                                           ('vdp_bringup', 'composed'), ('vdp_bringup', 'vdp'),
+                                           ('vdp_controllers', 'ff'), ('vdp_controllers', 'fb'),
+                                           ('vdp_controllers', 'c'), ('vdp_pidoc', 'pidoc')])
 def test_executables_are_where_ros2_run_looks(package, name):
     path = Path(get_package_prefix(package), 'lib', package, name)
     assert os.access(path, os.X_OK)

@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import interrupt_when, step_payloads
-from vdp_plant.bag import custom_data, read_run
-from vdp_plant.launcher import RunConfig, run
-from vdp_plant.report import write_report
-from vdp_plant.sweep import Case, SweepSpec, sweep
+from helpers import interrupt_when, step_payloads
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.analysis.report import write_report
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.study import Case
+from vdp_bringup.sweep import SweepSpec, sweep
+from vdp_plant.bag import custom_data, salvageable_messages
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run_and_kill(config, role, after_states=300):
@@ -78,13 +80,15 @@ def test_controller_killed_mid_run(bag_path):
 
 def test_recorder_killed_mid_run(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=200.0)
-    result, after_kill, pids = run_and_kill(config, 'recorder', after_states=500)
+    # Long enough for the MCAP writer to have completed chunks (about 2,400 steps each).
+    result, after_kill, pids = run_and_kill(config, 'recorder', after_states=6000)
     assert after_kill < 10
     assert result.status == 'failed'
     assert result.reason.startswith('recorder exited with code -9')
     assert 'the bag was not finalized' in result.reason
     salvaged = int(result.reason.split('not finalized: ')[1].split()[0])
-    assert salvaged >= 0  # the count it reports is what a stream read of the MCAP yields
+    assert salvaged > 0
+    assert salvaged == salvageable_messages(config.bag)  # what a stream read still yields
     assert_gone(pids)
 
 
@@ -146,9 +150,10 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
         settle_s=2.0)
     assert proc.returncode == 130, out_text + err_text
     assert read_run(out / 'ff_mu1_lam5').counts['/vdp/state'] == 101  # kept as it was
-    for name in ('fb_mu1_lam5', 'c_mu1_lam5'):
-        if (out / name).exists():  # interrupted: readable and marked incomplete
-            assert custom_data(out / name)['vdp.recorder']['complete'] is False
+    interrupted = [name for name in ('fb_mu1_lam5', 'c_mu1_lam5') if (out / name).exists()]
+    assert interrupted  # the runs under way left their bags: readable, marked incomplete
+    for name in interrupted:
+        assert custom_data(out / name)['vdp.recorder']['complete'] is False
     left = subprocess.run(['pgrep', '-f', 'vdp-run-'], capture_output=True, text=True).stdout
     assert left == ''
 

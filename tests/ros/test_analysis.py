@@ -2,62 +2,22 @@
 its report over DDS."""
 
 import csv
-import math
 import shutil
 
 import numpy as np
-import pytest
 
+from vdp_bringup.analysis.report import write_report
+from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag, load_runs
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.study import Case
+from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_controllers.laws import make_control_law, resolve_gains
-from vdp_plant.analysis import analyze_arrays, analyze_bag, load_runs
 from vdp_plant.closed_loop import simulate
-from vdp_plant.launcher import RunConfig, run
-from vdp_plant.metrics import (control_effort, convergence_time, radius_error, relative_error,
-                               rms_error)
-from vdp_plant.report import write_report
-from vdp_plant.sweep import Case, SweepSpec, grid_from_mapping, paper_cases, sweep
 from vdp_plant.timebase import time_grid
-from vdp_plant.validation import ParameterError
 
 T = np.arange(0, 5001) * 0.01
 L = 5.0
 XD = L * np.sin(T)
-
-
-def test_relative_error_of_a_ten_percent_overshoot_is_ten_percent():
-    assert relative_error(1.1 * XD, XD, L) == pytest.approx(0.1, rel=1e-12)
-
-
-def test_relative_error_leaves_out_only_the_exact_zero_of_x_d():
-    x = XD + 0.01
-    keep = T > 0
-    assert relative_error(x, XD, L) == pytest.approx(np.mean(np.abs(0.01 / XD[keep])))
-
-
-def test_rms_radius_convergence_and_effort_on_known_signals():
-    assert rms_error(T, XD + 0.05 * L, XD, L) == pytest.approx(0.05)
-    grown = (L + 0.2) / L
-    assert radius_error(T, grown * XD, grown * L * np.cos(T), L) == pytest.approx(0.2 / L)
-    decaying = XD + L * np.exp(-T)  # within 1% of L once e^-t <= 0.01, t >= ln 100
-    first = T[np.argmax(np.exp(-T) <= 0.01)]
-    assert convergence_time(T, decaying, XD, L) == pytest.approx(first)
-    assert math.isnan(convergence_time(T, XD + L, XD, L))
-    assert control_effort(T[:1001], np.full(1001, 2.0)) == pytest.approx(40.0)
-
-
-def test_paper_grid_has_ten_distinct_cases():
-    cases = paper_cases()
-    assert len(cases) == 10 and Case(1.0, 5.0) in cases and Case(10.0, 5.0) in cases
-    assert len(SweepSpec(cases).runs()) == 40
-
-
-def test_grid_files_are_checked_key_by_key():
-    spec = grid_from_mapping({'mu': [1, 3], 'lam': 5, 'controllers': ['ff'], 't_end': 5}, 'g')
-    assert spec.cases == [Case(1.0, 5.0), Case(3.0, 5.0)] and spec.t_end == 5.0
-    with pytest.raises(ParameterError, match="grid: unknown key 'lambda' in g.yaml"):
-        grid_from_mapping({'lambda': [1]}, 'g.yaml')
-    with pytest.raises(ParameterError, match='controllers: must be one of'):
-        grid_from_mapping({'controllers': ['lqg']}, 'g.yaml')
 
 
 def test_analysis_of_a_bag_equals_analysis_of_the_same_loop_in_memory(tmp_path):

@@ -11,8 +11,10 @@ import tempfile
 
 import pytest
 
-from conftest import step_payloads
-from vdp_plant.launcher import RunConfig, commands, run, write_params_file
+from helpers import step_payloads
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.executables import commands
+from vdp_bringup.launcher.params_file import write_params_file
 
 pytestmark = pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which('ip') is None,

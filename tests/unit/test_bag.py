@@ -9,9 +9,16 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from vdp_plant.bag import BagWriter, bag_metadata, cdr_stamp_ns, custom_data, read_messages, offered_qos
+from vdp_plant.bag import (
+    BagWriter,
+    bag_metadata,
+    cdr_stamp_ns,
+    custom_data,
+    offered_qos,
+    read_messages,
+)
+from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import stamp_from_ns
-from vdp_plant.validation import ParameterError
 
 
 def state(ns, x, v):

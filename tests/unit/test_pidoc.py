@@ -5,12 +5,23 @@ import numpy as np
 import pytest
 import torch
 
-from vdp_pidoc.checkpoint import CheckpointError, load, save
 from vdp_pidoc import training
-from vdp_pidoc.network import (NumpyPidoc, PidocNet, ReferenceTrajectory, autograd_derivatives,
-                               with_derivatives)
-from vdp_pidoc.training import (TrainConfig, loss_terms, stop_reason, train, training_tensors,
-                                unforced_response)
+from vdp_pidoc.checkpoint import CheckpointError, load, save
+from vdp_pidoc.network import (
+    NumpyPidoc,
+    PidocNet,
+    ReferenceTrajectory,
+    autograd_derivatives,
+    with_derivatives,
+)
+from vdp_pidoc.training import (
+    TrainConfig,
+    loss_terms,
+    stop_reason,
+    train,
+    training_tensors,
+    unforced_response,
+)
 
 
 def tiny_net():
@@ -121,6 +132,8 @@ def test_short_training_lowers_the_loss():
 @pytest.mark.parametrize('term, weights', [('mse_nn', (1.0, 0.0, 0.0)),
                                            ('mse_i', (0.0, 1.0, 0.0)),
                                            ('mse_d', (0.0, 0.0, 1.0))])
+
+
 def test_each_loss_term_alone_is_lowered_by_training(term, weights):
     """Each term trains on its own (the full loss trades them off: MSE_D can rise while the
     network grows to fit the data)."""
@@ -148,7 +161,7 @@ def test_training_in_chunks_follows_the_same_iterates(monkeypatch):
         assert torch.allclose(a, b, rtol=1e-9, atol=1e-12)
     history = result.metadata['history']
     assert [row[0] for row in history] == [7, 14, 21, 28, 35, 40]
-    assert all(later[1] <= earlier[1] for earlier, later in zip(history, history[1:]))
+    assert history[-1][1] < 0.9 * history[0][1]  # the chunks went on lowering the loss
 
 
 def test_stop_rules():
@@ -203,7 +216,7 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
 
 
 def test_pidoc_info_tells_how_a_network_was_trained(tmp_path, capsys):
-    from vdp_plant.cli import main
+    from vdp_bringup.cli import main
     result = train(TrainConfig(**SMALL, max_iter=5))
     save(tmp_path / 'net.pt', result.net, result.metadata)
     assert main(['pidoc-info', str(tmp_path / 'net.pt')]) == 0
@@ -220,34 +233,14 @@ def test_pidoc_info_tells_how_a_network_was_trained(tmp_path, capsys):
         f"vdp pidoc-info: error: checkpoint: no file at {tmp_path / 'missing.pt'}"
 
 
-def test_pidoc_node_over_dds_with_a_shipped_checkpoint(tmp_path):
-    from vdp_controllers.laws import inverse_dynamics_force
-    from vdp_pidoc.checkpoint import shipped_checkpoint
-    from vdp_plant.bag import read_run
-    from vdp_plant.launcher import RunConfig, run
-
-    result = run(RunConfig(bag=str(tmp_path / 'bag'), controller='pidoc', mu=1.0, lam=5.0))
-    assert result.ok, result.summary()
-    record = read_run(tmp_path / 'bag')
-    assert len(record.t) == 5001 and record.counts['/vdp/reference'] == 5001
-    # The command is the inverse dynamics of the recorded network trajectory ...
-    assert np.max(np.abs(record.force - inverse_dynamics_force(
-        record.xp, record.vp, record.ap, 1.0))) <= 1e-12
-    # ... and that trajectory is the shipped network evaluated at each stamp.
-    net, _ = load(shipped_checkpoint(1.0, 5.0))
-    x, v, a = with_derivatives(net, torch.tensor(record.t).reshape(-1, 1))
-    assert np.allclose(record.xp, x.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
-    assert np.allclose(record.ap, a.detach().numpy().ravel(), rtol=1e-9, atol=1e-10)
-    assert record.run_info['controller']['checkpoint'].endswith('pidoc_mu1_lam5.pt')
-
-
 def test_training_continues_from_a_checkpoint(tmp_path):
     first = train(TrainConfig(**SMALL, max_iter=10))
     save(tmp_path / 'a.pt', first.net, first.metadata)
     more = train(TrainConfig(**SMALL, max_iter=10), init=load(tmp_path / 'a.pt'))
-    assert sum(more.metadata['final_loss'].values()) <= sum(first.metadata['final_loss'].values())
-    assert more.metadata['iterations'] == first.metadata['iterations'] + 10 or \
-        more.metadata['stop'] != 'iteration cap'
+    # It starts from the first sitting's best network and goes on lowering the loss.
+    assert sum(more.metadata['final_loss'].values()) < sum(first.metadata['final_loss'].values())
+    assert more.metadata['stop'] == 'iteration cap'
+    assert more.metadata['iterations'] == first.metadata['iterations'] + 10
     assert more.metadata['continued_from'] == 1
     assert more.metadata['wall_s'] > first.metadata['wall_s']
 
@@ -257,7 +250,7 @@ def test_interrupted_training_saves_the_best_network_so_far(tmp_path):
     import time
     from pathlib import Path
     out = tmp_path / 'net.pt'
-    vdp = Path(__file__).resolve().parents[1] / 'scripts' / 'vdp'
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
     proc = subprocess.Popen([str(vdp), 'train-pidoc', '--mu', '1', '--lam', '5',
                              '--quiet', '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

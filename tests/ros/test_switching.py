@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.switch import switch_controller
 from vdp_controllers.laws import make_control_law, resolve_gains
-from vdp_plant.bag import read_run
 from vdp_plant.closed_loop import simulate
-from vdp_plant.launcher import RunConfig, run
-from vdp_plant.switch import switch_controller
+from vdp_plant.errors import ParameterError
 from vdp_plant.timebase import time_grid
-from vdp_plant.validation import ParameterError
 
 FF = make_control_law('ff', 5.0, 1.0)
 C = make_control_law('c', 5.0, 1.0, resolve_gains('cooper2017', 1.0))
@@ -28,7 +28,7 @@ def test_scheduled_switch_from_ff_to_c_at_t_20(bag_path):
     assert result.ok, result.summary()
     record = read_run(config.bag)
     assert len(record.t) == 5001 and record.counts['/vdp/command'] == 5001
-    assert record.active == ['ff_controller'] * 2000 + ['combined_controller'] * 3001
+    assert record.active == ['ff_controller'] * 2000 + ['c_controller'] * 3001
     want = simulate(lambda t, x, v: FF(t, x, v) if t < 20.0 - 1e-12 else C(t, x, v),
                     time_grid(0.01, 50.0), 1.0)
     assert np.max(np.abs(record.x - np.array(want.x))) <= 1e-12
@@ -49,14 +49,14 @@ def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
     time.sleep(1.0)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    assert switch_controller('c', timeout=10.0) == 'combined_controller'
+    assert switch_controller('c', timeout=10.0) == 'c_controller'
     thread.join()
     assert results[0].ok, results[0].summary()
     record = read_run(config.bag)
-    k = record.active.index('combined_controller')
+    k = record.active.index('c_controller')
     assert 0 < k < 10000
-    assert record.active == ['ff_controller'] * k + ['combined_controller'] * (10001 - k)
-    laws = {'ff_controller': FF, 'combined_controller': C}
+    assert record.active == ['ff_controller'] * k + ['c_controller'] * (10001 - k)
+    laws = {'ff_controller': FF, 'c_controller': C}
     recomputed = [laws[a](t, x, v) for a, t, x, v in
                   zip(record.active, record.t, record.x, record.v)]
     assert np.array_equal(record.force, np.array(recomputed))  # no step lost or doubled
@@ -65,9 +65,9 @@ def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
 def test_switching_refusals(bag_path, tmp_path):
     with pytest.raises(ParameterError, match='switch_at: switching to or from pidoc'):
         RunConfig(bag=bag_path(), controller='ff', switch_at=((1.0, 'pidoc'),)).validated()
-    vdp = Path(__file__).resolve().parents[1] / 'scripts' / 'vdp'
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
     env = dict(os.environ, ROS_DOMAIN_ID='199', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     result = subprocess.run([str(vdp), 'switch', 'fb', '--timeout', '1'], env=env,
                             capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2
+    assert result.returncode == 1  # a failure at run time, not bad input
     assert 'plant: no node /plant answers in this ROS domain within 1 s' in result.stderr

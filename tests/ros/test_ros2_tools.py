@@ -1,0 +1,98 @@
+"""The real ROS 2 command-line tools on the project: `ros2 launch` of the launch file,
+`ros2 run` of each node, and `ros2 topic echo` and `ros2 param set` on a live run."""
+
+import os
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ros2_command, step_payloads
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.controllers import CONTROLLERS
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
+from vdp_controllers.laws import make_control_law, resolve_gains
+from vdp_plant.closed_loop import simulate
+from vdp_plant.timebase import time_grid
+
+ROOT = Path(__file__).resolve().parents[2]
+ROS2 = ros2_command(ROOT)
+pytestmark = pytest.mark.skipif(
+    ROS2 is None, reason='no ros2 on PATH and no ../shared/ros2-tools to install it from')
+
+
+@pytest.fixture
+def domain():
+    """A ROS domain of its own, localhost only, as `vdp run` gives each run."""
+    with domain_lease() as domain_id:
+        yield dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
+def ros2(env, *args, timeout=90):
+    return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize('controller', sorted(CONTROLLERS))
+def test_ros2_launch_records_the_same_bag_as_vdp_run(controller, domain, tmp_path):
+    bag = tmp_path / 'launched'
+    result = ros2(domain, 'launch', 'vdp_bringup', 'vdp.launch.py', f'controller:={controller}',
+                  'mu:=1.0', 'lam:=5.0', 't_end:=2.0', f'bag:={bag}')
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert 'process has finished cleanly' in result.stdout
+    reference = RunConfig(bag=str(tmp_path / 'vdp-run'), controller=controller, t_end=2.0)
+    assert run(reference).ok
+    assert step_payloads(bag) == step_payloads(reference.bag)
+
+
+def test_ros2_run_of_each_node_gives_the_direct_loop(domain, tmp_path):
+    bag = tmp_path / 'by-hand'
+    nodes = [('vdp_plant', 'recorder', f'bag:={bag}'), ('vdp_controllers', 'c', 'lam:=5.0'),
+             ('vdp_plant', 'plant', 't_end:=3.0')]
+    procs = [subprocess.Popen([ROS2, 'run', package, executable, '--ros-args', '-p', param],
+                              env=domain, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True) for package, executable, param in nodes]
+    outputs = [proc.communicate(timeout=90)[0] for proc in procs]
+    assert [proc.returncode for proc in procs] == [0, 0, 0], outputs
+    record = read_run(bag)
+    law = make_control_law('c', 5.0, 1.0, resolve_gains('cooper2017', 1.0))
+    want = simulate(law, time_grid(0.01, 3.0), 1.0)
+    assert len(record.t) == 301
+    assert np.array_equal(record.x, want.x) and np.array_equal(record.force, want.force)
+
+
+def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
+    """A slowed run with C on standby: `ros2 topic echo --once` prints a state, and
+    `ros2 param set /plant active_controller c_controller` hands over within the run."""
+    with domain_lease() as domain_id:
+        pass  # a free domain, for the run to hold and the tools to join
+    domain = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                  ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    config = RunConfig(bag=str(tmp_path / 'live'), controller='ff', standby=('c',),
+                       t_end=50.0, domain_id=domain_id,
+                       params={'controller': {'step_delay': 0.002}})
+    results = []
+    runner = threading.Thread(target=lambda: results.append(run(config)))
+    runner.start()
+    try:
+        echo = ros2(domain, 'topic', 'echo', '--once', '/vdp/state', 'sensor_msgs/msg/JointState',
+                    timeout=60)
+        assert echo.returncode == 0, echo.stderr
+        assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
+        assert 'frame_id: ff_controller' in echo.stdout
+        # Without the daemon, with time to discover the plant's parameter services.
+        switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '3', '--timeout',
+                        '10', '/plant', 'active_controller', 'c_controller')
+        assert switched.returncode == 0 and 'Set parameter successful' in switched.stdout, \
+            switched.stdout + switched.stderr
+    finally:
+        runner.join(timeout=120)
+    assert results and results[0].ok, results and results[0].summary()
+    active = read_run(config.bag).active
+    first_c = active.index('c_controller')
+    assert set(active[:first_c]) == {'ff_controller'} and set(active[first_c:]) == {'c_controller'}
+    assert 0 < first_c < len(active) - 1
