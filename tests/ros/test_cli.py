@@ -122,3 +122,13 @@ def test_missing_checkpoint_grid_with_unknown_key_and_empty_analysis_exit_2(tmp_
     (tmp_path / 'empty').mkdir()
     result = vdp('analyze', str(tmp_path / 'empty'))
     assert result.returncode == 2 and 'runs: no bag' in result.stderr
+
+
+def test_a_bad_parameter_file_is_refused_before_any_process_starts(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/plant:\n  ros__parameters:\n    mu: 1.0\n   dt: [\n')
+    result = vdp('run', '--params-file', str(bad), '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 2
+    assert result.stderr.strip() == f'vdp run: error: params_file: {bad} at line 4: ' \
+        "expected <block end>, but found '<block mapping start>'"
+    assert result.stdout == '' and not (tmp_path / 'b').exists()  # no node ever ran

@@ -22,9 +22,10 @@ from vdp_plant.bag import custom_data, salvageable_messages
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_and_kill(config, role, after_states=300):
-    """Run `config`, SIGKILL the `role` process once the bag holds `after_states` states;
-    returns (result, seconds from the kill to the end of the run)."""
+def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
+    """Run `config`, send `sig` to the `role` process once the loop has run about
+    `after_states` states; returns (result, seconds from the signal to the end of the run,
+    the pids)."""
     pids, killed = {}, {}
 
     def killer():
@@ -38,7 +39,7 @@ def run_and_kill(config, role, after_states=300):
                     pass
             time.sleep(0.05)
         time.sleep(after_states / 2000.0 + 0.3)
-        os.kill(pids[role], signal.SIGKILL)
+        os.kill(pids[role], sig)
         killed['at'] = time.monotonic()
     thread = threading.Thread(target=killer)
     thread.start()
@@ -84,7 +85,10 @@ def test_recorder_killed_mid_run(bag_path):
     result, after_kill, pids = run_and_kill(config, 'recorder', after_states=6000)
     assert after_kill < 10
     assert result.status == 'failed'
-    assert result.reason.startswith('recorder exited with code -9')
+    # The plant's own count of the steps it did, and no INFO line quoted as a reason.
+    assert result.reason.startswith(f'plant: stopped before the end of the run: {result.steps} '
+                                    'steps done; recorder exited with code -9;'), result.reason
+    assert result.steps > 6000 and 'configuration:' not in result.reason
     assert 'the bag was not finalized' in result.reason
     salvaged = int(result.reason.split('not finalized: ')[1].split()[0])
     assert salvaged > 0
@@ -92,16 +96,33 @@ def test_recorder_killed_mid_run(bag_path):
     assert_gone(pids)
 
 
-def test_plant_killed_the_others_exit_by_themselves(bag_path):
+PEER_FAULTS = [
+    ('controller', signal.SIGSTOP, 'no command from the controller for step'),
+    ('controller', signal.SIGKILL, 'no command from the controller for step'),
+    ('recorder', signal.SIGSTOP, 'recorder exited with code -9'),
+    ('recorder', signal.SIGKILL, 'recorder exited with code -9'),
+    ('plant', signal.SIGSTOP, 'the plant fell silent'),
+    ('plant', signal.SIGKILL, 'plant exited with code -9'),
+]
+
+
+@pytest.mark.parametrize('role, sig, says', PEER_FAULTS,
+                         ids=[f'{role}-{sig.name}' for role, sig, _ in PEER_FAULTS])
+def test_a_hung_or_dead_peer_ends_the_run_within_step_timeout_and_3_s(bag_path, role, sig, says):
+    """SIGSTOP stands for a process stuck in a system call or a debugger; SIGKILL for a
+    crash.  The run ends within step_timeout (5 s) + 3 s, says which peer stopped
+    answering, leaves no process behind, and a live recorder's bag is closed and readable."""
     config = RunConfig(bag=bag_path(), controller='c', t_end=200.0)
-    result, after_kill, pids = run_and_kill(config, 'plant')
+    result, after_signal, pids = run_and_kill(config, role, after_states=3000, sig=sig)
     assert result.status == 'failed'
-    assert result.returncodes['controller'] == 1 and result.returncodes['recorder'] == 1
-    assert 'plant fell silent' in result.logs['controller']
-    assert after_kill < 12  # plant_timeout 6 s, then exit
-    record = read_run(config.bag)  # the recorder closed its bag itself
-    assert len(record.t) > 0 and custom_data(config.bag)['vdp.recorder']['complete'] is False
+    assert says in result.reason, result.reason
+    assert after_signal <= 5.0 + 3.0, result.reason
     assert_gone(pids)
+    if role != 'recorder':
+        record = read_run(config.bag)
+        assert len(record.t) > 1000 and record.counts['/vdp/state'] == len(record.t)
+    else:
+        assert 'steps done' in result.reason and result.steps > 1000
 
 
 def test_divergence_ends_the_run_and_is_reported(bag_path):

@@ -117,3 +117,16 @@ def test_replay_fed_to_a_recorder_gives_the_same_bag(recorded, tmp_path, monkeyp
     replayed, original = read_run(again).run_info, read_run(recorded['fb']).run_info
     assert replayed['plant'] == original['plant']
     assert replayed['controller'] == original['controller']
+
+
+def test_the_parameter_catalogue_is_what_the_nodes_declare(recorded):
+    """check_params_file's catalogue holds, for every node, the names and ROS types that
+    the node declares (read from the run info the nodes announce)."""
+    from vdp_bringup.launcher.params_file import COMMON_PARAMETERS, NODE_PARAMETERS, type_error
+    for bag in recorded.values():
+        for entry in read_run(bag).run_info.values():
+            node = entry['node'].lstrip('/')
+            assert set(NODE_PARAMETERS[node]) == set(entry['parameters']), node
+            for name, value in entry['parameters'].items():
+                assert type_error(NODE_PARAMETERS[node][name], value) is None, (node, name)
+    assert COMMON_PARAMETERS == {'use_sim_time': 'bool'}

@@ -49,6 +49,15 @@ def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
     time.sleep(1.0)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # A typo is refused by the plant through the parameter service, and vdp switch says
+    # why with exit 2; the run goes on with the controller it had.
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
+    typo = subprocess.run([str(vdp), 'switch', 'cc', '--timeout', '10'], capture_output=True,
+                          text=True, timeout=60)
+    assert typo.returncode == 2, typo.stderr
+    assert typo.stderr.strip() == (
+        "vdp switch: error: controller: /plant refused the switch: active_controller: 'cc' is "
+        'not a controller of this run; it has c_controller, ff_controller')
     assert switch_controller('c', timeout=10.0) == 'c_controller'
     thread.join()
     assert results[0].ok, results[0].summary()

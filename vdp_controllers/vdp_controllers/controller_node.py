@@ -7,6 +7,7 @@ force.x = F, stamp = the state's stamp).  Subclasses only say which law.
 
 import time
 
+from rclpy._rclpy_pybind11 import RCLError  # raised by publish(); rclpy exports it nowhere else
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from vdp_plant.errors import ParameterError
@@ -76,8 +77,12 @@ class ControllerNode(LoopNode):
             self.steps += 1
             if self.step_delay:
                 time.sleep(self.step_delay)
-        for publisher, message in self.outgoing:
-            publisher.publish(message)
+        try:
+            for publisher, message in self.outgoing:
+                publisher.publish(message)
+        except RCLError as error:  # a writer's history is full: a reader has stopped
+            self.finish(1, f'publishing failed ({error}): a reader stopped acknowledging',
+                        ack_timeout=0.5)
 
     def accepts(self, t):
         """Whether this controller answers a state at t (False: it has ended the run)."""

@@ -27,6 +27,15 @@ class Handover:
         self.schedule = list(schedule)
         # Every controller a scheduled switch hands over to must be there before step 0.
         self.awaited = {node for _, node in schedule}
+        self.controllers: set[str] = set()  # the controller nodes that announced themselves
+
+    def refusal(self, node: object) -> str | None:
+        """Why a switch to `node` is refused, or None: only a controller of this run that
+        has announced itself can take over."""
+        if isinstance(node, str) and node in self.controllers:
+            return None
+        known = ', '.join(sorted(self.controllers)) or 'none has announced itself yet'
+        return f'active_controller: {node!r} is not a controller of this run; it has {known}'
 
     def request(self, node: str) -> None:
         """A switch asked for at run time: it takes effect at the next step boundary."""
@@ -34,6 +43,7 @@ class Handover:
 
     def announced(self, node: str) -> None:
         """A controller node has announced itself."""
+        self.controllers.add(node.lstrip('/'))
         self.awaited.discard(node.lstrip('/'))
 
     def at_step(self, t: float) -> str:

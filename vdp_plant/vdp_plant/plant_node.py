@@ -10,6 +10,7 @@ import math
 import time
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError  # raised by publish(); rclpy exports it nowhere else
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
@@ -17,6 +18,8 @@ from .handover import Handover, parse_switches
 from .perturbations import DISTURBANCES, Disturbance, SensorNoise
 from .protocol import (
     LATCHED_QOS,
+    PROGRESS_PERIOD_S,
+    PROGRESS_QOS,
     STEP_QOS,
     LoopNode,
     json_message,
@@ -26,8 +29,19 @@ from .protocol import (
     stamp_from_ns,
 )
 from .timebase import time_grid
-from .topics import CLOCK, COMMAND, RUN_INFO, RUN_STATUS, STATE, TRUE_STATE, stamp_ns
+from .topics import (
+    CLOCK,
+    COMMAND,
+    RECORDER_PROGRESS,
+    RUN_INFO,
+    RUN_STATUS,
+    STATE,
+    TRUE_STATE,
+    stamp_ns,
+)
 from .validation import check, finite_number, one_of
+
+FAILED_ACK_TIMEOUT_S = 1.0  # for the last messages of a failed run to be acknowledged
 
 
 class PlantNode(LoopNode):
@@ -51,6 +65,7 @@ class PlantNode(LoopNode):
         self.measured = (x0, v0)
         self.pending_force = None
         self.recorder_ready = not self.wait_for_recorder
+        self.recorder_seen = math.inf  # when the recorder last said it is alive
         self.status = None
         self.create_interfaces()
         self.reject_unknown_parameters()
@@ -92,6 +107,9 @@ class PlantNode(LoopNode):
             'sent again (the handshake of step 0, a switch)'), positive=True)
         self.wait_for_recorder = self.parameter(
             'wait_for_recorder', True, "hold step 0 until the recorder's run info arrives")
+        self.recorder_timeout = finite_number('recorder_timeout', self.parameter(
+            'recorder_timeout', 1.5, "wall seconds without the recorder's heartbeat (every "
+            f'{PROGRESS_PERIOD_S:g} s) before failing'), positive=True)
 
     def declare_perturbations(self):
         self.noise = SensorNoise(
@@ -114,6 +132,8 @@ class PlantNode(LoopNode):
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
         self.create_subscription(message_type(COMMAND), COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
+        self.create_subscription(message_type(RECORDER_PROGRESS), RECORDER_PROGRESS,
+                                 self.on_recorder_progress, PROGRESS_QOS)
         self.clock_msg = message_type(CLOCK)()
         # One-element arrays written in place each step (no setter validating a new list).
         self.state_msg = message_type(STATE)(name=['x'], position=[0.0], velocity=[0.0])
@@ -121,12 +141,13 @@ class PlantNode(LoopNode):
                                                        velocity=[0.0])
 
     def on_set_parameters(self, parameters):
-        """Accept a new active controller; it takes effect at the next step boundary."""
+        """Accept a new active controller, one that has announced itself; it takes effect
+        at the next step boundary.  Any other name is refused through the service's result."""
         for parameter in parameters:
             if parameter.name == 'active_controller':
-                if not isinstance(parameter.value, str):
-                    return SetParametersResult(successful=False,
-                                               reason='active_controller: must be a node name')
+                refusal = self.handover.refusal(parameter.value)
+                if refusal:
+                    return SetParametersResult(successful=False, reason=refusal)
                 self.handover.request(parameter.value)
         return SetParametersResult(successful=True)
 
@@ -168,10 +189,15 @@ class PlantNode(LoopNode):
             return
         if info.get('role') == 'recorder':
             self.recorder_ready = True
-        self.handover.announced(info.get('node', ''))
+            self.recorder_seen = time.monotonic()
+        if info.get('role') == 'controller':
+            self.handover.announced(info.get('node', ''))
         if self.k == 0 and self.pending_force is not None and not self.status and \
                 self.peers_ready():
             self.advance(self.pending_force)
+
+    def on_recorder_progress(self, msg):
+        self.recorder_seen = time.monotonic()
 
     def advance(self, force):
         self.last_progress = time.monotonic()
@@ -189,7 +215,13 @@ class PlantNode(LoopNode):
             return
         self.k += 1
         self.x, self.v = x, v
-        self.publish_step()
+        try:
+            self.publish_step()
+        except RCLError as error:  # a writer's history is full: a reader has stopped
+            self.end_run('failed', f'publishing step {self.k} failed ({error}): a reader of the '
+                         'state stopped acknowledging, the recorder or a standby controller; '
+                         f'last step done: {self.k - 1}')
+
 
     def on_watchdog(self):
         if self.status:
@@ -205,6 +237,11 @@ class PlantNode(LoopNode):
                              f"{' and '.join(missing)}")
             else:
                 self.publish_step(resend=True)  # handshake: state 0 until every peer has it
+        elif self.recorder_ready and now - self.recorder_seen > self.recorder_timeout:
+            # A hung recorder blocks the loop once the history of the samples it does not
+            # acknowledge is full (about 2 s here): its heartbeat must come sooner.
+            self.end_run('failed', f'the recorder stopped answering: no heartbeat from it for '
+                         f'{self.recorder_timeout:g} s; last step done: {self.k - 1}')
         elif now - self.last_progress > self.step_timeout:
             self.end_run('failed', f'no command from the controller for step {self.k} '
                          f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
@@ -226,7 +263,14 @@ class PlantNode(LoopNode):
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '
                         f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0')
         else:
-            self.finish(1, f'{state}: {reason}')
+            # A peer that stopped answering never acknowledges: do not wait long for it.
+            self.finish(1, f'{state} with {self.k} steps done: {reason}',
+                        ack_timeout=FAILED_ACK_TIMEOUT_S)
+
+    def close(self):
+        if not self.status:
+            self.get_logger().warning(
+                f'stopped before the end of the run: {self.k} steps done')
 
 
 main = main_for(PlantNode)

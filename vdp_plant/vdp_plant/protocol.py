@@ -40,6 +40,7 @@ from .errors import ParameterError
 from .topics import (
     FINAL_STATES,
     LATCHED_TOPIC_TYPES,
+    PROTOCOL_TOPIC_TYPES,
     RUN_INFO,
     RUN_STATS,
     RUN_STATUS,
@@ -56,7 +57,7 @@ MESSAGE_CLASSES = {'rosgraph_msgs/msg/Clock': Clock, 'sensor_msgs/msg/JointState
 
 def message_type(topic):
     """The message class of one of the loop's topics."""
-    return MESSAGE_CLASSES[TOPIC_TYPES[topic]]
+    return MESSAGE_CLASSES[TOPIC_TYPES.get(topic) or PROTOCOL_TOPIC_TYPES[topic]]
 
 
 # Reliable and KEEP_ALL: a slow reader slows the writer down, it never loses
@@ -66,6 +67,12 @@ STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPol
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Heartbeats: the latest one alone matters, and a reader that stops must never slow the writer.
+PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+PROGRESS_PERIOD_S = 0.25  # of the recorder's heartbeat
 
 ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
 

@@ -15,10 +15,21 @@ from std_msgs.msg import String
 
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
 from .errors import ParameterError
-from .protocol import LATCHED_QOS, LoopNode, main_for, message_type, parse_json_message, qos_for
+from .protocol import (
+    LATCHED_QOS,
+    PROGRESS_PERIOD_S,
+    PROGRESS_QOS,
+    LoopNode,
+    main_for,
+    message_type,
+    parse_json_message,
+    qos_for,
+    stamp_from_ns,
+)
 from .topics import (
     CLOCK,
     DEFAULT_RECORDED_TOPICS,
+    RECORDER_PROGRESS,
     RUN_INFO,
     RUN_STATS,
     RUN_STATUS,
@@ -62,6 +73,10 @@ class RecorderNode(LoopNode):
         self.infos = {}
         self.ready = False
         self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
+        self.progress_pub = self.create_publisher(message_type(RECORDER_PROGRESS),
+                                                  RECORDER_PROGRESS, PROGRESS_QOS)
+        self.progress_msg = message_type(RECORDER_PROGRESS)()
+        self.wall_timer(PROGRESS_PERIOD_S, self.publish_progress)
         for topic in topics:
             qos = qos_for(topic)
             self.writer.add_topic(topic, TOPIC_TYPES[topic], offered_qos(
@@ -71,6 +86,11 @@ class RecorderNode(LoopNode):
             self.create_subscription(message_type(topic), topic,
                                      lambda raw, topic=topic, cb=callback: cb(topic, raw),
                                      qos, raw=True)
+
+    def publish_progress(self):
+        """The heartbeat: the stamp of the last state recorded."""
+        stamp_from_ns(max(self.last_stamp.get(STATE, 0), 0), self.progress_msg.clock)
+        self.progress_pub.publish(self.progress_msg)
 
     def on_step_message(self, topic, raw):
         ns = cdr_stamp_ns(raw)

@@ -18,6 +18,9 @@ RUN_STATUS = '/vdp/run_status'
 # Wall-clock timings of a run: kept out of the recorded messages (they would make two
 # runs of the same loop differ); the recorder files them under the bag's custom data.
 RUN_STATS = '/vdp/run_stats'
+# The recorder's heartbeat to the plant: the stamp of the last state it recorded, four
+# times a second (not recorded).  A recorder that falls silent has hung, and the run ends.
+RECORDER_PROGRESS = '/vdp/recorder_progress'
 
 # Topics with one message per step, each starting with its stamp, by ROS type name.
 STEP_TOPIC_TYPES: dict[str, str] = {
@@ -31,6 +34,8 @@ STEP_TOPIC_TYPES: dict[str, str] = {
 LATCHED_TOPIC_TYPES: dict[str, str] = {RUN_INFO: 'std_msgs/msg/String',
                                        RUN_STATUS: 'std_msgs/msg/String'}
 TOPIC_TYPES: dict[str, str] = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}
+PROTOCOL_TOPIC_TYPES: dict[str, str] = {RUN_STATS: 'std_msgs/msg/String',
+                                        RECORDER_PROGRESS: 'rosgraph_msgs/msg/Clock'}
 DEFAULT_RECORDED_TOPICS: list[str] = [CLOCK, STATE, COMMAND, DESIRED, RUN_INFO, RUN_STATUS]
 
 PLANT_NODE = 'plant'

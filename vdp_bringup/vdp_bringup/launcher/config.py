@@ -12,6 +12,7 @@ from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TRUE_STATE
 from vdp_plant.validation import check, finite_number, one_of
 
 from ..controllers import CONTROLLERS
+from .params_file import check_params_file
 
 ROLES = ('plant', 'controller', 'recorder')
 
@@ -77,6 +78,7 @@ class RunConfig:
         for path in self.params_files:
             if not Path(path).is_file():
                 raise ParameterError(f'params_file: no file at {path}')
+            check_params_file(path)
         return grid
 
     def node_parameters(self):

@@ -5,14 +5,25 @@ import subprocess
 import time
 from pathlib import Path
 
-PEER_EXIT_GRACE_S = 15.0  # for the other processes to follow the main one out
+PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
+FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
+STOP_GRACE_S = 2.0  # after SIGINT, before SIGKILL
 
 
-def stop(processes, grace_s=5.0):
-    """SIGINT every live process (nodes close cleanly on it), SIGKILL what is left."""
+def stopped(pid):
+    """Whether the process is stopped (SIGSTOP, a debugger): it cannot act on SIGINT."""
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in 'tT'
+    except (OSError, IndexError):
+        return False
+
+
+def stop(processes, grace_s=STOP_GRACE_S):
+    """SIGINT every live process (nodes close cleanly on it), SIGKILL what is left, and at
+    once what is stopped."""
     for proc in processes.values():
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signal.SIGKILL if stopped(proc.pid) else signal.SIGINT)
     deadline = time.monotonic() + grace_s
     for proc in processes.values():
         try:
@@ -33,49 +44,57 @@ def peak_rss_mb(pid):
     return None
 
 
+def note_peaks(processes, peaks):
+    for role, proc in processes.items():
+        peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
+
+
 def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
     """Wait for `main_role` to exit and for the others to follow; note each process's peak
     memory in `peaks`.  A process that refuses its configuration (exit 2) stops the run at
-    once, and so does the recorder's death (a run without its record is worthless); a
+    once, and so does the recorder's end (a run without its record is worthless); a
     controller that dies leaves the plant `grace_s` to notice and record why.
     Returns the role that failed first (or 'timeout'), None if none did."""
     deadline = time.monotonic() + timeout
     culprit = None
-    while True:
-        now = time.monotonic()
-        for role, proc in processes.items():
-            peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
+    while (code := processes[main_role].poll()) is None:
+        note_peaks(processes, peaks)
         if interrupt is not None and interrupt.is_set():
             raise KeyboardInterrupt
-        code = processes[main_role].poll()
-        if code == 2:  # it refused its configuration: the others would wait for it forever
+        failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
+        # A refused configuration, or a lost record: nothing worth waiting for.
+        fatal = [role for role in failed
+                 if role == 'recorder' or processes[role].returncode == 2]
+        if fatal:
             stop(processes)
-            return main_role
-        if code is not None:  # the run ended (well or not) and was announced to the others
-            break
-        if culprit is None:
-            failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
-            if failed:
-                culprit = failed[0]
-                # A refused configuration, or a lost record: nothing worth waiting for.
-                if processes[culprit].returncode == 2 or culprit == 'recorder':
-                    stop(processes)
-                    return culprit
-                deadline = min(deadline, now + grace_s)
-        if now > deadline:
+            return culprit or fatal[0]
+        if failed and culprit is None:
+            culprit = failed[0]
+            deadline = min(deadline, time.monotonic() + grace_s)
+        if time.monotonic() > deadline:
             stop(processes)
             return culprit or 'timeout'
         time.sleep(0.02)
-    deadline = time.monotonic() + PEER_EXIT_GRACE_S
+    if code == 2:  # it refused its configuration: the others would wait for it forever
+        stop(processes)
+        return main_role
+    if code < 0:
+        culprit = culprit or main_role  # killed: the others learn nothing from it
+    straggler = follow_main(processes, main_role, code, peaks)
+    return culprit or straggler
+
+
+def follow_main(processes, main_role, code, peaks):
+    """Let the others follow the main process out; returns a role that had to be stopped
+    or failed, None if every one ended well."""
+    deadline = time.monotonic() + (PEER_EXIT_GRACE_S if code == 0 else FAILED_PEER_GRACE_S)
     for role, proc in processes.items():
         while proc.poll() is None and time.monotonic() < deadline:
-            peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
+            note_peaks({role: proc}, peaks)
             time.sleep(0.02)
         if proc.poll() is None:
             stop(processes)
-            return culprit or role
-    if culprit is None:
-        # The main process's own exit code is explained by the run status in the bag.
-        culprit = next((role for role, proc in processes.items()
-                        if proc.returncode and role != main_role), None)
-    return culprit
+            return role
+    # The main process's own exit code is explained by the run status in the bag.
+    return next((role for role, proc in processes.items()
+                 if proc.returncode and role != main_role), None)

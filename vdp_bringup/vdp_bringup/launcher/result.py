@@ -1,5 +1,6 @@
 """How a run went: its RunResult, from the processes' exit codes, their logs and the bag."""
 
+import re
 from dataclasses import dataclass, field
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
@@ -38,31 +39,59 @@ def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
         states[0]['message_count'] if states else 0
 
 
-def last_error_line(log):
-    lines = [line for line in log.splitlines() if line.strip()]
-    for line in reversed(lines):
-        if 'error' in line.lower():
-            return line.split(']: ', 1)[-1].strip()
-    return lines[-1].strip() if lines else ''
+QUOTED_LEVELS = ('[WARN]', '[ERROR]', '[FATAL]')
+STEPS_DONE = re.compile(r'(\d+) steps done')
+
+
+def last_error_line(log: str) -> str:
+    """The last line of a node's log that reports a problem: WARN or worse, a node's
+    one-line refusal ('error: ...'), or the line that ends a Python traceback; '' if there
+    is none (an INFO line is no reason)."""
+    problems, in_traceback = [], False
+    for line in log.splitlines():
+        if line.startswith('Traceback (most recent call last)'):
+            in_traceback = True
+        elif in_traceback and line.strip() and not line[0].isspace():
+            problems.append(line.strip())
+            in_traceback = False
+        elif line.startswith('error: ') or any(level in line for level in QUOTED_LEVELS):
+            problems.append(line.split(']: ', 1)[-1].strip())
+    return problems[-1] if problems else ''
+
+
+def plant_steps(logs: dict[str, str]) -> int | None:
+    """The steps the plant says it completed, from its log: where the bag has no status."""
+    found = STEPS_DONE.findall(logs.get('plant', '') or logs.get('composed', ''))
+    return int(found[-1]) if found else None
+
+
+def culprit_reason(culprit, code, status, logs):
+    """Why the run failed, told from the role that failed first."""
+    if status and status.get('state') != 'finished':
+        return f"{status['state']}: {status.get('reason', '')} ({culprit} exited with " \
+               f'code {code})'
+    said = last_error_line(logs.get(culprit, '') or logs.get('composed', ''))
+    reason = f'{culprit} exited with code {code}' + (f': {said}' if said else '')
+    plant_said = last_error_line(logs.get('plant', ''))
+    if status is None and culprit != 'plant' and code != 2 and plant_said:
+        reason = f'plant: {plant_said}; {reason}'  # the bag has no status: the plant's account
+    return reason
 
 
 def outcome(config, processes, logs, culprit, interrupted, wall, timeout):
     returncodes = {role: proc.returncode for role, proc in processes.items()}
     status, recorder, steps = read_outcome(config.bag)
+    if status is None:  # no finalized bag: the plant's own count
+        steps = plant_steps(logs) or steps
     state, reason = 'failed', ''
     if interrupted:
         state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
     elif culprit == 'timeout':
         reason = f'the run did not end within its {timeout:g} s limit'
     elif culprit is not None:
-        code = returncodes.get(culprit)
-        if code == 2:
+        if returncodes.get(culprit) == 2:
             state = 'refused'  # a node rejected its configuration
-        reason = f'{culprit} exited with code {code}: ' \
-                 f'{last_error_line(logs.get(culprit, "") or logs.get("composed", ""))}'
-        if status and status.get('state') != 'finished':
-            reason = f"{status['state']}: {status.get('reason', '')} ({culprit} exited with " \
-                     f'code {code})'
+        reason = culprit_reason(culprit, returncodes.get(culprit), status, logs)
         if culprit == 'recorder' and status is None:
             reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
                       'messages are readable from its MCAP, up to the last complete chunk'
