@@ -187,3 +187,23 @@ def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
     assert time.monotonic() - started < 15
     assert result.status == 'failed' and result.reason == 'the run did not end within its 3 s limit'
     assert read_run(config.bag).counts['/vdp/state'] > 0  # what was recorded is kept
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason='mounting a small tmpfs needs root')
+def test_a_full_disk_ends_the_run_with_the_bag_readable_to_its_last_chunk(tmp_path):
+    disk = tmp_path / 'tiny'
+    disk.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=4m', 'tmpfs', str(disk)],
+                             capture_output=True, text=True)
+    if mounted.returncode:
+        pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip()}')
+    try:
+        config = RunConfig(bag=str(disk / 'bag'), controller='ff', t_end=200.0)
+        result = run(config)
+        assert result.status == 'failed'
+        assert 'recorder exited with code 1: disk full: [Errno 28]' in result.reason
+        assert result.steps > 5000  # the plant's count: about 4 MB of bag at 420 bytes a step
+        salvaged = salvageable_messages(config.bag)
+        assert salvaged > 4 * 5000 and f'{salvaged} messages are readable' in result.reason
+    finally:
+        subprocess.run(['umount', str(disk)], check=True)

@@ -6,6 +6,7 @@ their stamp and written once.  The bag is closed when the plant announces the
 end of the run, on Ctrl-C or SIGTERM, or when the plant falls silent.
 """
 
+import errno
 import json
 import shutil
 import time
@@ -63,6 +64,7 @@ class RecorderNode(LoopNode):
             'require_stats', ['plant', 'controller'],
             'roles whose timings to wait for (close_timeout at most) after a finished run'))
         self.final_status = None
+        self.write_failed = False
         self.stats = {}
         self.watch_plant(self.on_run_end)
         self.reject_unknown_parameters()
@@ -97,7 +99,11 @@ class RecorderNode(LoopNode):
         if ns <= self.last_stamp[topic]:
             return  # resent (handshake or stalled step): already recorded
         self.last_stamp[topic] = ns
-        self.writer.write(topic, ns, raw)
+        try:
+            self.writer.write(topic, ns, raw)
+        except OSError as error:
+            self.disk_failure(error)
+            return
         self.counts[topic] += 1
         if topic == STATE:
             self.plant_active()
@@ -169,7 +175,16 @@ class RecorderNode(LoopNode):
                         f"states, run {self.final_status['state']})"
                         + (f"; no timings from {', '.join(no_stats)}" if no_stats else ''))
 
+    def disk_failure(self, error):
+        """The bag cannot be written (ENOSPC: the disk is full): end with that cause; what
+        the MCAP holds up to its last complete chunk stays readable."""
+        self.write_failed = True
+        cause = 'disk full' if error.errno == errno.ENOSPC else 'cannot write the bag'
+        self.finish(1, f'{cause}: {error}', ack_timeout=0.5)
+
     def close(self):
+        if self.write_failed:
+            return  # finalizing would write again; the MCAP stays as it is
         if not self.ready:
             # The run never started (no complete step 0): leave no bag that looks like a run.
             self.writer.close()

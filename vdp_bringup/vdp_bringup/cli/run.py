@@ -1,6 +1,7 @@
 """`vdp run`: one closed loop, recorded to a bag."""
 
 import argparse
+import sys
 
 import yaml
 
@@ -115,6 +116,9 @@ def config_from(args) -> RunConfig:
 
 
 def main(args):
-    result = run(config_from(args))
+    config = config_from(args)
+    for line in config.warnings(config.validated()):  # bad input is refused here first
+        print(line, file=sys.stderr)
+    result = run(config)
     print(result.summary())
     return EXIT_CODES.get(result.status, 1)

@@ -1,5 +1,6 @@
 """What to run: a RunConfig, checked field by field, and the parameters it gives each node."""
 
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,6 +16,10 @@ from ..controllers import CONTROLLERS
 from .params_file import check_params_file
 
 ROLES = ('plant', 'controller', 'recorder')
+# Measured here (2 cores): the loop's rate and a bag's size per step, for the warnings.
+STEPS_PER_S = {False: 2000.0, True: 6000.0}  # separate processes, composed
+BAG_BYTES_PER_STEP = 420
+A_DAY_S = 86400.0
 
 
 @dataclass
@@ -80,6 +85,22 @@ class RunConfig:
                 raise ParameterError(f'params_file: no file at {path}')
             check_params_file(path)
         return grid
+
+    def warnings(self, grid: TimeGrid) -> list[str]:
+        """One-line warnings on a run that is not refused but may not be meant: longer than
+        a day at the measured rate, or a bag larger than the free disk space."""
+        lines = []
+        rate = STEPS_PER_S[self.composed]
+        if grid.n_steps / rate > A_DAY_S:
+            lines.append(f'warning: t_end: {grid.n_steps} steps take about '
+                         f'{grid.n_steps / rate / A_DAY_S:.1f} days at ~{rate:.0f} steps/s')
+        need = (grid.n_steps + 1) * BAG_BYTES_PER_STEP
+        folder = Path(self.bag).resolve().parent
+        free = shutil.disk_usage(next(p for p in (folder, *folder.parents) if p.exists())).free
+        if need > free:
+            lines.append(f'warning: bag: about {need / 1e9:.3g} GB at {BAG_BYTES_PER_STEP} bytes '
+                         f'a step, but {free / 1e9:.3g} GB are free under {Path(self.bag).parent}')
+        return lines
 
     def node_parameters(self):
         """{role: {parameter: value}} handed to the nodes."""
