@@ -12,9 +12,9 @@ import sys
 
 from vdp_plant.errors import VdpError
 
-from . import analyze, pidoc, replay, run, sweep, switch
+from . import analyze, pidoc, replay, run, show, sweep, switch
 
-VERBS = (run, pidoc.TRAIN, sweep, analyze, replay, switch, pidoc.INFO)
+VERBS = (run, show, pidoc.TRAIN, sweep, analyze, replay, switch, pidoc.INFO)
 
 
 def build_parser() -> argparse.ArgumentParser:

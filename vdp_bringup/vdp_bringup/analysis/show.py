@@ -1,0 +1,81 @@
+"""A quick look at one run: its time history and phase portrait in one figure, and one
+line of metrics.  Works on any bag the project wrote, an interrupted one included."""
+
+from pathlib import Path
+
+import numpy as np
+
+from vdp_plant.errors import ParameterError
+
+from ..controllers import label
+from .metrics import run_metrics
+from .records import RunRecord, read_run
+
+
+def recorded_prefix(record: RunRecord) -> int:
+    """How many steps, from the start, have their command and desired trajectory: all of
+    them for a finished run, fewer for one that ended early."""
+    missing = ~(np.isfinite(record.force) & np.isfinite(record.xd))
+    return int(np.argmax(missing)) if missing.any() else len(record.t)
+
+
+def load(bag: str | Path) -> RunRecord:
+    try:
+        return read_run(bag)
+    except Exception as error:  # noqa: BLE001 - every unreadable bag is refused alike
+        raise ParameterError(f'bag: cannot read {bag} ({type(error).__name__}: '
+                             f'{str(error).splitlines()[0] if str(error) else "no detail"})'
+                             ) from None
+
+
+def summary_line(bag: str | Path, record: RunRecord) -> str:
+    """'NAME: C mu=1 L=5, finished: RMS error / L (last 20 s) 0.0027, converged; 5001
+    steps, loop 2.10 s wall'."""
+    controller = record.run_info.get('controller', {})
+    lam = controller.get('parameters', {}).get('lam', float('nan'))
+    mu = record.run_info.get('plant', {}).get('parameters', {}).get('mu', float('nan'))
+    n = recorded_prefix(record)
+    state = record.status.get('state') or 'interrupted'
+    try:
+        metrics = run_metrics(record.t[:n], record.x[:n], record.v[:n], record.xd[:n],
+                              record.force[:n], lam)
+        verdict = f"RMS error / L (last 20 s) {metrics['rms_last20']:.4f}, " + \
+            ('converged' if metrics['converged'] else 'not converged')
+    except ParameterError as error:
+        verdict = f'no metrics ({error})'
+    wall = record.custom.get('vdp.stats.plant', {}).get('loop_wall_s')
+    timing = f', loop {wall:.2f} s wall' if wall is not None else ''
+    return (f"{Path(bag).name}: {label(controller.get('controller', '?'))} mu={mu:g} "
+            f'L={lam:g}, {state}: {verdict}; {len(record.t)} steps{timing}')
+
+
+def show_figure(path: str | Path, record: RunRecord, title: str) -> None:
+    """x with x_d, x', the force against t, and the phase portrait with the desired circle."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    lam = record.run_info.get('controller', {}).get('parameters', {}).get('lam', 1.0)
+    fig = plt.figure(figsize=(11, 6.5))
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.6, 1))
+    history = [fig.add_subplot(grid[i, 0]) for i in range(3)]
+    history[0].plot(record.t, record.xd, color='black', ls='--', lw=0.8, label='x_d')
+    history[0].plot(record.t, record.x, lw=0.8, label='x')
+    history[0].legend(fontsize=7, loc='upper right')
+    history[1].plot(record.t, record.v, lw=0.8)
+    history[2].plot(record.t, record.force, lw=0.8, color='tab:red')
+    for ax, name in zip(history, ('x', "x'", 'F')):
+        ax.set_ylabel(name)
+    history[2].set_xlabel('t (s)')
+    phase = fig.add_subplot(grid[:, 1])
+    s = np.linspace(0, 2 * np.pi, 200)
+    phase.plot(lam * np.sin(s), lam * np.cos(s), color='black', ls='--', lw=0.8,
+               label='desired')
+    phase.plot(record.x, record.v, lw=0.6, label='run')
+    phase.set_xlabel('x')
+    phase.set_ylabel("x'")
+    phase.set_aspect('equal', adjustable='datalim')
+    phase.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
