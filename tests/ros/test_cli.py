@@ -135,11 +135,11 @@ def test_a_bad_parameter_file_is_refused_before_any_process_starts(tmp_path):
 
 
 def test_a_run_longer_than_a_day_or_larger_than_the_disk_is_warned_of(tmp_path):
-    """A warning, not a refusal: here PIDOC's node then refuses the run (longer than its
-    training span), after the warnings were printed before anything started."""
-    result = vdp('run', '--controller', 'pidoc', '--t-end', '100000000', '--bag',
+    """A warning, not a refusal, printed before anything starts; here the plant then
+    refuses a misspelt parameter, so that the run ends at once."""
+    result = vdp('run', '--t-end', '100000000', '--param', 'plant.step_timout=1.0', '--bag',
                  str(tmp_path / 'b'))
     lines = result.stderr.strip().splitlines()
     assert lines[0] == 'warning: t_end: 10000000000 steps take about 57.9 days at ~2000 steps/s'
     assert lines[1].startswith('warning: bag: about 4.2e+03 GB at 420 bytes a step, but ')
-    assert result.returncode == 2 and result.stdout.startswith('refused: ')
+    assert result.returncode == 2 and result.stdout.startswith('refused: '), result.stdout

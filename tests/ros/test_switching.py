@@ -37,8 +37,9 @@ def test_scheduled_switch_from_ff_to_c_at_t_20(bag_path):
 
 def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
     domain = 150 + os.getpid() % 40
+    # Slowed (about 15 s), to leave time for a refused switch before the real one.
     config = RunConfig(bag=bag_path(), controller='ff', standby=('c',), t_end=100.0,
-                       domain_id=domain)
+                       domain_id=domain, params={'controller': {'step_delay': 0.001}})
     results = []
     thread = threading.Thread(target=lambda: results.append(run(config)))
     thread.start()

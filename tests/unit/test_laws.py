@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
 
+from vdp_controllers import laws
 from vdp_controllers.laws import (
     combined_force,
     cooper2017_gains,
@@ -50,6 +51,8 @@ def care_gain(a, b, q, r):
 
 def test_cooper2017_gains_are_the_simulink_lqr():
     gains = cooper2017_gains()
+    # The constants are python-control's LQR of the model, bit for bit.
+    assert (gains.kp, gains.kd) == laws._lqr_row(*laws.COOPER2017_MODEL)
     assert (gains.kp, gains.kd) == pytest.approx((-2.6818, -0.4142), abs=1e-4)
     k = care_gain([[1, -1], [1, 0]], [[-1], [0]], np.eye(2), 1.0)
     assert (gains.kp, gains.kd) == pytest.approx(tuple(k), abs=1e-9)

@@ -59,13 +59,19 @@ def _lqr_row(a, b, q, r):
     return float(k[0, 0]), float(k[0, 1])
 
 
+# control.lqr of the Simulink model's A=[[1,-1],[1,0]], B=[[-1],[0]], Q=I, R=1, to the last
+# bit (tests/unit/test_laws.py computes them again): constants, so that no controller pays
+# for importing python-control (1.4 s) unless it asks for 'lqr' gains.
+COOPER2017_MODEL = ([[1.0, -1.0], [1.0, 0.0]], [[-1.0], [0.0]], [[1.0, 0.0], [0.0, 1.0]], 1.0)
+COOPER2017_KP_KD = (-2.68179283050743, -0.41421356237309404)
+
+
 def cooper2017_gains() -> 'Gains':
     """The Simulink model's gains: LQR of A=[[1,-1],[1,0]], B=[[-1],[0]], Q=I, R=1.
 
     The model takes Kp, Kd as the first and second entries of K unchanged.
     """
-    kp, kd = _lqr_row([[1.0, -1.0], [1.0, 0.0]], [[-1.0], [0.0]], [[1.0, 0.0], [0.0, 1.0]], 1.0)
-    return Gains(kp, kd)
+    return Gains(*COOPER2017_KP_KD)
 
 
 def textbook_lqr_gains(mu: float, q: Sequence[float] = (1.0, 1.0), r: float = 1.0) -> 'Gains':
