@@ -7,12 +7,15 @@
 The same nodes and parameters as `vdp run`.
 """
 
+import os
+
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from vdp_bringup.controllers import CONTROLLERS, PLANT, RECORDER
+from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
 
 ARGUMENTS = {
@@ -46,7 +49,10 @@ def launch_setup(context):
 
 
 def generate_launch_description():
+    # The loop's Fast DDS settings, as vdp run gives them, unless the user has their own.
+    dds = [] if DDS_PROFILES_VARIABLE in os.environ else \
+        [SetEnvironmentVariable(DDS_PROFILES_VARIABLE, dds_profiles())]
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=description)
-         for name, (default, description) in ARGUMENTS.items()]
+        dds + [DeclareLaunchArgument(name, default_value=default, description=description)
+               for name, (default, description) in ARGUMENTS.items()]
         + [OpaqueFunction(function=launch_setup)])

@@ -3,11 +3,26 @@
 import os
 from pathlib import Path
 
-from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from ament_index_python.packages import (
+    PackageNotFoundError,
+    get_package_prefix,
+    get_package_share_directory,
+)
 
 from vdp_plant.errors import RunError
 
 from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER
+
+DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+
+
+def dds_profiles() -> str:
+    """The loop's Fast DDS settings (share/vdp_plant/dds/fastdds.xml): fast heartbeats."""
+    try:
+        return str(Path(get_package_share_directory('vdp_plant'), 'dds', 'fastdds.xml'))
+    except PackageNotFoundError:
+        raise RunError('package vdp_plant not found: build ros_ws and source '
+                       'ros_ws/install/setup.bash (scripts/setup does both)') from None
 
 
 def executable(package, name):

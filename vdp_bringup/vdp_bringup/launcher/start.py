@@ -20,7 +20,7 @@ from vdp_plant.protocol import ACK_TIMEOUT_S
 
 from .config import RunConfig
 from .domains import domain_lease
-from .executables import commands
+from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
 from .params_file import write_params_file
 from .processes import stop, supervise
 from .result import RunResult, outcome
@@ -56,6 +56,7 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
         with domain_lease(config.domain_id) as domain_id:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+            env.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
             env.pop('ROS_LOCALHOST_ONLY', None)
             for role, argv in argvs.items():
                 with open(Path(workdir, f'{role}.log'), 'w') as log:

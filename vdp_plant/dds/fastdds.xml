@@ -1,0 +1,14 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!-- Fast DDS settings of the loop, for every node of a run (vdp run sets
+     FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is set already).
+     A reliable writer's heartbeat every 100 ms instead of Fast DDS's 3 s: a reader that
+     matches late (a latched run info, the handshake of step 0) and an acknowledgement
+     the plant waits for at the end of a run arrive within 0.1 s, not up to 3 s.
+     Measured: a 2-step run with separate processes, 4.1 s before, 1.4 s with it. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <publisher profile_name="vdp_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </publisher>
+</profiles>
