@@ -192,6 +192,45 @@ def bench_sweep(args):
           f'{analysis:.1f} s)')
 
 
+def bench_fixed_cost(args):
+    """The per-run fixed cost: the wall time of a 2-step run, fresh or on a persistent graph."""
+    from vdp_bringup.launcher.persistent import GraphWorker
+    worker = GraphWorker()
+    costs = {}
+    with tempfile.TemporaryDirectory() as folder:
+        configs = {'fresh, separate': False, 'fresh, composed': True, 'persistent graph': None}
+        for name, composed in configs.items():
+            walls = []
+            for i in range(args.repeat + 1):  # the first run on a worker starts it
+                config = RunConfig(bag=str(Path(folder, f'{len(costs)}-{i}')), controller='ff',
+                                   t_end=0.02, composed=bool(composed))
+                result = worker.run(config) if composed is None else run(config)
+                assert result.ok, result.summary()
+                walls.append(result.wall_s)
+            costs[name] = min(walls[1:])
+    worker.close()
+    for name, wall in costs.items():
+        print(f'fixed cost of a run (2 steps), {name}: {wall:.3f} s '
+              f'({wall / costs["fresh, separate"]:.2f} of fresh, separate)')
+
+
+def bench_paper_sweep(args):
+    """runs/s of the paper's 40 runs with --jobs 2, fresh processes against the graphs."""
+    from vdp_bringup.study import paper_cases
+    from vdp_bringup.sweep import SweepSpec, sweep
+    walls = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for name, fresh in (('fresh processes', True), ('persistent graphs', False)):
+            started = time.perf_counter()
+            rows = sweep(SweepSpec(cases=paper_cases()), Path(folder, name), jobs=2,
+                         progress=False, fresh_processes=fresh)
+            walls[name] = time.perf_counter() - started
+            assert all(r['status'] == 'finished' for r in rows), rows
+    for name, wall in walls.items():
+        print(f"paper sweep (40 runs, --jobs 2), {name}: {wall:.1f} s, {40 / wall:.2f} runs/s "
+              f"({walls['fresh processes'] / wall:.2f}x fresh processes)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
@@ -206,6 +245,8 @@ def main():
     if 'pidoc' in only:
         bench_pidoc(args)
     if 'sweep' in only:
+        bench_fixed_cost(args)
+        bench_paper_sweep(args)
         bench_sweep(args)
     if 'loop' not in only:
         return 0

@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'composed = vdp_bringup.composed:main',
+            'worker = vdp_bringup.worker:main',
             'vdp = vdp_bringup.cli:main',
         ],
     },

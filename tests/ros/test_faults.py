@@ -163,7 +163,7 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff'], t_end=1.0)
     sweep(spec, out, jobs=1, progress=False)  # one finished bag first
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'vdp'), 'sweep', '--controllers', 'ff,fb,c',
-                             '--mu', '1', '--lam', '5,3', '--t-end', '100', '--jobs', '2',
+                             '--mu', '1', '--lam', '5,3', '--t-end', '1000', '--jobs', '2',
                              '--quiet', '--out', str(out)], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out_text, err_text = interrupt_when(
@@ -175,8 +175,9 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     assert interrupted  # the runs under way left their bags: readable, marked incomplete
     for name in interrupted:
         assert custom_data(out / name)['vdp.recorder']['complete'] is False
-    left = subprocess.run(['pgrep', '-f', 'vdp-run-'], capture_output=True, text=True).stdout
-    assert left == ''
+    for leftover in ('vdp-run-', 'lib/vdp_bringup/worker'):  # fresh processes, graph workers
+        left = subprocess.run(['pgrep', '-f', leftover], capture_output=True, text=True).stdout
+        assert left == '', leftover
 
 
 def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):

@@ -17,12 +17,17 @@ from vdp_plant.recorder_node import RecorderNode
 from .controllers import CONTROLLERS
 
 
-def main(args=None):
-    args = sys.argv if args is None else args
+def graph(args):
+    """The node classes of a composed graph from its command line: recorder, the
+    controllers, plant."""
     parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), required=True,
                         action='append', help='repeat for controllers side by side')
     options = parser.parse_args(remove_ros_args(args)[1:])
     controllers = [CONTROLLERS[name].load_class() for name in dict.fromkeys(options.controller)]
-    factories = [RecorderNode, *controllers, PlantNode]
-    sys.exit(run_nodes(factories, args))
+    return [RecorderNode, *controllers, PlantNode]
+
+
+def main(args=None):
+    args = sys.argv if args is None else args
+    sys.exit(run_nodes(graph(args), args))

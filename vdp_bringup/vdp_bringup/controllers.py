@@ -61,3 +61,4 @@ def node_name(controller: str) -> str:
 PLANT = ('vdp_plant', 'plant')
 RECORDER = ('vdp_plant', 'recorder')
 COMPOSED = ('vdp_bringup', 'composed')
+WORKER = ('vdp_bringup', 'worker')  # a persistent graph: composed runs one after another

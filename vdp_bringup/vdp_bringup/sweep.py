@@ -4,6 +4,7 @@ What a sweep varies (cases, the paper's grid, variant axes) is in study.py."""
 import csv
 import itertools
 import os
+import queue
 import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from vdp_plant.validation import check, finite_number, one_of
 
 from .controllers import CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
+from .launcher.persistent import GraphWorker
 from .study import VARY_FIELDS, Case, Variant, apply_variant, run_name, variant_for
 
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
@@ -171,10 +173,36 @@ def plan(spec, out):
     return rows, todo
 
 
+class Runner:
+    """Runs a sweep's runs, `jobs` at a time: on persistent graphs (one worker process
+    each, composed), or each in processes of its own (`fresh_processes`)."""
+
+    def __init__(self, jobs, fresh_processes):
+        self.workers = None if fresh_processes else queue.SimpleQueue()
+        self.started = []
+        for _ in range(0 if fresh_processes else jobs):
+            self.started.append(GraphWorker())
+            self.workers.put(self.started[-1])
+
+    def __call__(self, config, interrupt):
+        if self.workers is None:
+            return run(config, interrupt)
+        worker = self.workers.get()
+        try:
+            return worker.run(config, interrupt)
+        finally:
+            self.workers.put(worker)
+
+    def close(self):
+        for worker in self.started:
+            worker.close()
+
+
 def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
-          progress: bool = True) -> list[dict]:
-    """Run every run of `spec` under `out`, `jobs` at a time; skip those already finished.
-    Returns the index rows (also written to out/index.csv)."""
+          progress: bool = True, fresh_processes: bool = False) -> list[dict]:
+    """Run every run of `spec` under `out`, `jobs` at a time, on persistent graphs (or
+    each in fresh processes); skip those already finished.  Returns the index rows (also
+    written to out/index.csv)."""
     from tqdm import tqdm
     spec.validated()
     out = Path(out)
@@ -188,8 +216,10 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     failed = 0
     bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
     interrupt = threading.Event()
-    pool = ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
-    futures = {pool.submit(run, config, interrupt): row for row, config in todo}
+    jobs = min(jobs or os.cpu_count() or 1, max(len(todo), 1))
+    runner = Runner(jobs, fresh_processes)
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    futures = {pool.submit(runner, config, interrupt): row for row, config in todo}
     try:
         for future in as_completed(futures):
             row = futures[future]
@@ -211,6 +241,7 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
         raise
     finally:
         pool.shutdown(wait=True)
+        runner.close()
         bar.close()
     final = ordered()
     write_index(out, final)

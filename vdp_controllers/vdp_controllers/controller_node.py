@@ -24,8 +24,8 @@ class ControllerNode(LoopNode):
     controller = None  # the controller's name ('ff', 'c', ...), set by each subclass
     gains = None  # the resolved (Kp, Kd) of a law with feedback, set by declare_gains()
 
-    def __init__(self):
-        super().__init__(controller_node(self.controller))
+    def __init__(self, **node_options):
+        super().__init__(controller_node(self.controller), **node_options)
         self.lam = check('lam', self.parameter(
             'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'))
         self.mu = check('mu', self.parameter(
@@ -60,6 +60,8 @@ class ControllerNode(LoopNode):
 
     def on_state(self, msg):
         self.plant_active()
+        if self.done.done():
+            return  # ended (a refused configuration): it answers no more, as if it had exited
         if msg.header.frame_id and msg.header.frame_id != self.get_name():
             return  # another controller is active for this step
         ns = stamp_ns(msg.header.stamp)

@@ -28,8 +28,8 @@ MODES = ('feedforward', 'feedback')
 class PidocController(ControllerNode):
     controller = 'pidoc'
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
 
     def make_force_law(self):

@@ -32,6 +32,7 @@ from .timebase import time_grid
 from .topics import (
     CLOCK,
     COMMAND,
+    PLANT_NODE,
     RECORDER_PROGRESS,
     RUN_INFO,
     RUN_STATUS,
@@ -47,8 +48,8 @@ FAILED_ACK_TIMEOUT_S = 1.0  # for the last messages of a failed run to be acknow
 class PlantNode(LoopNode):
     role = 'plant'
 
-    def __init__(self):
-        super().__init__('plant')
+    def __init__(self, **node_options):
+        super().__init__(PLANT_NODE, **node_options)
         x0, v0, integrator, rtol, atol = self.declare_loop()
         self.declare_timeouts()
         self.handover = Handover(self.parameter(

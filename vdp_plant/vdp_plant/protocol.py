@@ -202,8 +202,15 @@ class LoopNode(Node):
         """Called once when the node stops, whatever the reason: release resources."""
 
 
+def refused(nodes):
+    """Whether a node has refused its configuration (exit 2): in one process, as across
+    processes, that ends the whole graph, since its peers would wait for it in vain."""
+    return any(node.done.done() and node.exit_code == 2 for node in nodes)
+
+
 def spin_until_done(nodes, executor=None):
-    """Spin `nodes` on one executor until every node is done or Ctrl-C; return the exit code."""
+    """Spin `nodes` on one executor until every node is done, one refuses its
+    configuration, or Ctrl-C; return the exit code."""
     executor = executor or EventsExecutor()
     for node in nodes:
         executor.add_node(node)
@@ -212,8 +219,8 @@ def spin_until_done(nodes, executor=None):
     try:
         for node in nodes:
             # A finite timeout: EventsExecutor busy-waits forever when given none.
-            while not node.done.done() and context.ok():
-                executor.spin_until_future_complete(node.done, timeout_sec=1.0)
+            while not node.done.done() and context.ok() and not refused(nodes):
+                executor.spin_until_future_complete(node.done, timeout_sec=0.2)
         interrupted = not context.ok()
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
@@ -225,21 +232,23 @@ def spin_until_done(nodes, executor=None):
     return max(node.exit_code for node in nodes)
 
 
-def run_nodes(factories, args=None):
-    """Init ROS, build nodes from `factories`, spin them, shut down: a `main()` body."""
-    rclpy.init(args=args)
+def run_nodes(factories, args=None, context=None):
+    """Init ROS, build nodes from `factories`, spin them, shut down: a `main()` body.
+    With a `context` of its own, the same process can run one graph after another."""
+    rclpy.init(args=args, context=context)
+    options = {'context': context} if context is not None else {}
     nodes = []
     try:
         try:
-            nodes = [factory() for factory in factories]
+            nodes = [factory(**options) for factory in factories]
         except (ParameterError, ParameterException) as error:
             print(f'error: {str(error).splitlines()[0]}', file=sys.stderr)
             return 2
-        return spin_until_done(nodes)
+        return spin_until_done(nodes, EventsExecutor(**options))
     finally:
         for node in nodes:
             node.destroy_node()
-        rclpy.try_shutdown()
+        rclpy.try_shutdown(context=context)
 
 
 def main_for(node_class):

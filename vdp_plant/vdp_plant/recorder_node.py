@@ -30,6 +30,7 @@ from .protocol import (
 from .topics import (
     CLOCK,
     DEFAULT_RECORDED_TOPICS,
+    RECORDER_NODE,
     RECORDER_PROGRESS,
     RUN_INFO,
     RUN_STATS,
@@ -44,8 +45,8 @@ from .validation import finite_number
 class RecorderNode(LoopNode):
     role = 'recorder'
 
-    def __init__(self):
-        super().__init__('recorder')
+    def __init__(self, **node_options):
+        super().__init__(RECORDER_NODE, **node_options)
         bag = self.parameter('bag', '', 'path of the rosbag2 directory to create')
         topics = list(self.parameter('topics', DEFAULT_RECORDED_TOPICS, 'topics to record'))
         self.require_info = list(self.parameter(

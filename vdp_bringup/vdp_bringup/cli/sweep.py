@@ -36,6 +36,9 @@ def add_arguments(parser):
                         metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
                         'disturbance, gains or mode (repeatable; every combination runs)')
     parser.add_argument('--jobs', type=whole_number('jobs'), help='parallel runs (default: cores)')
+    parser.add_argument('--fresh-processes', action='store_true',
+                        help='start the processes of every run anew (default: each job runs '
+                        'its runs one after another on a persistent graph)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
 
@@ -54,7 +57,8 @@ def spec_from(args) -> SweepSpec:
 
 
 def main(args):
-    rows = sweep(spec_from(args), args.out, args.jobs, progress=not args.quiet)  # validates
+    rows = sweep(spec_from(args), args.out, args.jobs, progress=not args.quiet,
+                 fresh_processes=args.fresh_processes)  # validates
     failed = [row for row in rows if row['status'] != 'finished']
     print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
           f'{args.out}/index.csv')

@@ -39,6 +39,20 @@ def prepare_bag_path(bag, overwrite):
         raise ParameterError(f'bag: the folder {path.parent} does not exist')
 
 
+def run_environment(domain_id: int) -> dict[str, str]:
+    """The environment of a run's processes: its own ROS domain, localhost discovery, the
+    loop's DDS settings (unless the user has their own)."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+def run_timeout(config: RunConfig, grid) -> float:
+    """Wall seconds a run may take: its own limit, or one from its number of steps."""
+    return config.timeout or 120.0 + 0.02 * grid.n_steps
+
+
 def run(config: RunConfig, interrupt: threading.Event | None = None,
         on_start: Callable[[dict[str, int]], None] | None = None) -> RunResult:
     """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run).
@@ -46,7 +60,7 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
     called with {role: pid} once the processes are started (to watch them, or fault tests)."""
     grid = config.validated()
     prepare_bag_path(config.bag, config.overwrite)
-    timeout = config.timeout or 120.0 + 0.02 * grid.n_steps
+    timeout = run_timeout(config, grid)
     workdir = tempfile.mkdtemp(prefix='vdp-run-')
     processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
     started = time.monotonic()
@@ -54,10 +68,7 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
         params_file = write_params_file(workdir, config)
         argvs = commands(config, params_file)
         with domain_lease(config.domain_id) as domain_id:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
-                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-            env.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
-            env.pop('ROS_LOCALHOST_ONLY', None)
+            env = run_environment(domain_id)
             for role, argv in argvs.items():
                 with open(Path(workdir, f'{role}.log'), 'w') as log:
                     processes[role] = subprocess.Popen(

@@ -1,0 +1,91 @@
+"""Runs on a persistent graph (a worker process that runs composed runs one after the
+other) give the bags of fresh runs, for every controller and after a failed or diverged
+run; a worker that dies is started again and its run retried."""
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from helpers import step_payloads
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.persistent import GraphWorker
+from vdp_plant.bag import read_messages
+
+
+@pytest.fixture
+def worker():
+    graph = GraphWorker()
+    yield graph
+    graph.close()
+
+
+def run_info_but_the_bag_path(bag):
+    """Every node's run info, by node, with the recorder's bag path left out."""
+    infos = {}
+    for msg in read_messages(bag)[0]['/vdp/run_info'].messages:
+        info = json.loads(msg.data)
+        if info['role'] == 'recorder':
+            info.pop('bag')
+            info['parameters'].pop('bag')
+        infos[info['node']] = info
+    return infos
+
+
+def same_bag(episode_bag, fresh_bag):
+    """Identical step payloads and status, and the same run info but for the bag's path."""
+    assert step_payloads(episode_bag) == step_payloads(fresh_bag)
+    # (Serialized status strings may end in other padding within one process.)
+    assert read_run(episode_bag).status == read_run(fresh_bag).status
+    assert run_info_but_the_bag_path(episode_bag) == run_info_but_the_bag_path(fresh_bag)
+
+
+def test_episodes_after_each_other_give_the_bags_of_fresh_runs(worker, tmp_path):
+    sequence = [
+        RunConfig(bag='', controller='ff', t_end=3.0),
+        RunConfig(bag='', controller='fb', t_end=3.0, mu=3.0),
+        RunConfig(bag='', controller='c', t_end=20.0,
+                  params={'plant': {'state_bound': 3.0}}),  # diverges on its way to L = 5
+        RunConfig(bag='', controller='pidoc', t_end=3.0, lam=3.0),
+        RunConfig(bag='', controller='pidoc', t_end=60.0),  # refused: beyond its training span
+        RunConfig(bag='', controller='c', t_end=3.0, noise_std=0.05, noise_seed=2,
+                  disturbance=('sine', 0.5, 1.0, 2.0)),
+        RunConfig(bag='', controller='ff', t_end=3.0, switch_at=((1.0, 'c'),)),
+    ]
+    for i, config in enumerate(sequence):
+        config.bag = str(tmp_path / f'episode{i}')
+        result = worker.run(config)
+        fresh = RunConfig(**{**config.__dict__, 'bag': str(tmp_path / f'fresh{i}')})
+        want = run(fresh)
+        assert result.status == want.status, result.summary()
+        if want.status != 'refused':
+            assert result.steps == want.steps
+        if want.status in ('finished', 'diverged'):
+            same_bag(config.bag, fresh.bag)
+    assert worker.started == 1  # the failed and diverged runs did not stop the worker
+
+
+def test_a_worker_that_dies_is_started_again_and_its_run_retried(worker, tmp_path):
+    worker.ensure_started()
+    victim = worker.proc.pid
+
+    def kill_soon():
+        deadline = time.monotonic() + 30
+        while not list(Path(tmp_path, 'bag').glob('*.mcap')) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        os.kill(victim, signal.SIGKILL)
+    killer = threading.Thread(target=kill_soon)
+    killer.start()
+    config = RunConfig(bag=str(tmp_path / 'bag'), controller='ff', t_end=20.0)
+    result = worker.run(config)
+    killer.join()
+    assert result.ok, result.summary()
+    assert worker.started == 2 and worker.proc.pid != victim
+    fresh = RunConfig(bag=str(tmp_path / 'fresh'), controller='ff', t_end=20.0)
+    assert run(fresh).ok
+    same_bag(config.bag, fresh.bag)

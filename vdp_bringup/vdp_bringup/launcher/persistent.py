@@ -1,0 +1,113 @@
+"""Runs on a persistent graph: a worker process (vdp_bringup worker) that runs composed
+runs one after the other in a ROS domain of its own, so that a sweep pays for starting
+processes and importing rclpy, rosbags and torch once per worker, not once per run.
+
+A run on a worker gives the bag of a fresh composed run: every episode has a new ROS
+context and new nodes.  A worker that dies is started again and its run retried once.
+"""
+
+import json
+import select
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+import time
+from contextlib import ExitStack
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+
+from ..controllers import WORKER
+from .config import RunConfig
+from .domains import domain_lease
+from .executables import commands, executable
+from .params_file import write_params_file
+from .result import RunResult, outcome
+from .start import prepare_bag_path, run_environment, run_timeout
+
+WORKER_DIED = None  # what an episode gives when its worker went away
+
+
+class GraphWorker:
+    """One persistent graph process; not thread-safe: one run at a time."""
+
+    def __init__(self):
+        self.workdir = Path(tempfile.mkdtemp(prefix='vdp-worker-'))
+        self.stack = ExitStack()
+        self.domain_id = self.stack.enter_context(domain_lease())
+        self.proc = None
+        self.started = 0  # how many times the worker process was started
+
+    def ensure_started(self):
+        if self.proc is not None and self.proc.poll() is None:
+            return
+        with open(self.workdir / 'worker.log', 'a') as log:
+            self.proc = subprocess.Popen(
+                [executable(*WORKER)], env=run_environment(self.domain_id), text=True,
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
+                start_new_session=True)
+        self.started += 1
+
+    def episode(self, args, log, timeout, interrupt):
+        """Run one episode; its exit code, 'timeout', or WORKER_DIED."""
+        self.ensure_started()
+        try:
+            self.proc.stdin.write(json.dumps({'args': args, 'log': str(log)}) + '\n')
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            return WORKER_DIED
+        deadline = time.monotonic() + timeout
+        while True:
+            ready, _, _ = select.select([self.proc.stdout], [], [], 0.05)
+            if ready:
+                line = self.proc.stdout.readline()
+                return json.loads(line)['exit_code'] if line else WORKER_DIED
+            if interrupt is not None and interrupt.is_set():
+                self.proc.send_signal(signal.SIGINT)  # the episode closes its bag
+                interrupt = None
+                deadline = min(deadline, time.monotonic() + 10.0)
+            if time.monotonic() > deadline:
+                self.kill()
+                return 'timeout'
+
+    def run(self, config: RunConfig, interrupt: threading.Event | None = None) -> RunResult:
+        """Run `config` on this graph (composed); a RunResult as run() gives."""
+        grid = config.validated()
+        prepare_bag_path(config.bag, config.overwrite)
+        timeout = run_timeout(config, grid)
+        config = replace(config, composed=True)
+        started = time.monotonic()
+        log = self.workdir / 'episode.log'
+        for _ in range(2):  # a worker that died: start it again, the run once more
+            argv = commands(config, write_params_file(self.workdir, config))['composed']
+            code = self.episode(argv, log, timeout, interrupt)
+            if code is not WORKER_DIED:
+                break
+            self.kill()
+            if Path(config.bag).exists():
+                shutil.rmtree(config.bag)
+        culprit = 'timeout' if code == 'timeout' else \
+            'composed' if code is WORKER_DIED or code == 2 or code < 0 else None
+        returncode = -9 if code in ('timeout', WORKER_DIED) else code
+        interrupted = code == 130
+        logs = {'composed': log.read_text(errors='replace') if log.exists() else ''}
+        return outcome(config, {'composed': SimpleNamespace(returncode=returncode)}, logs,
+                       culprit, interrupted, time.monotonic() - started, timeout)
+
+    def kill(self):
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+    def close(self):
+        """End the worker (end of input) and give its domain back."""
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                self.proc.stdin.close()
+                self.proc.wait(10)
+            except (OSError, subprocess.TimeoutExpired):
+                self.kill()
+        self.stack.close()
+        shutil.rmtree(self.workdir, ignore_errors=True)

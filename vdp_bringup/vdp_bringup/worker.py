@@ -1,0 +1,60 @@
+"""A persistent graph: one process that runs a sweep's runs (episodes) one after the
+other, each a composed graph, so that a run costs its loop and not the start of a
+process and its imports (rclpy, rosbags, torch).
+
+Each episode gets a new ROS context, new nodes and a new executor: nothing of one run
+can leak into the next, and every bag is the bag of a fresh composed run.  The protocol
+is one JSON line per episode on stdin, {"args": [the composed command line], "log":
+path}, answered by one JSON line on stdout, {"exit_code": n}; the episode's own output
+goes to its log.  End of input ends the worker.
+"""
+
+import json
+import os
+import sys
+from contextlib import contextmanager
+
+from rclpy.context import Context
+
+from vdp_plant.protocol import run_nodes
+
+from .composed import graph
+
+
+@contextmanager
+def output_to(path):
+    """The process's stdout and stderr (rcutils logs to fd 2) into `path`, for a while."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(path, 'w') as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def episode(request):
+    """Run one episode; its exit code as a composed process's would be."""
+    with output_to(request['log']):
+        try:
+            return run_nodes(graph(request['args']), request['args'], context=Context())
+        except SystemExit as error:  # argparse refusing the command line
+            return error.code if isinstance(error.code, int) else 2
+
+
+def main():
+    replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
+    for line in sys.stdin:
+        code = episode(json.loads(line))
+        replies.write(json.dumps({'exit_code': code}) + '\n')
+        if code == 130:  # interrupted: the sweep is being stopped
+            break
+    sys.exit(0)
