@@ -60,13 +60,15 @@ def test_episodes_after_each_other_give_the_bags_of_fresh_runs(worker, tmp_path)
     for i, config in enumerate(sequence):
         config.bag = str(tmp_path / f'episode{i}')
         result = worker.run(config)
-        fresh = RunConfig(**{**config.__dict__, 'bag': str(tmp_path / f'fresh{i}')})
-        want = run(fresh)
-        assert result.status == want.status, result.summary()
-        if want.status != 'refused':
-            assert result.steps == want.steps
-        if want.status in ('finished', 'diverged'):
-            same_bag(config.bag, fresh.bag)
+        for composed in (False, True):  # a fresh `vdp run` in either mode
+            fresh = RunConfig(**{**config.__dict__, 'composed': composed,
+                                 'bag': str(tmp_path / f'fresh{i}-{composed}')})
+            want = run(fresh)
+            assert result.status == want.status, result.summary()
+            if want.status != 'refused':
+                assert result.steps == want.steps
+            if want.status in ('finished', 'diverged'):
+                same_bag(config.bag, fresh.bag)
     assert worker.started == 1  # the failed and diverged runs did not stop the worker
 
 
