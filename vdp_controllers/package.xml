@@ -3,7 +3,7 @@
 <package format="3">
   <name>vdp_controllers</name>
   <version>0.1.0</version>
-  <description>The paper's deterministic controllers of the van der Pol loop: feed-forward (ff), linearized feedback (fb) and their combination (c).</description>
+  <description>The paper's deterministic controllers of the van der Pol loop: feed-forward (ff), linearized feedback (fb) and their combination (c); and nonlinear model-predictive control (mpc, CasADi).</description>
   <maintainer email="vdp-control@users.noreply.github.com">vdp-control developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-control-pip</exec_depend>
+  <exec_depend>python3-casadi-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -21,6 +21,7 @@ setup(
             'ff = vdp_controllers.ff_node:main',
             'fb = vdp_controllers.fb_node:main',
             'c = vdp_controllers.c_node:main',
+            'mpc = vdp_controllers.mpc_node:main',
         ],
     },
 )

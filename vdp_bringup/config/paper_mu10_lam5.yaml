@@ -11,6 +11,10 @@
   ros__parameters:
     lam: 5.0
     mu: 10.0
+/mpc_controller:
+  ros__parameters:
+    lam: 5.0
+    mu: 10.0
 /pidoc_controller:
   ros__parameters:
     lam: 5.0

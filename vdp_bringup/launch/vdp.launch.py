@@ -35,13 +35,16 @@ def launch_setup(context):
     extra = [value['params_file']] if value['params_file'] else []
     mu, lam = float(value['mu']), float(value['lam'])
     recorder = {'bag': value['bag'], 'use_sim_time': True}
+    controller = {'mu': mu, 'lam': lam, 'use_sim_time': True}
+    if spec.needs_dt:
+        controller['dt'] = float(value['dt'])
     if spec.extra_topics:
         recorder['topics'] = DEFAULT_RECORDED_TOPICS + list(spec.extra_topics)
     return [
         Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
              parameters=[recorder, *extra]),
         Node(package=spec.package, executable=spec.executable, name=spec.node_name,
-             output='screen', parameters=[{'mu': mu, 'lam': lam, 'use_sim_time': True}, *extra]),
+             output='screen', parameters=[controller, *extra]),
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
              parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt'])},
                          *extra]),

@@ -19,6 +19,7 @@ class ControllerSpec:
     node_class: str  # 'module:Class'
     uses_gains: bool
     extra_topics: tuple = ()  # step topics this controller adds, recorded too
+    needs_dt: bool = False  # its model holds the force over the loop's step
 
     @property
     def executable(self) -> str:
@@ -44,6 +45,8 @@ CONTROLLERS = {spec.name: spec for spec in (
     ControllerSpec('c', 'vdp_controllers', 'vdp_controllers.c_node:CombinedController', True),
     ControllerSpec('pidoc', 'vdp_pidoc', 'vdp_pidoc.pidoc_node:PidocController', True,
                    (REFERENCE,)),
+    ControllerSpec('mpc', 'vdp_controllers', 'vdp_controllers.mpc_node:MpcController', False,
+                   needs_dt=True),
 )}
 
 

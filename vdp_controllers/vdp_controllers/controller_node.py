@@ -90,8 +90,12 @@ class ControllerNode(LoopNode):
         """Whether this controller answers a state at t (False: it has ended the run)."""
         return True
 
+    def run_stats(self):
+        """More timings or counts of this controller's run, for the bag's metadata."""
+        return {}
+
     def on_run_end(self, status):
-        self.publish_stats(compute_s=self.compute_s, steps=self.steps)
+        self.publish_stats(compute_s=self.compute_s, steps=self.steps, **self.run_stats())
         self.finish(0, f"run {status['state']}: {self.steps} steps, control law computed in "
                     f"{self.compute_s * 1e3:.1f} ms")
 

@@ -22,6 +22,8 @@ def write_params_file(folder, config):
             values.pop('gains', None)
         elif 'gains' not in values:
             values['gains'] = config.gains
+        if spec.needs_dt:
+            values.setdefault('dt', float(config.dt))
         document[f'/{spec.node_name}'] = {'ros__parameters': values}
     path = Path(folder, 'params.yaml')
     path.write_text(yaml.safe_dump(document, sort_keys=True))
@@ -34,6 +36,9 @@ def write_params_file(folder, config):
 _CONTROLLER = {'lam': 'double', 'mu': 'double', 'plant_timeout': 'double',
                'step_delay': 'double'}
 _GAINS = {'gains': 'string', 'kp': 'double', 'kd': 'double', 'q': 'double[]', 'r': 'double'}
+_OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
+        'mpc': {'dt': 'double', 'horizon': 'integer', 'weight_x': 'double',
+                'weight_v': 'double', 'weight_force': 'double', 'force_bound': 'double'}}
 NODE_PARAMETERS = {
     PLANT_NODE: {
         **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
@@ -47,8 +52,7 @@ NODE_PARAMETERS = {
                     'require_stats': 'string[]', 'close_timeout': 'double',
                     'plant_timeout': 'double'},
     **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
-                        **({'checkpoint': 'string', 'mode': 'string'}
-                           if spec.name == 'pidoc' else {})}
+                        **_OWN.get(spec.name, {})}
        for spec in CONTROLLERS.values()},
 }
 COMMON_PARAMETERS = {'use_sim_time': 'bool'}  # rclpy's own, on every node

@@ -1,0 +1,56 @@
+"""The MPC law against a direct solve of the same problem, its model against the plant's
+step, and its fallback when a solve fails."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from vdp_controllers.mpc import MpcLaw, MpcSettings, tracking_cost
+from vdp_plant.closed_loop import simulate
+from vdp_plant.timebase import time_grid
+
+
+def direct_solve(t, x, v, lam, mu, dt, settings):
+    """The same finite-horizon problem, solved by scipy from the floats alone."""
+    cost = lambda forces: tracking_cost(forces, x, v, t, lam, mu, dt, settings,  # noqa: E731
+                                        math.sin, math.cos)
+    bounds = [(-settings.force_bound, settings.force_bound)] * settings.horizon
+    start = np.zeros(settings.horizon)
+    result = minimize(cost, start, method='L-BFGS-B', bounds=bounds,
+                      options={'ftol': 1e-15, 'gtol': 1e-12, 'maxiter': 10_000})
+    return result.x, result.fun
+
+
+@pytest.mark.parametrize('t, x, v, mu', [(0.0, 1.0, 0.0, 1.0), (7.3, -2.0, 4.0, 10.0),
+                                         (31.0, 4.9, 0.5, 5.0)])
+def test_the_law_solves_the_horizon_problem(t, x, v, mu):
+    settings = MpcSettings()
+    law = MpcLaw(5.0, mu, 0.01, settings)
+    forces, ok = law.solve(t, x, v)
+    want, best = direct_solve(t, x, v, 5.0, mu, 0.01, settings)
+    cost = tracking_cost(forces, x, v, t, 5.0, mu, 0.01, settings, math.sin, math.cos)
+    assert ok and cost <= best * (1 + 1e-6) + 1e-12  # at least as good as scipy's optimum
+    assert forces[0] == pytest.approx(want[0], rel=1e-3, abs=1e-3)
+
+
+def test_the_closed_loop_tracks_at_high_nonlinearity():
+    law = MpcLaw(5.0, 10.0, 0.01)
+    traj = simulate(law, time_grid(0.01, 20.0), 10.0)
+    t, x = np.array(traj.t), np.array(traj.x)
+    last = t >= 10.0
+    # Converged by the report's criterion (RMS below 5% of L); over the paper's last 20 s
+    # of 50 s it comes to 0.64% (docs/reproducing.md).
+    assert np.sqrt(np.mean((x[last] - 5.0 * np.sin(t[last])) ** 2)) / 5.0 < 0.05
+    assert law.stats.solves == len(t) and law.stats.fallbacks == 0
+
+
+def test_a_failed_solve_falls_back_to_the_last_plan_and_is_counted():
+    law = MpcLaw(5.0, 1.0, 0.01)
+    first = law(0.0, 1.0, 0.0)
+    plan = list(law.plan)
+    failing = MpcLaw(5.0, 1.0, 0.01, MpcSettings(max_iter=0))
+    failing.plan = plan
+    assert failing(0.01, 1.0, 0.0) == plan[1]  # the last plan's next force
+    assert failing.stats.fallbacks == 1 and first == plan[0]
