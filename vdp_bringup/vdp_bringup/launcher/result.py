@@ -39,24 +39,26 @@ def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
         states[0]['message_count'] if states else 0
 
 
-QUOTED_LEVELS = ('[WARN]', '[ERROR]', '[FATAL]')
+ERROR_LEVELS = ('[ERROR]', '[FATAL]')
 STEPS_DONE = re.compile(r'(\d+) steps done')
 
 
 def last_error_line(log: str) -> str:
-    """The last line of a node's log that reports a problem: WARN or worse, a node's
-    one-line refusal ('error: ...'), or the line that ends a Python traceback; '' if there
-    is none (an INFO line is no reason)."""
-    problems, in_traceback = [], False
+    """The last line of a node's log that reports a problem: ERROR or worse, a node's
+    one-line refusal ('error: ...'), or the line that ends a Python traceback, else the
+    last WARN; '' if there is none (an INFO line is no reason)."""
+    errors, warnings, in_traceback = [], [], False
     for line in log.splitlines():
         if line.startswith('Traceback (most recent call last)'):
             in_traceback = True
         elif in_traceback and line.strip() and not line[0].isspace():
-            problems.append(line.strip())
+            errors.append(line.strip())
             in_traceback = False
-        elif line.startswith('error: ') or any(level in line for level in QUOTED_LEVELS):
-            problems.append(line.split(']: ', 1)[-1].strip())
-    return problems[-1] if problems else ''
+        elif line.startswith('error: ') or any(level in line for level in ERROR_LEVELS):
+            errors.append(line.split(']: ', 1)[-1].strip())
+        elif '[WARN]' in line:
+            warnings.append(line.split(']: ', 1)[-1].strip())
+    return (errors or warnings or [''])[-1]
 
 
 def plant_steps(logs: dict[str, str]) -> int | None:
