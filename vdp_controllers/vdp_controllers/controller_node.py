@@ -7,11 +7,10 @@ force.x = F, stamp = the state's stamp).  Subclasses only say which law.
 
 import time
 
-from rclpy._rclpy_pybind11 import RCLError  # raised by publish(); rclpy exports it nowhere else
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from vdp_plant.errors import ParameterError
-from vdp_plant.protocol import STEP_QOS, LoopNode, message_type
+from vdp_plant.protocol import FAILED_ACK_TIMEOUT_S, STEP_QOS, LoopNode, RCLError, message_type
 from vdp_plant.timebase import seconds
 from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node, stamp_ns
 from vdp_plant.validation import check, finite_number, one_of
@@ -84,7 +83,7 @@ class ControllerNode(LoopNode):
                 publisher.publish(message)
         except RCLError as error:  # a writer's history is full: a reader has stopped
             self.finish(1, f'publishing failed ({error}): a reader stopped acknowledging',
-                        ack_timeout=0.5)
+                        ack_timeout=FAILED_ACK_TIMEOUT_S)
 
     def accepts(self, t):
         """Whether this controller answers a state at t (False: it has ended the run)."""

@@ -10,18 +10,19 @@ import math
 import time
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy._rclpy_pybind11 import RCLError  # raised by publish(); rclpy exports it nowhere else
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, make_integrator
 from .handover import Handover, parse_switches
 from .perturbations import DISTURBANCES, Disturbance, SensorNoise
 from .protocol import (
+    FAILED_ACK_TIMEOUT_S,
     LATCHED_QOS,
     PROGRESS_PERIOD_S,
     PROGRESS_QOS,
     STEP_QOS,
     LoopNode,
+    RCLError,
     json_message,
     main_for,
     message_type,
@@ -41,8 +42,6 @@ from .topics import (
     stamp_ns,
 )
 from .validation import check, finite_number, one_of
-
-FAILED_ACK_TIMEOUT_S = 1.0  # for the last messages of a failed run to be acknowledged
 
 
 class PlantNode(LoopNode):

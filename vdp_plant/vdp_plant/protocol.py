@@ -24,6 +24,7 @@ import rclpy.duration
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError  # noqa: F401 - publish() raises it; no public home
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -75,6 +76,8 @@ PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 PROGRESS_PERIOD_S = 0.25  # of the recorder's heartbeat
 
 ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
+# ... after a failure: a peer that stopped answering never acknowledges.
+FAILED_ACK_TIMEOUT_S = 1.0
 
 
 def qos_for(topic):

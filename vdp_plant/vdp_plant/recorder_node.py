@@ -17,6 +17,7 @@ from std_msgs.msg import String
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
 from .errors import ParameterError
 from .protocol import (
+    FAILED_ACK_TIMEOUT_S,
     LATCHED_QOS,
     PROGRESS_PERIOD_S,
     PROGRESS_QOS,
@@ -181,7 +182,7 @@ class RecorderNode(LoopNode):
         the MCAP holds up to its last complete chunk stays readable."""
         self.write_failed = True
         cause = 'disk full' if error.errno == errno.ENOSPC else 'cannot write the bag'
-        self.finish(1, f'{cause}: {error}', ack_timeout=0.5)
+        self.finish(1, f'{cause}: {error}', ack_timeout=FAILED_ACK_TIMEOUT_S)
 
     def close(self):
         if self.write_failed:
