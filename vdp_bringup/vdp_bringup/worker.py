@@ -52,9 +52,12 @@ def episode(request):
 
 def main():
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
-    for line in sys.stdin:
-        code = episode(json.loads(line))
-        replies.write(json.dumps({'exit_code': code}) + '\n')
-        if code == 130:  # interrupted: the sweep is being stopped
-            break
+    try:
+        for line in sys.stdin:
+            code = episode(json.loads(line))
+            replies.write(json.dumps({'exit_code': code}) + '\n')
+            if code == 130:  # interrupted: the sweep is being stopped
+                break
+    except KeyboardInterrupt:  # between the nodes' own handling of it: still an answer
+        replies.write(json.dumps({'exit_code': 130}) + '\n')
     sys.exit(0)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
+RECORDER_CLOSE_GRACE_S = 3.0  # after a failed main process, for the recorder to close its bag
 STOP_GRACE_S = 2.0  # after SIGINT, before SIGKILL
 
 
@@ -86,10 +87,16 @@ def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
 
 def follow_main(processes, main_role, code, peaks):
     """Let the others follow the main process out; returns a role that had to be stopped
-    or failed, None if every one ended well."""
-    deadline = time.monotonic() + (PEER_EXIT_GRACE_S if code == 0 else FAILED_PEER_GRACE_S)
+    or failed, None if every one ended well.  After a failed main process the recorder
+    has time to close its bag (it has the final status), any other peer little, and a
+    stopped one none."""
+    now = time.monotonic()
+    grace = {role: PEER_EXIT_GRACE_S if code == 0 else
+             RECORDER_CLOSE_GRACE_S if role == 'recorder' else FAILED_PEER_GRACE_S
+             for role in processes}
     for role, proc in processes.items():
-        while proc.poll() is None and time.monotonic() < deadline:
+        while proc.poll() is None and time.monotonic() < now + grace[role] and \
+                not stopped(proc.pid):
             note_peaks({role: proc}, peaks)
             time.sleep(0.02)
         if proc.poll() is None:

@@ -67,6 +67,15 @@ def plant_steps(logs: dict[str, str]) -> int | None:
     return int(found[-1]) if found else None
 
 
+def plant_account(log: str) -> str:
+    """The plant's own last word on the run: its line with the steps it did ('failed with
+    N steps done: ...', 'stopped before the end of the run: N steps done'), else its last
+    error (a traceback while it is stopped is noise beside that count)."""
+    counted = [line.split(']: ', 1)[-1].strip() for line in log.splitlines()
+               if STEPS_DONE.search(line)]
+    return counted[-1] if counted else last_error_line(log)
+
+
 def culprit_reason(culprit, code, status, logs):
     """Why the run failed, told from the role that failed first."""
     if status and status.get('state') != 'finished':
@@ -74,7 +83,7 @@ def culprit_reason(culprit, code, status, logs):
                f'code {code})'
     said = last_error_line(logs.get(culprit, '') or logs.get('composed', ''))
     reason = f'{culprit} exited with code {code}' + (f': {said}' if said else '')
-    plant_said = last_error_line(logs.get('plant', ''))
+    plant_said = plant_account(logs.get('plant', ''))
     if status is None and culprit != 'plant' and code != 2 and plant_said:
         reason = f'plant: {plant_said}; {reason}'  # the bag has no status: the plant's account
     return reason
