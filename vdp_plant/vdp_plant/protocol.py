@@ -77,7 +77,7 @@ PROGRESS_PERIOD_S = 0.25  # of the recorder's heartbeat
 
 ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
 # ... after a failure: a peer that stopped answering never acknowledges.
-FAILED_ACK_TIMEOUT_S = 1.0
+FAILED_ACK_TIMEOUT_S = 0.5
 
 
 def qos_for(topic):
@@ -156,7 +156,7 @@ class LoopNode(Node):
         self._plant_timeout = timeout
         self._last_plant_activity = None
         self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)
-        self.wall_timer(min(0.5, timeout / 4), self._check_plant_alive)
+        self.wall_timer(min(0.1, timeout / 4), self._check_plant_alive)
 
     def plant_active(self):
         self._last_plant_activity = time.monotonic()

@@ -8,7 +8,7 @@ from pathlib import Path
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
 RECORDER_CLOSE_GRACE_S = 3.0  # after a failed main process, for the recorder to close its bag
-STOP_GRACE_S = 2.0  # after SIGINT, before SIGKILL
+STOP_GRACE_S = 5.0  # after SIGINT, before SIGKILL (a stopped process is killed at once)
 
 
 def stopped(pid):
