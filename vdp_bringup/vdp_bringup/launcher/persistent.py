@@ -80,15 +80,16 @@ class GraphWorker:
         config = replace(config, composed=True)
         started = time.monotonic()
         log = self.workdir / 'episode.log'
+        argv = commands(config, write_params_file(self.workdir, config))['composed']
+        stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
-            argv = commands(config, write_params_file(self.workdir, config))['composed']
             code = self.episode(argv, log, timeout, interrupt)
-            if code is not WORKER_DIED or (interrupt is not None and interrupt.is_set()):
+            if code is not WORKER_DIED or stopping():
                 break  # an interrupted run is not retried: its bag stays as it is
             self.kill()
             if Path(config.bag).exists():
                 shutil.rmtree(config.bag)
-        interrupted = code == 130 or (interrupt is not None and interrupt.is_set())
+        interrupted = code == 130 or stopping()
         culprit = 'timeout' if code == 'timeout' else \
             'composed' if code is WORKER_DIED or code == 2 or code < 0 else None
         returncode = -9 if code in ('timeout', WORKER_DIED) else code
