@@ -19,9 +19,13 @@ from vdp_plant.dynamics import rk4_step
 @dataclass(frozen=True)
 class MpcSettings:
     horizon: int = 10  # steps
-    weight_x: float = 1.0
+    # x weighted 1,000 times x': with equal weights the 10-step horizon (0.1 s) barely
+    # sees a position error, which then decays over tens of seconds (RMS 3.8% of L over
+    # 10-30 s at the benchmark, 0.001% with these).  No force penalty by default: 1e-6 F^2
+    # already outweighs the tracking error at mu = 10, where F reaches ~1,250.
+    weight_x: float = 1000.0
     weight_v: float = 1.0
-    weight_force: float = 1e-6
+    weight_force: float = 0.0
     force_bound: float = 1e4  # |F| <= this (the paper's cases need up to ~1,200)
     tolerance: float = 1e-10  # IPOPT's tol
     max_iter: int = 100  # IPOPT's iterations per solve
