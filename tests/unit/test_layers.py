@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 # Bottom to top: a package may import those before it, never one after it.
-LAYERS = ['vdp_plant', 'vdp_controllers', 'vdp_pidoc', 'vdp_bringup']
+LAYERS = ['vdp_plant', 'vdp_controllers', 'vdp_pidoc', 'vdp_dpc', 'vdp_bringup']
 BELOW = {name: set(LAYERS[:i]) for i, name in enumerate(LAYERS)}
 
 

@@ -3,6 +3,10 @@
   ros__parameters:
     lam: 5.0
     mu: 10.0
+/dpc_controller:
+  ros__parameters:
+    lam: 5.0
+    mu: 10.0
 /fb_controller:
   ros__parameters:
     lam: 5.0

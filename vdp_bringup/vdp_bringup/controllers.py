@@ -1,6 +1,6 @@
 """The controllers of the project, the one place that maps each name to the rest.
 
-A controller has one name ('ff', 'fb', 'c', 'pidoc'): the `--controller` choice, the
+A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'dpc'): the `--controller` choice, the
 executable (`ros2 run vdp_controllers c`), the node (`/c_controller`) and, in capitals,
 its label in tables ('C').  The launcher starts executables by (package, executable),
 exactly as `ros2 run` does; the composed mode imports the node classes instead.
@@ -20,6 +20,7 @@ class ControllerSpec:
     uses_gains: bool
     extra_topics: tuple = ()  # step topics this controller adds, recorded too
     needs_dt: bool = False  # its model holds the force over the loop's step
+    checkpoints: str = ''  # the module that loads its trained checkpoints, if it has any
 
     @property
     def executable(self) -> str:
@@ -44,9 +45,11 @@ CONTROLLERS = {spec.name: spec for spec in (
     ControllerSpec('fb', 'vdp_controllers', 'vdp_controllers.fb_node:FeedbackController', True),
     ControllerSpec('c', 'vdp_controllers', 'vdp_controllers.c_node:CombinedController', True),
     ControllerSpec('pidoc', 'vdp_pidoc', 'vdp_pidoc.pidoc_node:PidocController', True,
-                   (REFERENCE,)),
+                   (REFERENCE,), checkpoints='vdp_pidoc.checkpoint'),
     ControllerSpec('mpc', 'vdp_controllers', 'vdp_controllers.mpc_node:MpcController', False,
                    needs_dt=True),
+    ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
+                   checkpoints='vdp_dpc.checkpoint'),
 )}
 
 

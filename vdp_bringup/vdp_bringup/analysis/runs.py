@@ -1,11 +1,12 @@
-"""Offline analysis of recorded runs: the bags alone (and the PIDOC checkpoints' training
-metadata) give every number of the report; nothing is simulated again.
+"""Offline analysis of recorded runs: the bags alone (and the learned controllers'
+checkpoints' training metadata) give every number of the report; nothing is simulated again.
 
 `analyze_bag(path)` gives one run's metrics; `load_runs(folder)` all runs of a sweep
 with the bags that could not be read; tables.py, figures.py and report.py turn them
 into the report.
 """
 
+import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.errors import ParameterError
 
+from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
 from .metrics import run_metrics
 from .records import read_run
@@ -51,11 +53,12 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
                        variant or {})
 
 
-def training_time(checkpoint: str) -> float:
-    """Wall seconds the PIDOC network took to train, from its checkpoint's metadata."""
+def training_time(controller: str, checkpoint: str) -> float:
+    """Wall seconds a learned controller's network took to train, from its checkpoint's
+    metadata (the checkpoint module of the controller loads it)."""
     try:
-        from vdp_pidoc.checkpoint import load
-        return float(load(checkpoint)[1]['wall_s'])
+        loader = importlib.import_module(CONTROLLERS[controller].checkpoints)
+        return float(loader.load(checkpoint)[1]['wall_s'])
     except Exception:  # noqa: BLE001 - the table then shows no training time
         return float('nan')
 
@@ -80,7 +83,8 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
     timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
-              'training_s': training_time(controller_info['checkpoint'])
+              'training_s': training_time(controller_info['controller'],
+                                          controller_info['checkpoint'])
               if 'checkpoint' in controller_info else 0.0}
     try:
         return analyze_arrays(

@@ -12,9 +12,10 @@ import sys
 
 from vdp_plant.errors import VdpError
 
-from . import analyze, pidoc, replay, run, show, sweep, switch
+from . import analyze, learned, replay, run, show, sweep, switch
 
-VERBS = (run, show, pidoc.TRAIN, sweep, analyze, replay, switch, pidoc.INFO)
+VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
+         learned.PIDOC_INFO, learned.DPC_INFO)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -28,7 +28,8 @@ def vary_axis(text):
 def add_arguments(parser):
     parser.add_argument('--grid', default='paper',
                         help="'paper' (the paper's 10 cases) or a YAML grid file")
-    parser.add_argument('--controllers', help='comma-separated, default ff,fb,c,pidoc')
+    parser.add_argument('--controllers', help='comma-separated, of ff,fb,c,pidoc,mpc,dpc; '
+                        'default ff,fb,c,pidoc')
     parser.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
     parser.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
     parser.add_argument('--t-end', type=run_parameter('t_end'))

@@ -7,7 +7,7 @@ HELP = 'make another controller active in a running loop (this ROS domain)'
 
 
 def add_arguments(parser):
-    parser.add_argument('to', help='ff, fb, c, pidoc, or a controller node name')
+    parser.add_argument('to', help='ff, fb, c, pidoc, mpc, dpc, or a controller node name')
     parser.add_argument('--plant', default='/plant', help='the plant node (default /plant)')
     parser.add_argument('--timeout', type=number('timeout', positive=True), default=5.0)
 

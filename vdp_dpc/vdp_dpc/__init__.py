@@ -1,0 +1,1 @@
+"""DPC: a learned feedback policy trained by differentiable predictive control."""
