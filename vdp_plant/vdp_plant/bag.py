@@ -30,6 +30,7 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
 ROS_DISTRO = 'jazzy'
 _NO_TIME = QosTime(0, 0)
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 _INFINITE = QosTime(2147483647, 4294967295)
 
 
@@ -104,8 +105,8 @@ class BagWriter:
 
 def bag_metadata(path: str | Path) -> dict:
     """The rosbag2_bagfile_information mapping of a bag's metadata.yaml."""
-    with open(Path(path, 'metadata.yaml')) as stream:
-        return yaml.safe_load(stream)['rosbag2_bagfile_information']
+    with open(Path(path, 'metadata.yaml')) as stream:  # libyaml's loader: ~10x faster
+        return yaml.load(stream, Loader=_YAML_LOADER)['rosbag2_bagfile_information']
 
 
 def custom_data(path: str | Path) -> dict[str, Any]:

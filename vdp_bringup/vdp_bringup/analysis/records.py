@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vdp_plant.bag import TopicMessages, read_messages
+from vdp_plant.bag import custom_data
+from vdp_plant.bag_columns import read_columns
+from vdp_plant.timebase import NS_PER_S
 from vdp_plant.topics import (
     COMMAND,
     DESIRED,
@@ -15,7 +17,6 @@ from vdp_plant.topics import (
     RUN_STATUS,
     STATE,
     TRUE_STATE,
-    stamp_ns,
 )
 
 
@@ -42,45 +43,55 @@ class RunRecord:
     custom: dict  # the bag's custom data (recorder's completeness, the nodes' timings)
 
 
+STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
+POINT = ('points.0.positions.0', 'points.0.velocities.0', 'points.0.accelerations.0')
+FIELDS = {STATE: {*STAMP, 'position.0', 'velocity.0', 'header.frame_id'},
+          TRUE_STATE: {*STAMP, 'position.0', 'velocity.0'},
+          COMMAND: {*STAMP, 'wrench.force.x'},
+          DESIRED: {*STAMP, *POINT}, REFERENCE: {*STAMP, *POINT}}
+
+
+def stamps_of(columns: dict) -> np.ndarray:
+    return columns['header.stamp.sec'].astype(np.int64) * NS_PER_S + \
+        columns['header.stamp.nanosec'].astype(np.int64)
+
+
 def read_run(path: str | Path) -> RunRecord:
     """The run recorded in the bag at `path`.  Commands and desired values are matched to
     states by stamp; a step without one holds NaN."""
-    topics, custom = read_messages(path)
-    measured = topics.get(STATE, TopicMessages()).messages
+    bag = read_columns(path, FIELDS, {RUN_INFO, RUN_STATUS})
+    empty = {name: np.empty(0) for name in FIELDS[STATE]}
+    measured = bag.columns.get(STATE, empty)
     # With sensor noise the plant's true state has a topic of its own.
-    states = topics.get(TRUE_STATE, TopicMessages()).messages or measured
-    stamps = [stamp_ns(m.header.stamp) for m in states]
-    index = {ns: i for i, ns in enumerate(stamps)}
+    states = bag.columns.get(TRUE_STATE) or measured
+    stamps = stamps_of(states)
+    index = {ns: i for i, ns in enumerate(stamps.tolist())}
 
-    def aligned(topic, value):
+    def aligned(topic, name):
         out = np.full(len(stamps), np.nan)
-        for msg in topics.get(topic, TopicMessages()).messages:
-            i = index.get(stamp_ns(msg.header.stamp))
-            if i is not None:
-                out[i] = value(msg)
+        if topic in bag.columns:
+            rows = np.array([index.get(ns, -1) for ns in stamps_of(bag.columns[topic]).tolist()],
+                            dtype=np.int64)
+            known = rows >= 0
+            out[rows[known]] = bag.columns[topic][name][known]  # a repeated stamp: the last
         return out
 
-    point = lambda attr: lambda m: getattr(m.points[0], attr)[0]  # noqa: E731
     infos = {}
-    for msg in topics.get(RUN_INFO, TopicMessages()).messages:
+    for msg in bag.messages.get(RUN_INFO, []):
         info = json.loads(msg.data)
         infos[info.get('role', '?')] = info
-    statuses = topics.get(RUN_STATUS, TopicMessages()).messages
+    statuses = bag.messages.get(RUN_STATUS, [])
+    desired = {f'{key}d': aligned(DESIRED, name) for key, name in zip('xva', POINT)}
+    reference = {f'{key}p': aligned(REFERENCE, name) for key, name in zip('xva', POINT)}
     return RunRecord(
-        t=np.array(stamps, dtype=float) / 1e9,
-        x=np.array([m.position[0] for m in states]),
-        v=np.array([m.velocity[0] for m in states]),
-        force=aligned(COMMAND, lambda m: m.wrench.force.x),
-        xd=aligned(DESIRED, point('positions')),
-        vd=aligned(DESIRED, point('velocities')),
-        ad=aligned(DESIRED, point('accelerations')),
-        xp=aligned(REFERENCE, point('positions')),
-        vp=aligned(REFERENCE, point('velocities')),
-        ap=aligned(REFERENCE, point('accelerations')),
-        x_measured=np.array([m.position[0] for m in measured]),
-        v_measured=np.array([m.velocity[0] for m in measured]),
-        active=[m.header.frame_id for m in measured],
+        t=stamps.astype(float) / 1e9,
+        x=np.asarray(states['position.0'], dtype=float),
+        v=np.asarray(states['velocity.0'], dtype=float),
+        force=aligned(COMMAND, 'wrench.force.x'), **desired, **reference,
+        x_measured=np.asarray(measured['position.0'], dtype=float),
+        v_measured=np.asarray(measured['velocity.0'], dtype=float),
+        active=list(measured.get('header.frame_id', [])),
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
-        counts={topic: len(entry.messages) for topic, entry in topics.items()},
-        custom=custom)
+        counts=bag.counts,
+        custom=custom_data(path))

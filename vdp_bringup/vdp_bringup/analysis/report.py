@@ -83,8 +83,9 @@ def report_markdown(run_dir, runs, problems, tables, figures):
         '## Computation time (the paper\'s Tables 1-3)',
         table('computation_time'),
         'Loop wall: the plant\'s wall time from step 0 to the end of the run; control '
-        'compute: time spent in the controller computing its control law; training: the PIDOC '
-        'network\'s training wall time from its checkpoint; total / FF relative to FF on '
+        'compute: time spent in the controller computing its control law (per step: the '
+        'MPC\'s solve, a network\'s inference); training: the PIDOC network\'s or the DPC '
+        'policy\'s training wall time from its checkpoint; total / FF relative to FF on '
         'the same case, as the paper\'s Table 3.',
         '## Against the paper',
         table('paper_comparison'),

@@ -6,6 +6,7 @@ with the bags that could not be read; tables.py, figures.py and report.py turn t
 into the report.
 """
 
+import functools
 import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +54,7 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
                        variant or {})
 
 
+@functools.lru_cache(maxsize=256)  # every run of a case shares its checkpoint
 def training_time(controller: str, checkpoint: str) -> float:
     """Wall seconds a learned controller's network took to train, from its checkpoint's
     metadata (the checkpoint module of the controller loads it)."""
@@ -83,6 +85,7 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
     timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
+              'control_steps': stats['controller'].get('steps', 0),
               'training_s': training_time(controller_info['controller'],
                                           controller_info['checkpoint'])
               if 'checkpoint' in controller_info else 0.0}

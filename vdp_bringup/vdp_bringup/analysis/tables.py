@@ -109,8 +109,8 @@ def robust_table(rows, controllers):
 
 
 def computation_table(rows, controllers):
-    header = ['case', 'controller', 'loop wall (s)', 'control compute (s)', 'training (s)',
-              'total (s)', 'total / FF']
+    header = ['case', 'controller', 'loop wall (s)', 'control compute (s)',
+              'compute per step (ms)', 'training (s)', 'total (s)', 'total / FF']
     lines = []
     for row, cells in rows:
         ff_total = cells['ff'].timing['loop_wall_s'] if 'ff' in cells else float('nan')
@@ -119,8 +119,11 @@ def computation_table(rows, controllers):
                 continue
             timing = cells[c].timing
             total = timing['loop_wall_s'] + timing['training_s']
+            steps = timing.get('control_steps') or float('nan')
             lines.append([row_label(row), label(c), fmt(timing['loop_wall_s'], 3),
-                          fmt(timing['control_compute_s'], 4), fmt(timing['training_s'], 1),
+                          fmt(timing['control_compute_s'], 4),
+                          fmt(timing['control_compute_s'] / steps * 1e3, 4),
+                          fmt(timing['training_s'], 1),
                           fmt(total, 3), fmt(total / ff_total, 2)])
     return header, lines
 
