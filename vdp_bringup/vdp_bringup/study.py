@@ -9,6 +9,7 @@ is the ((axis, value), ...) a run changes from the paper's setting.
 from dataclasses import dataclass
 from typing import Any
 
+from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import parse_disturbance
 from vdp_plant.validation import check
 
@@ -29,6 +30,24 @@ AXIS_TITLES = {'noise_std': 'sensor noise std', 'model_mu': "controller's model 
                'disturbance': 'disturbance amplitude'}
 
 Variant = tuple[tuple[str, Any], ...]
+
+
+def axis_values(axis: str, values: list) -> list:
+    """The values of a variant axis, with noise_seed's ranges 'A:B' (A, A+1, ..., B-1)
+    written out: a Monte Carlo study over seeds is `noise_seed=0:100`."""
+    if axis != 'noise_seed':
+        return list(values)
+    out = []
+    for value in values:
+        first, sep, end = str(value).partition(':')
+        try:
+            out += list(range(int(first), int(end))) if sep else [int(first)]
+        except ValueError:
+            raise ParameterError(f"vary: noise_seed takes whole numbers or ranges A:B, got "
+                                 f"{value!r}") from None
+    if not out:
+        raise ParameterError(f'vary: the noise_seed range {values!r} is empty')
+    return out
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,15 @@ from vdp_plant.validation import check, finite_number, one_of
 from .controllers import CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
 from .launcher.persistent import GraphWorker
-from .study import VARY_FIELDS, Case, Variant, apply_variant, run_name, variant_for
+from .study import (
+    VARY_FIELDS,
+    Case,
+    Variant,
+    apply_variant,
+    axis_values,
+    run_name,
+    variant_for,
+)
 
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
                 'steps', 'wall_s', 'bag')
@@ -102,7 +110,7 @@ def grid_from_mapping(mapping: Any, source: str) -> 'SweepSpec':
     if 'vary' in mapping:
         if not isinstance(mapping['vary'], dict):
             raise ParameterError(f'vary: must map axes to lists of values in {source}')
-        spec.vary = {axis: values if isinstance(values, list) else [values]
+        spec.vary = {axis: axis_values(axis, values if isinstance(values, list) else [values])
                      for axis, values in mapping['vary'].items()}
     if 'controllers' in mapping:
         spec.controllers = [str(c) for c in mapping['controllers']]
@@ -145,12 +153,16 @@ def write_index(out, rows):
     path.with_suffix('.tmp').replace(path)  # never a half-written index
 
 
-def index_row(row, future):
-    """The index row of a run from its finished future."""
+def index_row(row, collect, future):
+    """The index row of a run from its finished future (`collect` gives its RunResult);
+    None for a run a stopped sweep never started."""
     try:
-        result = future.result()
+        result = collect(future, row['bag'])
     except Exception as error:  # noqa: BLE001 - one broken run must not end the sweep
-        return {**row, 'status': 'failed', 'reason': str(error), 'steps': 0, 'wall_s': ''}
+        return {**row, 'status': 'failed', 'reason': str(error) or type(error).__name__,
+                'steps': 0, 'wall_s': ''}
+    if result is None:
+        return None
     return {**row, 'status': result.status, 'reason': result.reason, 'steps': result.steps,
             'wall_s': f'{result.wall_s:.3f}'}
 
@@ -173,74 +185,99 @@ def plan(spec, out):
     return rows, todo
 
 
-class Runner:
-    """Runs a sweep's runs, `jobs` at a time: on persistent graphs (one worker process
+class LocalRunner:
+    """Runs a sweep's runs here, `jobs` at a time: on persistent graphs (one worker process
     each, composed), or each in processes of its own (`fresh_processes`)."""
 
     def __init__(self, jobs, fresh_processes):
+        self.interrupt = threading.Event()
+        self.pool = ThreadPoolExecutor(max_workers=jobs)
         self.workers = None if fresh_processes else queue.SimpleQueue()
         self.started = []
         for _ in range(0 if fresh_processes else jobs):
             self.started.append(GraphWorker())
             self.workers.put(self.started[-1])
 
-    def __call__(self, config, interrupt):
+    def submit(self, config):
+        return self.pool.submit(self.run, config)
+
+    def run(self, config):
         if self.workers is None:
-            return run(config, interrupt)
+            return run(config, self.interrupt)
         worker = self.workers.get()
         try:
-            return worker.run(config, interrupt)
+            return worker.run(config, self.interrupt)
         finally:
             self.workers.put(worker)
 
+    as_completed = staticmethod(as_completed)
+
+    @staticmethod
+    def collect(future, bag):
+        return future.result()
+
+    def stop(self, futures):
+        """Stop the runs under way (their bags are closed, marked incomplete), start no
+        other."""
+        self.interrupt.set()
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
     def close(self):
+        self.pool.shutdown(wait=True)
         for worker in self.started:
             worker.close()
 
 
 def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
-          progress: bool = True, fresh_processes: bool = False) -> list[dict]:
+          progress: bool = True, fresh_processes: bool = False,
+          scheduler: str | None = None) -> list[dict]:
     """Run every run of `spec` under `out`, `jobs` at a time, on persistent graphs (or
-    each in fresh processes); skip those already finished.  Returns the index rows (also
-    written to out/index.csv)."""
+    each in fresh processes), or as tasks on the Dask cluster at `scheduler`; skip those
+    already finished.  Returns the index rows (also written to out/index.csv)."""
     from tqdm import tqdm
     spec.validated()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     names = [name for name, *_ in spec.runs()]
+    if scheduler:
+        from .cluster import ClusterRunner
+        runner = ClusterRunner(scheduler)  # refused (exit 2) before anything runs
+    out.mkdir(parents=True, exist_ok=True)
     rows, todo = plan(spec, out)
+    if not scheduler:
+        runner = LocalRunner(min(jobs or os.cpu_count() or 1, max(len(todo), 1)),
+                             fresh_processes)
 
     def ordered():
         """The index rows so far, in the sweep's order."""
         return [rows[name] for name in names if name in rows]
+
+    def record(row, future):
+        done = index_row(row, runner.collect, future)
+        if done is not None:
+            rows[row['name']] = done
+        return done
     failed = 0
     bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
-    interrupt = threading.Event()
-    jobs = min(jobs or os.cpu_count() or 1, max(len(todo), 1))
-    runner = Runner(jobs, fresh_processes)
-    pool = ThreadPoolExecutor(max_workers=jobs)
-    futures = {pool.submit(runner, config, interrupt): row for row, config in todo}
+    futures = {runner.submit(config): row for row, config in todo}
     try:
-        for future in as_completed(futures):
-            row = futures[future]
-            rows[row['name']] = index_row(row, future)
-            if rows[row['name']]['status'] != 'finished':
+        for future in runner.as_completed(list(futures)):
+            done = record(futures[future], future)
+            if done is None:
+                continue
+            if done['status'] != 'finished':
                 failed += 1
-                bar.write(f"failed: {row['name']}: {rows[row['name']]['reason']}")
+                bar.write(f"failed: {done['name']}: {done['reason']}")
             bar.update()
             bar.set_postfix(failed=failed)
             write_index(out, ordered())
     except KeyboardInterrupt:
-        # Stop the runs under way (their bags are closed, marked incomplete), start no other.
-        interrupt.set()
-        pool.shutdown(wait=True, cancel_futures=True)
+        runner.stop(list(futures))
         for future, row in futures.items():
             if future.done() and not future.cancelled() and row['name'] not in rows:
-                rows[row['name']] = index_row(row, future)
+                record(row, future)
         write_index(out, ordered())
         raise
     finally:
-        pool.shutdown(wait=True)
         runner.close()
         bar.close()
     final = ordered()

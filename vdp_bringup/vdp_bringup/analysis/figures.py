@@ -9,7 +9,7 @@ from vdp_plant.timebase import time_grid
 
 from ..controllers import label
 from ..study import AXIS_TITLES, NUMERIC_AXES, VARY_FIELDS
-from .tables import ORDER
+from .tables import controllers_in
 
 _CYCLES = {}
 
@@ -61,7 +61,7 @@ def time_history_figure(path, runs, case):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    chosen = [r for c in ORDER for r in runs if r.case == case and r.controller == c]
+    chosen = [r for c in controllers_in(runs) for r in runs if r.case == case and r.controller == c]
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 6.5))
     t = chosen[0].arrays['t']
     desired = (case.lam * np.sin(t), case.lam * np.cos(t), -case.lam * np.sin(t))
@@ -107,6 +107,26 @@ def robustness_figure(path, runs):
         ax.set_ylabel('RMS error / L, last 20 s')
         ax.set_yscale('log')
         ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def distribution_figure(path, groups):
+    """The RMS errors of each group of repeated runs (seeds), as box plots."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    names = [f'{label(controller)} mu={case.mu:g} L={case.lam:g}\n{variant}'
+             for case, controller, variant in groups]
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(groups)), 4.0))
+    ax.boxplot([[r.metrics['rms_last20'] for r in group] for group in groups.values()],
+               whis=(5, 95), showmeans=True)
+    ax.set_xticks(range(1, len(names) + 1), names, fontsize=6)
+    ax.set_ylabel('RMS error / L, last 20 s')
+    ax.set_yscale('log')
+    ax.set_title(f'Distribution over seeds ({sum(map(len, groups.values()))} runs; '
+                 'whiskers 5-95%)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

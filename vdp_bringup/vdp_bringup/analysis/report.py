@@ -4,28 +4,40 @@ Markdown, CSV and PNG, with the paper's own Table 4 beside ours."""
 from pathlib import Path
 
 from ..study import NUMERIC_AXES, Case
-from .figures import portrait_figure, robustness_figure, series_cases, time_history_figure
+from .figures import (
+    distribution_figure,
+    portrait_figure,
+    robustness_figure,
+    series_cases,
+    time_history_figure,
+)
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
 from .runs import load_runs
 from .tables import (
     comparison_table,
     computation_table,
     controllers_in,
+    distribution_table,
     error_table,
     markdown_table,
     robust_table,
     robustness_table,
+    repeated_groups,
     table_rows,
     write_csv,
 )
 
 
-def write_report(run_dir: str | Path, out_dir: str | Path) -> tuple[int, list[str], list[str]]:
-    """Analyse every bag under `run_dir`; write tables, figures and report.md to `out_dir`.
+def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1,
+                 scheduler: str | None = None) -> tuple[int, list[str], list[str]]:
+    """Analyse every bag under `run_dirs` (one folder or several), by `jobs` processes or
+    on the Dask cluster at `scheduler`; write tables, figures and report.md to `out_dir`.
     Returns (number of runs analysed, problem lines, files written)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    every_run, problems = load_runs(run_dir)
+    run_dirs = [run_dirs] if isinstance(run_dirs, (str, Path)) else list(run_dirs)
+    every_run, problems = load_runs(run_dirs, jobs, scheduler)
+    repeated = repeated_groups(every_run)
     runs = [r for r in every_run if not r.variant]  # the paper's tables: its own setting
     varied = len(runs) < len(every_run)
     files = []
@@ -37,8 +49,12 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> tuple[int, list[st
         'computation_time': computation_table(rows, controllers),
         'paper_comparison': comparison_table(rows, controllers),
     }
-    if varied:
-        tables['robustness'] = robustness_table(every_run)
+    if repeated:  # repeated runs (seeds) as distributions, the other variants one by one
+        tables['distribution'] = distribution_table(repeated)
+    grouped = {id(r) for group in repeated.values() for r in group}
+    single = [r for r in every_run if r.variant and id(r) not in grouped]
+    if single:
+        tables['robustness'] = robustness_table(single)
     for name, (header, lines) in tables.items():
         write_csv(out / f'{name}.csv', header, lines)
         files.append(f'{name}.csv')
@@ -56,20 +72,24 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> tuple[int, list[st
     if varied and any(a in r.variant for r in every_run for a in NUMERIC_AXES):
         robustness_figure(out / 'robustness.png', every_run)
         figures.append('robustness.png')
+    if repeated:
+        distribution_figure(out / 'distribution.png', repeated)
+        figures.append('distribution.png')
     files += figures
-    text = report_markdown(run_dir, every_run, problems, tables, figures)
+    text = report_markdown(run_dirs, every_run, problems, tables, figures)
     (out / 'report.md').write_text(text)
     files.append('report.md')
     return len(every_run), problems, files
 
 
-def report_markdown(run_dir, runs, problems, tables, figures):
+def report_markdown(run_dirs, runs, problems, tables, figures):
     def table(name):
         header, lines = tables[name]
         return markdown_table(header, lines) if lines else '(no run)'
+    folders = ', '.join(f'`{folder}`' for folder in run_dirs)
     parts = [
-        f'# vdp-control report: {Path(run_dir).name}',
-        f'{len(runs)} runs analysed from the bags in `{run_dir}`; nothing was simulated again.',
+        f"# vdp-control report: {' + '.join(Path(folder).name for folder in run_dirs)}",
+        f'{len(runs)} runs analysed from the bags in {folders}; nothing was simulated again.',
         '## Average absolute relative error (the paper\'s Table 4, eq. relerr)',
         table('table4_relative_error'),
         f'Mean over the samples of |(x - x_d) / x_d| for the plant\'s realized trajectory; '
@@ -102,6 +122,14 @@ def report_markdown(run_dir, runs, problems, tables, figures):
             '(FB and C with \'lqr\' against \'cooper2017\'), PIDOC with feedback. The tables '
             'above hold the nominal runs only. robustness.png plots the error against each '
             'perturbation\'s size, one axis at a time.']
+    if 'distribution' in tables:
+        parts += [
+            '## Distributions over repeated runs',
+            table('distribution'),
+            'Runs of the same case, controller and variant that differ only in their noise '
+            'seed, as one row: the RMS error / L over the last 20 s, its mean, standard '
+            'deviation and percentiles over the seeds, and the share of runs that converged. '
+            'distribution.png shows each group\'s errors.']
     parts += ['## Figures']
     parts += [f'![{name}]({name})' for name in figures]
     if problems:

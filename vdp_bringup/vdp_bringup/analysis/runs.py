@@ -1,8 +1,8 @@
 """Offline analysis of recorded runs: the bags alone (and the learned controllers'
 checkpoints' training metadata) give every number of the report; nothing is simulated again.
 
-`analyze_bag(path)` gives one run's metrics; `load_runs(folder)` all runs of a sweep
-with the bags that could not be read; tables.py, figures.py and report.py turn them
+`analyze_bag(path)` gives one run's metrics; `load_runs(folders)` all runs of one or
+more sweeps with the bags that could not be read, in parallel; tables.py, figures.py and report.py turn them
 into the report.
 """
 
@@ -108,12 +108,28 @@ def find_bags(folder: str | Path) -> list[Path]:
                   if p.is_dir() and ((p / 'metadata.yaml').exists() or any(p.glob('*.mcap'))))
 
 
-def load_runs(folder: str | Path) -> tuple[list[AnalyzedRun], list[str]]:
-    """([AnalyzedRun], [problem line]) of every bag under `folder`."""
-    runs, problems = [], []
-    for bag in find_bags(folder):
-        try:
-            runs.append(analyze_bag(bag))
-        except BagProblem as problem:
-            problems.append(str(problem))
-    return runs, problems
+def analyzed_or_problem(path: str | Path) -> 'AnalyzedRun | str':
+    """analyze_bag(path), or the problem line of a bag that cannot be analysed."""
+    try:
+        return analyze_bag(path)
+    except BagProblem as problem:
+        return str(problem)
+
+
+def load_runs(folders: str | Path | list, jobs: int = 1,
+              scheduler: str | None = None) -> tuple[list[AnalyzedRun], list[str]]:
+    """([AnalyzedRun], [problem line]) of every bag under `folders` (one or several), read
+    by `jobs` processes here, or as tasks on the Dask cluster at `scheduler`."""
+    folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
+    bags = [bag for folder in folders for bag in find_bags(folder)]
+    if scheduler:
+        from ..cluster import analyze_on_cluster
+        results = analyze_on_cluster(scheduler, bags)
+    elif jobs > 1 and len(bags) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(min(jobs, len(bags))) as pool:
+            results = list(pool.map(analyzed_or_problem, bags, chunksize=4))
+    else:
+        results = [analyzed_or_problem(bag) for bag in bags]
+    return ([r for r in results if isinstance(r, AnalyzedRun)],
+            [r for r in results if isinstance(r, str)])

@@ -4,6 +4,8 @@ metrics, the comparison with the paper and the robustness table."""
 import csv
 import math
 
+import numpy as np
+
 from ..controllers import label
 from ..study import PAPER_LAMS, PAPER_MUS, variant_label
 
@@ -158,4 +160,31 @@ def robustness_table(runs):
               variant_label(r.variant), fmt(r.metrics['rms_last20']),
               fmt(r.metrics['radius_err_last20']), 'yes' if r.metrics['converged'] else 'no']
              for r in sorted(runs, key=key)]
+    return header, lines
+
+
+def repeated_groups(runs):
+    """{(case, controller, variant label): [runs]} of the runs that differ only in their
+    noise seed, where there are several (a Monte Carlo study)."""
+    groups = {}
+    for run in runs:
+        if 'noise_seed' in run.variant:
+            key = (run.case, run.controller, variant_label(run.variant))
+            groups.setdefault(key, []).append(run)
+    return {key: group for key, group in sorted(groups.items(), key=lambda item: (
+        item[0][0].mu, item[0][0].lam, item[0][1], item[0][2])) if len(group) > 1}
+
+
+def distribution_table(groups):
+    header = ['case', 'controller', 'variant', 'runs', 'mean RMS error / L', 'std', 'p5',
+              'median', 'p95', 'converged share']
+    lines = []
+    for (case, controller, variant), group in groups.items():
+        errors = np.array([r.metrics['rms_last20'] for r in group])
+        p5, median, p95 = np.percentile(errors, [5, 50, 95])
+        converged = np.mean([bool(r.metrics['converged']) for r in group])
+        lines.append([f'mu={case.mu:g}, L={case.lam:g}', label(controller), variant,
+                      str(len(group)), fmt(float(errors.mean())), fmt(float(errors.std())),
+                      fmt(float(p5)), fmt(float(median)), fmt(float(p95)),
+                      fmt(float(converged), 3)])
     return header, lines

@@ -5,7 +5,8 @@ import argparse
 from vdp_plant.arguments import argument_type, run_parameter, whole_number
 from vdp_plant.validation import check
 
-from ..study import VARY_FIELDS, Case, paper_cases
+from ..cluster import scheduler_address
+from ..study import VARY_FIELDS, Case, axis_values, paper_cases
 from ..sweep import SweepSpec, load_grid, sweep
 
 NAME = 'sweep'
@@ -35,11 +36,14 @@ def add_arguments(parser):
     parser.add_argument('--t-end', type=run_parameter('t_end'))
     parser.add_argument('--vary', type=vary_axis, action='append', default=[],
                         metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
-                        'disturbance, gains or mode (repeatable; every combination runs)')
+                        'disturbance, gains or mode (repeatable; every combination runs); '
+                        'noise_seed=0:100 is the seeds 0 to 99, a Monte Carlo study')
     parser.add_argument('--jobs', type=whole_number('jobs'), help='parallel runs (default: cores)')
     parser.add_argument('--fresh-processes', action='store_true',
                         help='start the processes of every run anew (default: each job runs '
                         'its runs one after another on a persistent graph)')
+    parser.add_argument('--scheduler', type=scheduler_address, metavar='tcp://HOST:PORT',
+                        help='run the runs as tasks on this Dask cluster (default: here)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
 
@@ -53,13 +57,13 @@ def spec_from(args) -> SweepSpec:
     if args.t_end is not None:
         spec.t_end = args.t_end
     for axis, values in args.vary:
-        spec.vary[axis] = values
+        spec.vary[axis] = axis_values(axis, values)
     return spec
 
 
 def main(args):
     rows = sweep(spec_from(args), args.out, args.jobs, progress=not args.quiet,
-                 fresh_processes=args.fresh_processes)  # validates
+                 fresh_processes=args.fresh_processes, scheduler=args.scheduler)  # validates
     failed = [row for row in rows if row['status'] != 'finished']
     print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
           f'{args.out}/index.csv')

@@ -6,6 +6,7 @@ A run on a worker gives the bag of a fresh composed run: every episode has a new
 context and new nodes.  A worker that dies is started again and its run retried once.
 """
 
+import ctypes
 import json
 import select
 import shutil
@@ -28,6 +29,14 @@ from .result import RunResult, outcome
 from .start import prepare_bag_path, run_environment, run_timeout
 
 WORKER_DIED = None  # what an episode gives when its worker went away
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent():
+    """In the graph process before it starts: SIGKILL when its parent dies.  The parent
+    holds the graph's ROS domain; a graph that outlived it (a killed sweep or cluster
+    worker) would run on in a domain the next run on this host may be given."""
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 class GraphWorker:
@@ -47,7 +56,7 @@ class GraphWorker:
             self.proc = subprocess.Popen(
                 [executable(*WORKER)], env=run_environment(self.domain_id), text=True,
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_die_with_parent)
         self.started += 1
 
     def episode(self, args, log, timeout, interrupt):

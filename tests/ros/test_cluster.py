@@ -1,0 +1,217 @@
+"""Sweeps and analysis on a real Dask cluster: a `dask scheduler` and `dask worker`
+processes started here (random free ports, stopped at the end), on localhost or with the
+workers in two network namespaces joined by a veth pair."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from helpers import step_payloads
+from vdp_bringup.study import Case
+from vdp_bringup.sweep import SweepSpec, sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+VDP = str(ROOT / 'scripts' / 'vdp')
+SPEC = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0)], controllers=['ff', 'c'], t_end=2.0,
+                 vary={'noise_std': ['0', '0.05']})  # 8 runs, named as by the command line
+
+
+def free_port():
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def dask(*args, prefix=(), log):
+    """A `dask` command of the venv, in a process group of its own."""
+    return subprocess.Popen([*prefix, str(Path(sys.executable).parent / 'dask'), *args],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def wait_for_workers(address, count, prefix=(), timeout=60):
+    script = ('import sys, time\nfrom distributed import Client\n'
+              f'c = Client({address!r}, timeout=30)\n'
+              f'c.wait_for_workers({count}, timeout={timeout})\n'
+              'print(len(c.scheduler_info()["workers"]))')
+    out = subprocess.run([*prefix, sys.executable, '-c', script], capture_output=True,
+                         text=True, timeout=timeout + 30)
+    assert out.returncode == 0 and out.stdout.strip() == str(count), out.stderr
+
+
+@contextmanager
+def cluster(tmp_path, hosts=None):
+    """tcp://ADDRESS:PORT of a scheduler with two workers (one thread each); `hosts`:
+    [(prefix, address)] of the scheduler's and each worker's network namespace."""
+    hosts = hosts or [((), '127.0.0.1')] * 3
+    port = free_port()
+    (scheduler_prefix, scheduler_ip), *workers = hosts
+    address = f'tcp://{scheduler_ip}:{port}'
+    processes = []
+    try:
+        with open(tmp_path / 'scheduler.log', 'w') as log:
+            processes.append(dask('scheduler', '--host', scheduler_ip, '--port', str(port),
+                                  '--no-dashboard', prefix=scheduler_prefix, log=log))
+        for i, (prefix, ip) in enumerate(workers):
+            with open(tmp_path / f'worker{i}.log', 'w') as log:
+                processes.append(dask('worker', address, '--nthreads', '1', '--host', ip,
+                                      '--no-dashboard', '--name', f'w{i}', prefix=prefix,
+                                      log=log))
+        wait_for_workers(address, len(workers), scheduler_prefix)
+        yield address
+    finally:
+        for proc in processes:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in processes:
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+
+
+def index(folder):
+    with open(Path(folder, 'index.csv'), newline='') as stream:
+        return list(csv.DictReader(stream))
+
+
+def comparable(rows):
+    return [{k: v for k, v in row.items() if k not in ('wall_s', 'bag')} for row in rows]
+
+
+def assert_same_sweep(folder, local):
+    assert comparable(index(folder)) == comparable(index(local))
+    for row in index(local):
+        assert step_payloads(Path(folder, row['name'])) == step_payloads(row['bag'])
+
+
+@pytest.fixture(scope='module')
+def local_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp('local')
+    rows = sweep(SPEC, out, jobs=2, progress=False)
+    assert all(row['status'] == 'finished' for row in rows) and len(rows) == 8
+    return out
+
+
+def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_sweep):
+    with cluster(tmp_path) as address:
+        rows = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
+        assert [row['status'] for row in rows] == ['finished'] * 8
+        assert_same_sweep(tmp_path / 'runs', local_sweep)
+        # Skip finished: a second sweep runs nothing and keeps the index.
+        again = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
+        assert {row['reason'] for row in again} == {'kept from an earlier sweep'}
+        # The analysis on the same cluster gives the local analysis's tables.
+        for flag in ([], ['--scheduler', address]):
+            report = tmp_path / f"report{len(flag)}"
+            done = subprocess.run([VDP, 'analyze', str(tmp_path / 'runs'), '--out',
+                                   str(report), *flag], capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr
+        for table in ('table4_relative_error.csv', 'robust_metrics.csv', 'robustness.csv'):
+            assert (tmp_path / 'report0' / table).read_text() == \
+                (tmp_path / 'report2' / table).read_text()
+
+
+def test_a_worker_killed_mid_run_loses_nothing(tmp_path):
+    spec = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0), Case(5.0, 5.0)],
+                     controllers=['ff', 'c'], t_end=30.0)  # 6 runs of ~2 s
+    with cluster(tmp_path) as address:
+        proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,3,5', '--controllers', 'ff,c',
+                                 '--t-end', '30', '--quiet', '--scheduler', address,
+                                 '--out', str(tmp_path / 'runs')],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        killed = kill_a_busy_worker(address)
+        stdout, stderr = proc.communicate(timeout=240)
+        assert killed, 'no worker was found running a task'
+        assert proc.returncode == 0, stderr
+    rows = index(tmp_path / 'runs')
+    assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
+    assert {row['status'] for row in rows} == {'finished'} and len(rows) == 6
+    assert {row['steps'] for row in rows} == {'3001'}
+    assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
+        sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
+
+
+def kill_a_busy_worker(address, timeout=60):
+    """SIGKILL a worker process while it is 1 s into a run; whether it found one."""
+    script = f'''
+import os, signal, sys, time
+from distributed import Client
+client = Client({address!r}, timeout=30)
+pids = client.run(os.getpid)
+deadline = time.monotonic() + {timeout}
+while time.monotonic() < deadline:
+    busy = [w for w, keys in client.processing().items() if keys]
+    if busy:
+        time.sleep(1.0)
+        os.kill(pids[busy[0]], signal.SIGKILL)
+        print('killed', busy[0])
+        sys.exit(0)
+    time.sleep(0.05)
+sys.exit(1)
+'''
+    return subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=timeout + 30).returncode == 0
+
+
+def test_a_bad_scheduler_is_refused_before_anything_runs(tmp_path):
+    for address, message in (
+            ('localhost:8786', "argument --scheduler: must be tcp://HOST:PORT, got "
+                               "'localhost:8786'"),
+            (f'tcp://127.0.0.1:{free_port()}', 'scheduler: no Dask scheduler answers at')):
+        done = subprocess.run([VDP, 'sweep', '--mu', '1', '--scheduler', address, '--out',
+                               str(tmp_path / 'runs')], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 2 and message in done.stderr.splitlines()[-1]
+        assert not (tmp_path / 'runs').exists()
+
+
+SUBNET = '10.213.9.'
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which('ip') is None,
+                    reason='needs root and iproute2 to make network namespaces')
+def test_workers_on_two_network_hosts_send_the_bags_back(tmp_path, local_sweep):
+    tag = os.getpid() % 100000
+    spaces = {name: (f'vdpc{name}_{tag}', f'vdc{name}{tag}', SUBNET + ip)
+              for name, ip in (('a', '1'), ('b', '2'))}
+    sh = lambda *a: subprocess.run(a, check=True, capture_output=True)  # noqa: E731
+    try:
+        for ns, _, _ in spaces.values():
+            sh('ip', 'netns', 'add', ns)
+        sh('ip', 'link', 'add', spaces['a'][1], 'type', 'veth', 'peer', 'name', spaces['b'][1])
+        for ns, dev, ip in spaces.values():
+            sh('ip', 'link', 'set', dev, 'netns', ns)
+            sh('ip', '-n', ns, 'addr', 'add', f'{ip}/24', 'dev', dev)
+            sh('ip', '-n', ns, 'link', 'set', dev, 'up')
+            sh('ip', '-n', ns, 'link', 'set', 'lo', 'up')
+        inside = {name: ('ip', 'netns', 'exec', ns) for name, (ns, _, _) in spaces.items()}
+        hosts = [(inside['a'], spaces['a'][2]), (inside['a'], spaces['a'][2]),
+                 (inside['b'], spaces['b'][2])]
+        with cluster(tmp_path, hosts) as address:
+            done = subprocess.run([*inside['a'], VDP, 'sweep', '--mu', '1,3', '--controllers',
+                                   'ff,c', '--t-end', '2', '--vary', 'noise_std=0,0.05',
+                                   '--quiet', '--scheduler', address, '--out',
+                                   str(tmp_path / 'runs')], capture_output=True, text=True,
+                                  timeout=240)
+            assert done.returncode == 0, done.stderr
+        assert_same_sweep(tmp_path / 'runs', local_sweep)
+        # The second host's worker sent bags back over the veth: at least one whole bag.
+        sent = json.loads(subprocess.run(
+            ['ip', '-n', spaces['b'][0], '-j', '-s', 'link', 'show', 'dev', spaces['b'][1]],
+            check=True, capture_output=True, text=True).stdout)[0]['stats64']['tx']['bytes']
+        smallest = min(sum(f.stat().st_size for f in bag.iterdir())
+                       for bag in (tmp_path / 'runs').iterdir() if bag.is_dir())
+        assert sent > smallest
+    finally:
+        for ns, _, _ in spaces.values():
+            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
