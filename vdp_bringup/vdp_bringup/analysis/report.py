@@ -20,9 +20,9 @@ from .tables import (
     distribution_table,
     error_table,
     markdown_table,
+    repeated_groups,
     robust_table,
     robustness_table,
-    repeated_groups,
     table_rows,
     write_csv,
 )

@@ -2,8 +2,8 @@
 checkpoints' training metadata) give every number of the report; nothing is simulated again.
 
 `analyze_bag(path)` gives one run's metrics; `load_runs(folders)` all runs of one or
-more sweeps with the bags that could not be read, in parallel; tables.py, figures.py and report.py turn them
-into the report.
+more sweeps with the bags that could not be read, in parallel; tables.py, figures.py
+and report.py turn them into the report.
 """
 
 import functools
