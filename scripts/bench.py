@@ -9,9 +9,13 @@
          and whole callback, each as a ratio of FF's.
   sweep: the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
          and the analysis throughput (bags/s).
+  cluster: runs/s on a local Dask cluster of 2 workers against 1, the client's overhead
+         per task, the tables' analysis in bags/s, and a 1,000-run Monte Carlo study
+         with its report and its projection to N workers (--no-monte-carlo skips it).
 """
 
 import argparse
+import contextlib
 import os
 import re
 import subprocess
@@ -231,12 +235,96 @@ def bench_paper_sweep(args):
               f"({walls['fresh processes'] / wall:.2f}x fresh processes)")
 
 
+def timed_sweep(spec, out, scheduler=None, jobs=None):
+    """(wall s, index rows) of a sweep, every run finished."""
+    from vdp_bringup.sweep import sweep
+    started = time.perf_counter()
+    rows = sweep(spec, out, jobs=jobs, progress=False, scheduler=scheduler)
+    wall = time.perf_counter() - started
+    assert all(r['status'] == 'finished' for r in rows), [r for r in rows if r['reason']]
+    return wall, rows
+
+
+@contextlib.contextmanager
+def local_cluster(workers):
+    """The address of a Dask cluster on this host: a scheduler, `workers` worker
+    processes of one thread each, every worker's graph started by a first run."""
+    from distributed import LocalCluster
+
+    from vdp_bringup.study import Case
+    from vdp_bringup.sweep import SweepSpec
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, \
+            tempfile.TemporaryDirectory() as folder:
+        warm = SweepSpec(cases=[Case(1.0, lam) for lam in range(1, 2 * workers + 1)],
+                         controllers=['ff'], t_end=0.02)
+        timed_sweep(warm, Path(folder), cluster.scheduler_address)
+        yield cluster.scheduler_address
+
+
+def bench_cluster(args):
+    """Runs/s on 2 local workers against 1; the client's overhead per task; the tables'
+    analysis in bags/s; a 1,000-run Monte Carlo study and its report."""
+    from vdp_bringup.analysis.report import write_report
+    from vdp_bringup.analysis.runs import load_runs
+    from vdp_bringup.analysis.tables import table_rows
+    from vdp_bringup.study import Case
+    from vdp_bringup.sweep import SweepSpec
+    spec = SweepSpec(cases=[Case(mu, 5.0) for mu in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)],
+                     controllers=['ff', 'c'], t_end=10.0)  # 12 runs of 1001 steps
+    tiny = SweepSpec(cases=[Case(1.0, lam) for lam in range(1, 21)], controllers=['ff'],
+                     t_end=0.02)  # 20 runs of 2 steps
+    rates, overhead = {}, []
+    with tempfile.TemporaryDirectory() as folder:
+        for workers in (1, 2):
+            with local_cluster(workers) as address:
+                best = min(timed_sweep(spec, Path(folder, f'w{workers}-{i}'), address)[0]
+                           for i in range(args.repeat))
+                rates[workers] = len(spec.runs()) / best
+                if workers == 1:
+                    for i in range(args.repeat):
+                        wall, rows = timed_sweep(tiny, Path(folder, f'tiny{i}'), address)
+                        overhead.append(wall / len(rows) - sum(
+                            float(r['wall_s']) for r in rows) / len(rows))
+        print(f'cluster: {rates[1]:.2f} runs/s on 1 worker, {rates[2]:.2f} on 2: '
+              f'{rates[2] / rates[1]:.2f}x (target >= 1.8; 12 runs of 1001 steps)')
+        print(f'cluster: client overhead {min(overhead) * 1e3:.0f} ms per task (target <= 50; '
+              f'the wall of 20 two-step runs on 1 worker less their runs)')
+        reading = []
+        for _ in range(args.repeat):
+            started = time.perf_counter()
+            runs, _ = load_runs(Path(folder, 'w1-0'), jobs=2)
+            table_rows(runs)
+            reading.append(len(runs) / (time.perf_counter() - started))
+        print(f'cluster: analysis for the tables {max(reading):.1f} bags/s with 2 processes '
+              f'(target >= 20; 12 bags of 1001 steps)')
+    if not args.monte_carlo:
+        return
+    study = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff', 'c'],
+                      vary={'noise_std': ['0.05'], 'noise_seed': list(range(500))})
+    with local_cluster(2) as address, tempfile.TemporaryDirectory() as folder:
+        wall, rows = timed_sweep(study, Path(folder, 'runs'), address)
+        started = time.perf_counter()
+        count, _, _ = write_report(Path(folder, 'runs'), Path(folder, 'report'), jobs=2)
+        analysis = time.perf_counter() - started
+        print((Path(folder, 'report', 'distribution.csv')).read_text().strip())
+    per_run = sum(float(r['wall_s']) for r in rows) / len(rows)
+    print(f'monte carlo: {len(rows)} runs (FF and C, noise std 0.05, seeds 0-499) in '
+          f'{wall:.0f} s on 2 local workers, report in {analysis:.0f} s ({count} bags)')
+    for workers in (2, 8, 32, 128):
+        projected = len(rows) * max(per_run / workers, min(overhead))
+        print(f'monte carlo: on {workers} workers ~{projected:.0f} s '
+              f'({per_run:.2f} s a run, the client {min(overhead) * 1e3:.0f} ms a task)')
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster',
                         help='comma-separated benchmarks to run (default all)')
+    parser.add_argument('--monte-carlo', action=argparse.BooleanOptionalAction, default=True,
+                        help='with cluster: the 1,000-run study (~10 minutes here)')
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.pong:
@@ -244,6 +332,8 @@ def main():
     only = args.only.split(',')
     if 'pidoc' in only:
         bench_pidoc(args)
+    if 'cluster' in only:
+        bench_cluster(args)
     if 'sweep' in only:
         bench_fixed_cost(args)
         bench_paper_sweep(args)

@@ -5,6 +5,7 @@ import csv
 import shutil
 
 import numpy as np
+import pytest
 
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag, load_runs
@@ -74,3 +75,25 @@ def test_folder_without_bags_and_bag_of_another_program(tmp_path):
     writer.close()
     runs, problems = load_runs(tmp_path)
     assert runs == [] and problems == ['other: not a vdp-control run (no states or run info)']
+
+
+def test_a_monte_carlo_sweep_is_reported_as_distributions(tmp_path):
+    import subprocess
+    from pathlib import Path
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
+    done = subprocess.run([str(vdp), 'sweep', '--mu', '1', '--controllers', 'c', '--t-end', '21',
+                           '--vary', 'noise_std=0.05', '--vary', 'noise_seed=0:3', '--quiet',
+                           '--out', str(tmp_path / 'runs')], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report', jobs=2)
+    assert count == 3 and not problems
+    assert 'distribution.csv' in files and 'distribution.png' in files
+    assert 'robustness.csv' not in files  # every varied run is in a distribution
+    with open(tmp_path / 'report' / 'distribution.csv', newline='') as stream:
+        (row,) = list(csv.DictReader(stream))
+    errors = [analyze_bag(tmp_path / 'runs' / f'c_mu1_lam5_noise_std0.05_noise_seed{seed}')
+              .metrics['rms_last20'] for seed in range(3)]
+    assert len(set(errors)) == 3  # three seeds, three noise sequences
+    assert row['runs'] == '3' and float(row['mean RMS error / L']) == \
+        pytest.approx(np.mean(errors), abs=1e-4)
+    assert float(row['converged share']) == 1.0
