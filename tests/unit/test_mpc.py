@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from vdp_controllers.mpc import MpcLaw, MpcSettings, tracking_cost
+from vdp_controllers.mpc import SOLVERS, MpcLaw, MpcSettings, tracking_cost
+from vdp_plant.errors import ParameterError
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 
@@ -23,10 +24,11 @@ def direct_solve(t, x, v, lam, mu, dt, settings):
     return result.x, result.fun
 
 
+@pytest.mark.parametrize('solver', SOLVERS)
 @pytest.mark.parametrize('t, x, v, mu', [(0.0, 1.0, 0.0, 1.0), (7.3, -2.0, 4.0, 10.0),
                                          (31.0, 4.9, 0.5, 5.0)])
-def test_the_law_solves_the_horizon_problem(t, x, v, mu):
-    settings = MpcSettings()
+def test_the_law_solves_the_horizon_problem(t, x, v, mu, solver):
+    settings = MpcSettings(solver=solver)
     law = MpcLaw(5.0, mu, 0.01, settings)
     forces, ok = law.solve(t, x, v)
     want, best = direct_solve(t, x, v, 5.0, mu, 0.01, settings)
@@ -40,17 +42,29 @@ def test_the_closed_loop_tracks_at_high_nonlinearity():
     traj = simulate(law, time_grid(0.01, 20.0), 10.0)
     t, x = np.array(traj.t), np.array(traj.x)
     last = t >= 10.0
-    # Converged by the report's criterion (RMS below 5% of L); over the paper's last 20 s
-    # of 50 s it comes to 0.64% (docs/reproducing.md).
-    assert np.sqrt(np.mean((x[last] - 5.0 * np.sin(t[last])) ** 2)) / 5.0 < 0.05
+    # The report's criterion is RMS below 5% of L; measured here 1.7e-5 of L.
+    assert np.sqrt(np.mean((x[last] - 5.0 * np.sin(t[last])) ** 2)) / 5.0 < 1e-4
     assert law.stats.solves == len(t) and law.stats.fallbacks == 0
 
 
-def test_a_failed_solve_falls_back_to_the_last_plan_and_is_counted():
+def test_sqp_and_ipopt_give_the_same_loop():
+    loops = [simulate(MpcLaw(5.0, 5.0, 0.01, MpcSettings(solver=solver)),
+                      time_grid(0.01, 3.0), 5.0) for solver in SOLVERS]
+    assert np.max(np.abs(np.subtract(loops[0].force, loops[1].force))) < 1e-6 * 1e3
+    assert np.max(np.abs(np.subtract(loops[0].x, loops[1].x))) < 1e-9
+
+
+def test_an_unknown_solver_is_refused():
+    with pytest.raises(ParameterError, match="solver: must be one of sqp, ipopt, got 'osqp'"):
+        MpcLaw(5.0, 1.0, 0.01, MpcSettings(solver='osqp'))
+
+
+@pytest.mark.parametrize('solver', SOLVERS)
+def test_a_failed_solve_falls_back_to_the_last_plan_and_is_counted(solver):
     law = MpcLaw(5.0, 1.0, 0.01)
     first = law(0.0, 1.0, 0.0)
     plan = list(law.plan)
-    failing = MpcLaw(5.0, 1.0, 0.01, MpcSettings(max_iter=0))
+    failing = MpcLaw(5.0, 1.0, 0.01, MpcSettings(max_iter=0, solver=solver))
     failing.plan = plan
     assert failing(0.01, 1.0, 0.0) == plan[1]  # the last plan's next force
     assert failing.stats.fallbacks == 1 and first == plan[0]

@@ -3,8 +3,8 @@
 Each step solves, from the measured state at t_k, a finite-horizon problem over the
 plant's own discretisation: RK4 with the force held over each step (the zero-order
 hold of the loop), the controller's model of mu.  It minimises the tracking error of
-x and x' against x_d = L sin t over the horizon, plus a small force penalty, within
-force bounds, by IPOPT (single shooting: the forces are the unknowns), warm-started
+x and x' against x_d = L sin t over the horizon, plus an optional force penalty, within
+force bounds, by SQP (or IPOPT; single shooting: the forces are the unknowns), warm-started
 from the last plan shifted by one step.  The first force is applied.  A failed solve
 falls back to the last feasible plan's next force, and is counted.
 """
@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 
 from vdp_plant.dynamics import rk4_step
+from vdp_plant.validation import one_of
 
 
 @dataclass(frozen=True)
@@ -27,19 +28,27 @@ class MpcSettings:
     weight_v: float = 1.0
     weight_force: float = 0.0
     force_bound: float = 1e4  # |F| <= this (the paper's cases need up to ~1,200)
-    tolerance: float = 1e-10  # IPOPT's tol
-    max_iter: int = 100  # IPOPT's iterations per solve
+    tolerance: float = 1e-10  # the solver's tolerance (IPOPT's tol; SQP's tol_pr, tol_du)
+    max_iter: int = 100  # the solver's iterations per solve
+    # 'sqp': CasADi's sqpmethod with its qrqp QP solver, 0.15 ms a step at horizon 10,
+    # with IPOPT for a solve it does not converge (far from the trajectory, with the
+    # force at its bound, its search direction can vanish before its tolerances are met);
+    # 'ipopt': IPOPT alone, the same solutions at ~2 ms a step, most of it IPOPT's
+    # set-up per call.
+    solver: str = 'sqp'
 
 
 @dataclass
 class MpcStats:
     solves: int = 0
+    ipopt_rescues: int = 0  # solves SQP did not converge and IPOPT did
     fallbacks: int = 0  # failed solves, answered with the last plan's next force
     solve_s: float = 0.0
     max_solve_s: float = 0.0
 
     def as_dict(self):
-        return {'solves': self.solves, 'fallbacks': self.fallbacks, 'solve_s': self.solve_s,
+        return {'solves': self.solves, 'ipopt_rescues': self.ipopt_rescues,
+                'fallbacks': self.fallbacks, 'solve_s': self.solve_s,
                 'max_solve_s': self.max_solve_s}
 
 
@@ -52,6 +61,22 @@ def tracking_cost(forces, x, v, t, lam, mu, dt, settings, sin, cos):
         cost = cost + settings.weight_x * (x - lam * sin(tj)) ** 2 \
             + settings.weight_v * (v - lam * cos(tj)) ** 2 + settings.weight_force * force ** 2
     return cost
+
+
+SOLVERS = ('sqp', 'ipopt')
+
+
+def solver_options(solver: str, settings: MpcSettings) -> dict:
+    """CasADi nlpsol options of `solver`, quiet, never raising on a failure."""
+    quiet = {'print_time': False, 'error_on_fail': False}
+    if solver == 'ipopt':
+        return {**quiet, 'ipopt.print_level': 0, 'ipopt.sb': 'yes',
+                'ipopt.tol': settings.tolerance, 'ipopt.max_iter': settings.max_iter}
+    return {**quiet, 'qpsol': 'qrqp', 'print_header': False, 'print_iteration': False,
+            'print_status': False, 'max_iter': settings.max_iter,
+            'tol_pr': settings.tolerance, 'tol_du': settings.tolerance,
+            'qpsol_options': {'print_iter': False, 'print_header': False,
+                              'print_info': False, 'error_on_fail': False}}
 
 
 @dataclass
@@ -70,20 +95,25 @@ class MpcLaw:
         forces, params = casadi.SX.sym('F', n), casadi.SX.sym('p', 3)  # p: x, v, t
         cost = tracking_cost([forces[j] for j in range(n)], params[0], params[1], params[2],
                              self.lam, self.mu, self.dt, self.settings, casadi.sin, casadi.cos)
-        options = {'ipopt.print_level': 0, 'ipopt.sb': 'yes', 'print_time': False,
-                   'error_on_fail': False, 'ipopt.tol': self.settings.tolerance,
-                   'ipopt.max_iter': self.settings.max_iter}
-        self.solver = casadi.nlpsol('mpc', 'ipopt', {'x': forces, 'p': params, 'f': cost},
-                                    options)
+        names = ['sqp', 'ipopt'] if one_of('solver', self.settings.solver, SOLVERS) == 'sqp' \
+            else ['ipopt']
+        problem = {'x': forces, 'p': params, 'f': cost}
+        self.solvers = [casadi.nlpsol(f'mpc_{name}', name.replace('sqp', 'sqpmethod'), problem,
+                                      solver_options(name, self.settings)) for name in names]
         self.plan = [0.0] * n
 
     def solve(self, t, x, v):
-        """The optimal forces over the horizon from (x, v) at t, and whether IPOPT succeeded."""
+        """The optimal forces over the horizon from (x, v) at t, and whether a solver
+        succeeded (SQP, else IPOPT)."""
         bound = self.settings.force_bound
         guess = self.plan[1:] + self.plan[-1:]  # the last plan, one step on
-        solution = self.solver(x0=guess, p=[x, v, t], lbx=-bound, ubx=bound)
-        return [float(f) for f in solution['x'].full().ravel()], \
-            bool(self.solver.stats()['success'])
+        for rank, solver in enumerate(self.solvers):
+            solution = solver(x0=guess, p=[x, v, t], lbx=-bound, ubx=bound)
+            forces = [float(f) for f in solution['x'].full().ravel()]
+            if solver.stats()['success'] and all(math.isfinite(f) for f in forces):
+                self.stats.ipopt_rescues += rank
+                return forces, True
+        return forces, False
 
     def __call__(self, t, x, v):
         started = time.perf_counter()
@@ -93,7 +123,7 @@ class MpcLaw:
         stats.solves += 1
         stats.solve_s += elapsed
         stats.max_solve_s = max(stats.max_solve_s, elapsed)
-        if ok and all(math.isfinite(f) for f in forces):
+        if ok:
             self.plan = forces
         else:
             stats.fallbacks += 1

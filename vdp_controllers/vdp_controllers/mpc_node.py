@@ -1,11 +1,11 @@
-"""MPC: nonlinear model-predictive control over the sampled plant (CasADi, IPOPT)."""
+"""MPC: nonlinear model-predictive control over the sampled plant (CasADi: SQP or IPOPT)."""
 
 from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import main_for
-from vdp_plant.validation import check, finite_number
+from vdp_plant.validation import check, finite_number, one_of
 
 from .controller_node import ControllerNode
-from .mpc import MpcLaw, MpcSettings
+from .mpc import SOLVERS, MpcLaw, MpcSettings
 
 
 class MpcController(ControllerNode):
@@ -28,7 +28,10 @@ class MpcController(ControllerNode):
             weight_force=finite_number('weight_force', self.parameter(
                 'weight_force', defaults.weight_force, 'weight of F^2'), nonnegative=True),
             force_bound=finite_number('force_bound', self.parameter(
-                'force_bound', defaults.force_bound, '|F| at most'), positive=True))
+                'force_bound', defaults.force_bound, '|F| at most'), positive=True),
+            solver=one_of('solver', self.parameter(
+                'solver', defaults.solver, "'sqp' (CasADi's sqpmethod with qrqp) or 'ipopt'"),
+                SOLVERS))
         self.law = MpcLaw(self.lam, self.mu, dt, settings)
         return self.law
 

@@ -38,7 +38,8 @@ _CONTROLLER = {'lam': 'double', 'mu': 'double', 'plant_timeout': 'double',
 _GAINS = {'gains': 'string', 'kp': 'double', 'kd': 'double', 'q': 'double[]', 'r': 'double'}
 _OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
         'mpc': {'dt': 'double', 'horizon': 'integer', 'weight_x': 'double',
-                'weight_v': 'double', 'weight_force': 'double', 'force_bound': 'double'},
+                'weight_v': 'double', 'weight_force': 'double', 'force_bound': 'double',
+                'solver': 'string'},
         'dpc': {'checkpoint': 'string', 'dt': 'double'}}
 NODE_PARAMETERS = {
     PLANT_NODE: {
