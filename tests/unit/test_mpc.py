@@ -8,8 +8,8 @@ import pytest
 from scipy.optimize import minimize
 
 from vdp_controllers.mpc import SOLVERS, MpcLaw, MpcSettings, tracking_cost
-from vdp_plant.errors import ParameterError
 from vdp_plant.closed_loop import simulate
+from vdp_plant.errors import ParameterError
 from vdp_plant.timebase import time_grid
 
 
