@@ -305,12 +305,17 @@ def bench_cluster(args):
     with local_cluster(2) as address, tempfile.TemporaryDirectory() as folder:
         wall, rows = timed_sweep(study, Path(folder, 'runs'), address)
         started = time.perf_counter()
+        runs, _ = load_runs(Path(folder, 'runs'), jobs=2)
+        table_rows(runs)
+        tables = len(runs) / (time.perf_counter() - started)
+        started = time.perf_counter()
         count, _, _ = write_report(Path(folder, 'runs'), Path(folder, 'report'), jobs=2)
         analysis = time.perf_counter() - started
         print((Path(folder, 'report', 'distribution.csv')).read_text().strip())
     per_run = sum(float(r['wall_s']) for r in rows) / len(rows)
     print(f'monte carlo: {len(rows)} runs (FF and C, noise std 0.05, seeds 0-499) in '
-          f'{wall:.0f} s on 2 local workers, report in {analysis:.0f} s ({count} bags)')
+          f'{wall:.0f} s on 2 local workers, report in {analysis:.0f} s ({count} bags); '
+          f'analysis for the tables {tables:.1f} bags/s with 2 processes (5001 steps)')
     for workers in (2, 8, 32, 128):
         projected = len(rows) * max(per_run / workers, min(overhead))
         print(f'monte carlo: on {workers} workers ~{projected:.0f} s '

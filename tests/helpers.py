@@ -1,5 +1,6 @@
 """Helpers the test modules share: a bag's raw messages, and Ctrl-C at the right moment."""
 
+import contextlib
 import os
 import signal
 import time
@@ -53,3 +54,40 @@ def ros2_command(root):
     subprocess.run(['bash', str(sources / 'install'), sys.executable, str(target)],
                    check=True, capture_output=True, timeout=600)
     return str(target / 'ros2')
+
+
+@contextlib.contextmanager
+def network_hosts(subnet, names=('h1', 'h2')):
+    """Two network namespaces joined by a veth pair, {name: (namespace, device, address)}
+    with the addresses SUBNET.1 and SUBNET.2; their only interfaces are loopback and the
+    veth, so every packet between them stays inside what this makes.  Needs root."""
+    import subprocess
+    tag = os.getpid() % 100000
+    hosts = {name: (f'vdp{name}_{tag}', f'vdp{name}v{tag}', f'{subnet}{i + 1}')
+             for i, name in enumerate(names)}
+
+    def sh(*args):
+        subprocess.run(args, check=True, capture_output=True)
+    try:
+        for ns, _, _ in hosts.values():
+            sh('ip', 'netns', 'add', ns)
+        first, second = (hosts[name][1] for name in names)
+        sh('ip', 'link', 'add', first, 'type', 'veth', 'peer', 'name', second)
+        for ns, dev, address in hosts.values():
+            sh('ip', 'link', 'set', dev, 'netns', ns)
+            sh('ip', '-n', ns, 'addr', 'add', f'{address}/24', 'dev', dev)
+            sh('ip', '-n', ns, 'link', 'set', dev, 'up')
+            sh('ip', '-n', ns, 'link', 'set', 'lo', 'up')
+        yield hosts
+    finally:
+        for ns, _, _ in hosts.values():
+            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
+
+
+def veth_bytes(ns, dev, direction):
+    """Bytes the veth `dev` in namespace `ns` has sent ('tx') or received ('rx')."""
+    import json
+    import subprocess
+    out = subprocess.run(['ip', '-n', ns, '-j', '-s', 'link', 'show', 'dev', dev],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)[0]['stats64'][direction]['bytes']

@@ -3,19 +3,19 @@ processes started here (random free ports, stopped at the end), on localhost or 
 workers in two network namespaces joined by a veth pair."""
 
 import csv
-import json
 import os
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 
-from helpers import step_payloads
+from helpers import interrupt_when, network_hosts, step_payloads, veth_bytes
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
 
@@ -162,6 +162,35 @@ sys.exit(1)
                           timeout=timeout + 30).returncode == 0
 
 
+def test_ctrl_c_stops_the_runs_on_the_cluster_and_keeps_the_index(tmp_path):
+    with cluster(tmp_path) as address:
+        proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,2,3,4,5', '--controllers', 'ff,c',
+                                 '--t-end', '40', '--quiet', '--scheduler', address,
+                                 '--out', str(tmp_path / 'runs')], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        started = time.monotonic()
+        _, stderr = interrupt_when(proc, lambda: time.monotonic() - started > 6.0, 0.0)
+        assert proc.returncode == 130, stderr
+        assert stderr.strip().splitlines()[-1] == 'vdp sweep: interrupted'
+        rows = index(tmp_path / 'runs')
+        statuses = [row['status'] for row in rows]
+        # Two workers: the runs under way were stopped and came back, closed and marked
+        # incomplete; the ten of ~3 s each had not all run, and those not started never do.
+        assert 'interrupted' in statuses and len(rows) < 10
+        assert set(statuses) <= {'finished', 'interrupted'}
+        bags = sorted(p.name for p in (tmp_path / 'runs').iterdir() if p.is_dir())
+        assert bags == sorted(row['name'] for row in rows)
+        time.sleep(3.0)
+        assert not busy_workers(address)  # nothing runs on after the sweep was stopped
+
+
+def busy_workers(address):
+    script = (f'from distributed import Client\nc = Client({address!r}, timeout=30)\n'
+              'print(sum(len(keys) for keys in c.processing().values()))')
+    return int(subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                              timeout=60).stdout.strip())
+
+
 def test_a_bad_scheduler_is_refused_before_anything_runs(tmp_path):
     for address, message in (
             ('localhost:8786', "argument --scheduler: must be tcp://HOST:PORT, got "
@@ -180,19 +209,7 @@ SUBNET = '10.213.9.'
 @pytest.mark.skipif(os.geteuid() != 0 or shutil.which('ip') is None,
                     reason='needs root and iproute2 to make network namespaces')
 def test_workers_on_two_network_hosts_send_the_bags_back(tmp_path, local_sweep):
-    tag = os.getpid() % 100000
-    spaces = {name: (f'vdpc{name}_{tag}', f'vdc{name}{tag}', SUBNET + ip)
-              for name, ip in (('a', '1'), ('b', '2'))}
-    sh = lambda *a: subprocess.run(a, check=True, capture_output=True)  # noqa: E731
-    try:
-        for ns, _, _ in spaces.values():
-            sh('ip', 'netns', 'add', ns)
-        sh('ip', 'link', 'add', spaces['a'][1], 'type', 'veth', 'peer', 'name', spaces['b'][1])
-        for ns, dev, ip in spaces.values():
-            sh('ip', 'link', 'set', dev, 'netns', ns)
-            sh('ip', '-n', ns, 'addr', 'add', f'{ip}/24', 'dev', dev)
-            sh('ip', '-n', ns, 'link', 'set', dev, 'up')
-            sh('ip', '-n', ns, 'link', 'set', 'lo', 'up')
+    with network_hosts(SUBNET, ('a', 'b')) as spaces:
         inside = {name: ('ip', 'netns', 'exec', ns) for name, (ns, _, _) in spaces.items()}
         hosts = [(inside['a'], spaces['a'][2]), (inside['a'], spaces['a'][2]),
                  (inside['b'], spaces['b'][2])]
@@ -205,12 +222,6 @@ def test_workers_on_two_network_hosts_send_the_bags_back(tmp_path, local_sweep):
             assert done.returncode == 0, done.stderr
         assert_same_sweep(tmp_path / 'runs', local_sweep)
         # The second host's worker sent bags back over the veth: at least one whole bag.
-        sent = json.loads(subprocess.run(
-            ['ip', '-n', spaces['b'][0], '-j', '-s', 'link', 'show', 'dev', spaces['b'][1]],
-            check=True, capture_output=True, text=True).stdout)[0]['stats64']['tx']['bytes']
         smallest = min(sum(f.stat().st_size for f in bag.iterdir())
                        for bag in (tmp_path / 'runs').iterdir() if bag.is_dir())
-        assert sent > smallest
-    finally:
-        for ns, _, _ in spaces.values():
-            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
+        assert veth_bytes(*spaces['b'][:2], 'tx') > smallest

@@ -3,7 +3,6 @@ namespaces joined by a veth pair, discovery pointed at the other end (ROS_STATIC
 Fast DDS on UDP alone (shared memory would bypass the network).  Every packet stays
 inside the namespaces this test makes: their only interfaces are loopback and the veth."""
 
-import json
 import os
 import shutil
 import subprocess
@@ -11,7 +10,7 @@ import tempfile
 
 import pytest
 
-from helpers import step_payloads
+from helpers import network_hosts, step_payloads, veth_bytes
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.executables import commands
 from vdp_bringup.launcher.params_file import write_params_file
@@ -23,34 +22,10 @@ pytestmark = pytest.mark.skipif(
 SUBNET = '10.213.7.'  # exists only on the veth pair inside the two namespaces
 
 
-def sh(*args):
-    subprocess.run(args, check=True, capture_output=True)
-
-
-def veth_bytes(ns, dev, direction):
-    out = subprocess.run(['ip', '-n', ns, '-j', '-s', 'link', 'show', 'dev', dev],
-                         check=True, capture_output=True, text=True).stdout
-    return json.loads(out)[0]['stats64'][direction]['bytes']
-
-
 @pytest.fixture
 def two_hosts():
-    tag = os.getpid() % 100000
-    hosts = {'h1': (f'vdph1_{tag}', f'vdpa{tag}', SUBNET + '1'),
-             'h2': (f'vdph2_{tag}', f'vdpb{tag}', SUBNET + '2')}
-    try:
-        for ns, _, _ in hosts.values():
-            sh('ip', 'netns', 'add', ns)
-        sh('ip', 'link', 'add', hosts['h1'][1], 'type', 'veth', 'peer', 'name', hosts['h2'][1])
-        for ns, dev, address in hosts.values():
-            sh('ip', 'link', 'set', dev, 'netns', ns)
-            sh('ip', '-n', ns, 'addr', 'add', f'{address}/24', 'dev', dev)
-            sh('ip', '-n', ns, 'link', 'set', dev, 'up')
-            sh('ip', '-n', ns, 'link', 'set', 'lo', 'up')
+    with network_hosts(SUBNET) as hosts:
         yield hosts
-    finally:
-        for ns, _, _ in hosts.values():
-            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
 
 
 def test_plant_and_controller_on_two_hosts_give_the_same_bag(two_hosts, tmp_path):

@@ -157,10 +157,10 @@ class ClusterRunner:
     def stop(self, futures, wait_s=20.0):
         """Ctrl-C: the runs under way stop (their bags are closed, marked incomplete) and
         the others do not start; waits until every task has answered or wait_s."""
-        from distributed import wait
         self.stop_event.set()
-        if futures:
-            wait(list(futures), timeout=wait_s)
+        deadline = time.monotonic() + wait_s
+        while not all(future.done() for future in futures) and time.monotonic() < deadline:
+            time.sleep(0.05)
 
     def close(self):
         self.client.close()

@@ -1,19 +1,21 @@
-"""DPC checkpoints: the policy's state dict and a metadata record (how it was trained)."""
+"""DPC checkpoints: the policy's state dict and a metadata record (how it was trained),
+in the file format of the project's learned controllers (vdp_pidoc.checkpoint)."""
 
-import json
 from pathlib import Path
 
-import torch
-
-from vdp_plant.errors import ParameterError
+from vdp_pidoc.checkpoint import (
+    CheckpointError,
+    load_state,
+    read_checkpoint,
+    shipped_folder,
+    write_checkpoint,
+)
 
 from .policy import N_FEATURES, DpcPolicy
 
 FORMAT = 'vdp-dpc/1'
-
-
-class CheckpointError(ParameterError):
-    """A checkpoint that is missing, unreadable or for something else."""
+__all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'load', 'save',
+           'shipped_checkpoint']
 
 
 def checkpoint_name(mu: float, lam: float) -> str:
@@ -22,41 +24,23 @@ def checkpoint_name(mu: float, lam: float) -> str:
 
 def shipped_checkpoint(mu: float, lam: float) -> Path:
     """Path of the pretrained policy for (mu, L) installed with the package."""
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory('vdp_dpc'), 'checkpoints', checkpoint_name(mu, lam))
+    return shipped_folder('vdp_dpc') / checkpoint_name(mu, lam)
 
 
 def save(path: str | Path, policy: DpcPolicy, metadata: dict) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
-    plain = json.loads(json.dumps(metadata, default=str))  # loadable with weights_only
-    torch.save({'format': FORMAT, 'state_dict': state, 'metadata': plain}, path)
+    write_checkpoint(path, FORMAT, policy, metadata)
 
 
 def load(path: str | Path) -> tuple[DpcPolicy, dict]:
     """(DpcPolicy, metadata) from `path`; CheckpointError with a one-line reason otherwise."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f'checkpoint: no file at {path}')
-    try:
-        data = torch.load(path, map_location='cpu', weights_only=True)
-    except Exception:  # noqa: BLE001 - every way of being unreadable gives the same answer
-        raise CheckpointError(f'checkpoint: {path} is not a readable DPC checkpoint') from None
-    if not isinstance(data, dict) or data.get('format') != FORMAT:
-        raise CheckpointError(f'checkpoint: {path} is not a {FORMAT} checkpoint')
-    metadata = data['metadata']
+    state, metadata = read_checkpoint(path, FORMAT, 'DPC')
     layers = metadata.get('architecture', [])
     if len(layers) < 3 or layers[0] != N_FEATURES or layers[-1] != 1 or \
             len(set(layers[1:-1])) != 1:
         raise CheckpointError(f'checkpoint: {path} has an unknown architecture {layers}')
     policy = DpcPolicy(metadata['case']['lam'], metadata['force_scale'], len(layers) - 2,
                        layers[1])
-    try:
-        policy.load_state_dict(data['state_dict'])
-    except (RuntimeError, KeyError) as error:
-        raise CheckpointError(f'checkpoint: {path} does not fit its architecture: '
-                              f'{str(error).splitlines()[0]}') from None
+    load_state(path, policy, state)
     return policy, metadata
 
 

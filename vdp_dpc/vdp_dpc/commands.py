@@ -1,8 +1,6 @@
 """DPC's verbs of the `vdp` command: `train-dpc` and `dpc-info`.  They live with DPC; the
 command line above registers them.  torch is imported only when one runs."""
 
-from pathlib import Path
-
 from vdp_plant.arguments import number, run_parameter, whole_number
 
 
@@ -63,11 +61,8 @@ def add_info_arguments(info):
 
 
 def info_command(args):
-    from ament_index_python.packages import get_package_share_directory
+    from vdp_pidoc.checkpoint import print_descriptions, shipped_folder
 
     from .checkpoint import describe, load
-    paths = args.checkpoints or sorted(
-        Path(get_package_share_directory('vdp_dpc'), 'checkpoints').glob('*.pt'))
-    for path in paths:
-        print(f'{path}: {describe(load(path)[1])}')
-    return 0
+    return print_descriptions(args.checkpoints, shipped_folder('vdp_dpc'),
+                              lambda path: load(path)[1], describe)

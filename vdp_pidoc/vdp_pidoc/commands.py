@@ -1,8 +1,6 @@
 """PIDOC's verbs of the `vdp` command: `train-pidoc` and `pidoc-info`.  They live with
 PIDOC; the command line above registers them.  torch is imported only when one runs."""
 
-from pathlib import Path
-
 from vdp_plant.arguments import number, run_parameter, whole_number
 
 
@@ -89,11 +87,6 @@ def add_info_arguments(info):
 
 
 def info_command(args):
-    from ament_index_python.packages import get_package_share_directory
-
-    from .checkpoint import describe, load
-    paths = args.checkpoints or sorted(
-        Path(get_package_share_directory('vdp_pidoc'), 'checkpoints').glob('*.pt'))
-    for path in paths:
-        print(f'{path}: {describe(load(path)[1])}')
-    return 0
+    from .checkpoint import describe, load, print_descriptions, shipped_folder
+    return print_descriptions(args.checkpoints, shipped_folder('vdp_pidoc'),
+                              lambda path: load(path)[1], describe)

@@ -86,9 +86,7 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
               'control_steps': stats['controller'].get('steps', 0),
-              'training_s': training_time(controller_info['controller'],
-                                          controller_info['checkpoint'])
-              if 'checkpoint' in controller_info else 0.0}
+              'checkpoint': controller_info.get('checkpoint', '')}
     try:
         return analyze_arrays(
             path.name, controller_info['controller'],
@@ -122,14 +120,22 @@ def load_runs(folders: str | Path | list, jobs: int = 1,
     by `jobs` processes here, or as tasks on the Dask cluster at `scheduler`."""
     folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
     bags = [bag for folder in folders for bag in find_bags(folder)]
+    results = _analyzed(bags, jobs, scheduler)
+    runs = [r for r in results if isinstance(r, AnalyzedRun)]
+    for run in runs:  # here, not in the readers: torch loads each checkpoint once
+        checkpoint = run.timing.get('checkpoint')
+        run.timing['training_s'] = training_time(run.controller, checkpoint) \
+            if checkpoint else 0.0
+    return runs, [r for r in results if isinstance(r, str)]
+
+
+def _analyzed(bags, jobs, scheduler):
+    """analyzed_or_problem of each bag, in order: on the cluster, in processes, or here."""
     if scheduler:
         from ..cluster import analyze_on_cluster
-        results = analyze_on_cluster(scheduler, bags)
-    elif jobs > 1 and len(bags) > 1:
+        return analyze_on_cluster(scheduler, bags)
+    if jobs > 1 and len(bags) > 1:
         from concurrent.futures import ProcessPoolExecutor
         with ProcessPoolExecutor(min(jobs, len(bags))) as pool:
-            results = list(pool.map(analyzed_or_problem, bags, chunksize=4))
-    else:
-        results = [analyzed_or_problem(bag) for bag in bags]
-    return ([r for r in results if isinstance(r, AnalyzedRun)],
-            [r for r in results if isinstance(r, str)])
+            return list(pool.map(analyzed_or_problem, bags, chunksize=4))
+    return [analyzed_or_problem(bag) for bag in bags]
