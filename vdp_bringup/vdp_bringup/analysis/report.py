@@ -52,8 +52,8 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     if repeated:  # repeated runs (seeds) as distributions, the other variants one by one
         tables['distribution'] = distribution_table(repeated)
     grouped = {id(r) for group in repeated.values() for r in group}
-    single = [r for r in every_run if r.variant and id(r) not in grouped]
-    if single:
+    single = [r for r in every_run if id(r) not in grouped]  # the nominal ones too
+    if any(r.variant for r in single):
         tables['robustness'] = robustness_table(single)
     for name, (header, lines) in tables.items():
         write_csv(out / f'{name}.csv', header, lines)
