@@ -16,8 +16,9 @@ def test_an_mpc_run_equals_the_loop_computed_directly(bag_path):
     assert result.ok, result.summary()
     record = read_run(config.bag)
     want = simulate(MpcLaw(5.0, 3.0, 0.01), time_grid(0.01, 3.0), 3.0)
-    # IPOPT is deterministic: the same warm-started solves give the same forces.  Stated
-    # tolerance 1e-9 (the solver's own tolerance is 1e-10); here it is bit for bit.
+    # The solvers (SQP, IPOPT for a rescue) are deterministic: the same warm-started solves
+    # give the same forces.  Stated tolerance 1e-9 (the solvers' own is 1e-10); here it is
+    # bit for bit.
     assert np.max(np.abs(record.force - np.array(want.force))) <= 1e-9
     assert np.max(np.abs(record.x - np.array(want.x))) <= 1e-9
     stats = custom_data(config.bag)['vdp.stats.controller']
