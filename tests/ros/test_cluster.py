@@ -122,10 +122,10 @@ def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_s
 
 def test_a_worker_killed_mid_run_loses_nothing(tmp_path):
     spec = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0), Case(5.0, 5.0)],
-                     controllers=['ff', 'c'], t_end=30.0)  # 6 runs of ~2 s
+                     controllers=['ff', 'c'], t_end=100.0)  # 6 runs of 10,001 steps, ~3 s
     with cluster(tmp_path) as address:
         proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,3,5', '--controllers', 'ff,c',
-                                 '--t-end', '30', '--quiet', '--scheduler', address,
+                                 '--t-end', '100', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         killed = kill_a_busy_worker(address)
@@ -135,7 +135,7 @@ def test_a_worker_killed_mid_run_loses_nothing(tmp_path):
     rows = index(tmp_path / 'runs')
     assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
     assert {row['status'] for row in rows} == {'finished'} and len(rows) == 6
-    assert {row['steps'] for row in rows} == {'3001'}
+    assert {row['steps'] for row in rows} == {'10001'}
     assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
 
@@ -165,17 +165,19 @@ sys.exit(1)
 def test_ctrl_c_stops_the_runs_on_the_cluster_and_keeps_the_index(tmp_path):
     with cluster(tmp_path) as address:
         proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,2,3,4,5', '--controllers', 'ff,c',
-                                 '--t-end', '40', '--quiet', '--scheduler', address,
+                                 '--t-end', '200', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
-        started = time.monotonic()
-        _, stderr = interrupt_when(proc, lambda: time.monotonic() - started > 6.0, 0.0)
+        # Ctrl-C once the first run is in the index (runs of 20,000 steps, a few s each):
+        # the next run on that worker has just started.
+        first = lambda: (tmp_path / 'runs' / 'index.csv').exists()  # noqa: E731
+        _, stderr = interrupt_when(proc, first, 0.5, timeout=120)
         assert proc.returncode == 130, stderr
         assert stderr.strip().splitlines()[-1] == 'vdp sweep: interrupted'
         rows = index(tmp_path / 'runs')
         statuses = [row['status'] for row in rows]
         # Two workers: the runs under way were stopped and came back, closed and marked
-        # incomplete; the ten of ~3 s each had not all run, and those not started never do.
+        # incomplete; those not started never start.
         assert 'interrupted' in statuses and len(rows) < 10
         assert set(statuses) <= {'finished', 'interrupted'}
         bags = sorted(p.name for p in (tmp_path / 'runs').iterdir() if p.is_dir())
