@@ -11,9 +11,18 @@ from vdp_plant.errors import ParameterError, RunError
 DOMAIN_IDS = range(1, 101)  # a safe range for Fast DDS's port arithmetic on one host
 
 
+class Lease(int):
+    """A ROS domain id, with the descriptor of the lock that holds it: a process started
+    with it (`pass_fds=(lease.lock_fd,)`) holds the domain too, for as long as it lives,
+    so that a run whose launcher died keeps its domain until its processes end."""
+
+    lock_fd: int
+
+
 @contextmanager
 def domain_lease(domain_id=None):
-    """A ROS domain id no other run on this host holds, held until the block ends."""
+    """A ROS domain id (a Lease) no other run on this host holds, held until the block
+    ends and any process given its lock has ended."""
     folder = Path(tempfile.gettempdir(), 'vdp-ros-domains')
     folder.mkdir(exist_ok=True)
     candidates = [domain_id] if domain_id is not None else \
@@ -25,8 +34,10 @@ def domain_lease(domain_id=None):
         except BlockingIOError:
             lock.close()
             continue
+        lease = Lease(candidate)
+        lease.lock_fd = lock.fileno()
         try:
-            yield candidate
+            yield lease
         finally:
             lock.close()
         return

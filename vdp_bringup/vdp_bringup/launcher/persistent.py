@@ -6,7 +6,6 @@ A run on a worker gives the bag of a fresh composed run: every episode has a new
 context and new nodes.  A worker that dies is started again and its run retried once.
 """
 
-import ctypes
 import json
 import select
 import shutil
@@ -29,14 +28,6 @@ from .result import RunResult, outcome
 from .start import prepare_bag_path, run_environment, run_timeout
 
 WORKER_DIED = None  # what an episode gives when its worker went away
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent():
-    """In the graph process before it starts: SIGKILL when its parent dies.  The parent
-    holds the graph's ROS domain; a graph that outlived it (a killed sweep or cluster
-    worker) would run on in a domain the next run on this host may be given."""
-    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 class GraphWorker:
@@ -56,7 +47,11 @@ class GraphWorker:
             self.proc = subprocess.Popen(
                 [executable(*WORKER)], env=run_environment(self.domain_id), text=True,
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
-                start_new_session=True, preexec_fn=_die_with_parent)
+                start_new_session=True,
+                # The graph holds its domain's lock too: if this process dies (a killed
+                # sweep or cluster worker), the graph ends its episode and then its input,
+                # and no other run on this host gets the domain before it has ended.
+                pass_fds=(self.domain_id.lock_fd,))
         self.started += 1
 
     def episode(self, args, log, timeout, interrupt):

@@ -73,7 +73,8 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
                 with open(Path(workdir, f'{role}.log'), 'w') as log:
                     processes[role] = subprocess.Popen(
                         argv, env=env, stdout=log, stderr=subprocess.STDOUT,
-                        stdin=subprocess.DEVNULL, start_new_session=True)
+                        stdin=subprocess.DEVNULL, start_new_session=True,
+                        pass_fds=(domain_id.lock_fd,))
             if on_start:
                 on_start({role: proc.pid for role, proc in processes.items()})
             try:
