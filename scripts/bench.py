@@ -173,19 +173,27 @@ def bench_pidoc(args):
           '(PIDOC publishes /vdp/reference too)')
 
 
+def timed_sweep(spec, out, scheduler=None, **options):
+    """(wall s, index rows) of a sweep (`options`: jobs, fresh_processes), every run
+    finished."""
+    from vdp_bringup.sweep import sweep
+    started = time.perf_counter()
+    rows = sweep(spec, out, progress=False, scheduler=scheduler, **options)
+    wall = time.perf_counter() - started
+    assert all(r['status'] == 'finished' for r in rows), [r for r in rows if r['reason']]
+    return wall, rows
+
+
 def bench_sweep(args):
     from vdp_bringup.analysis.report import write_report
     from vdp_bringup.study import Case
-    from vdp_bringup.sweep import SweepSpec, sweep
+    from vdp_bringup.sweep import SweepSpec
     spec = SweepSpec(cases=[Case(1.0, 3.0), Case(1.0, 5.0)], controllers=['ff', 'fb'],
                      t_end=10.0)
     walls = {}
     with tempfile.TemporaryDirectory() as folder:
         for jobs in (1, 2):
-            started = time.perf_counter()
-            rows = sweep(spec, Path(folder, f'jobs{jobs}'), jobs=jobs, progress=False)
-            walls[jobs] = time.perf_counter() - started
-            assert all(r['status'] == 'finished' for r in rows), rows
+            walls[jobs] = timed_sweep(spec, Path(folder, f'jobs{jobs}'), jobs=jobs)[0]
         started = time.perf_counter()
         count, _, _ = write_report(Path(folder, 'jobs1'), Path(folder, 'report'))
         analysis = time.perf_counter() - started
@@ -221,28 +229,15 @@ def bench_fixed_cost(args):
 def bench_paper_sweep(args):
     """runs/s of the paper's 40 runs with --jobs 2, fresh processes against the graphs."""
     from vdp_bringup.study import paper_cases
-    from vdp_bringup.sweep import SweepSpec, sweep
+    from vdp_bringup.sweep import SweepSpec
     walls = {}
     with tempfile.TemporaryDirectory() as folder:
         for name, fresh in (('fresh processes', True), ('persistent graphs', False)):
-            started = time.perf_counter()
-            rows = sweep(SweepSpec(cases=paper_cases()), Path(folder, name), jobs=2,
-                         progress=False, fresh_processes=fresh)
-            walls[name] = time.perf_counter() - started
-            assert all(r['status'] == 'finished' for r in rows), rows
+            walls[name] = timed_sweep(SweepSpec(cases=paper_cases()), Path(folder, name),
+                                      jobs=2, fresh_processes=fresh)[0]
     for name, wall in walls.items():
         print(f"paper sweep (40 runs, --jobs 2), {name}: {wall:.1f} s, {40 / wall:.2f} runs/s "
               f"({walls['fresh processes'] / wall:.2f}x fresh processes)")
-
-
-def timed_sweep(spec, out, scheduler=None, jobs=None):
-    """(wall s, index rows) of a sweep, every run finished."""
-    from vdp_bringup.sweep import sweep
-    started = time.perf_counter()
-    rows = sweep(spec, out, jobs=jobs, progress=False, scheduler=scheduler)
-    wall = time.perf_counter() - started
-    assert all(r['status'] == 'finished' for r in rows), [r for r in rows if r['reason']]
-    return wall, rows
 
 
 @contextlib.contextmanager

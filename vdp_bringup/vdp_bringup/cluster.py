@@ -13,7 +13,6 @@ is given.
 """
 
 import argparse
-import queue
 import shutil
 import tempfile
 import time
@@ -48,13 +47,9 @@ def connect(address: str):
                              f'{CONNECT_TIMEOUT_S:g} s: {type(error).__name__})') from None
 
 
-def check_scheduler(address: str) -> None:
-    connect(address).close()
-
-
 # --- on the worker -----------------------------------------------------------------
 
-_GRAPHS = queue.SimpleQueue()  # this worker process's idle persistent graphs
+_GRAPHS = None  # this worker process's persistent graphs (a GraphPool), made by its first run
 
 
 class _StopFlag:
@@ -78,25 +73,38 @@ class _StopFlag:
 def run_task(config, stop_event: str):
     """Run `config` on one of this worker's graphs, into a temporary folder; returns
     (RunResult, {file name: bytes} of the bag)."""
-    from .launcher.persistent import GraphWorker
+    global _GRAPHS
+    from .launcher.persistent import GraphPool
     stop = _StopFlag(stop_event)
     if stop.is_set():
         return None, {}  # the sweep was stopped before this run started: it is not run
-    try:
-        graph = _GRAPHS.get_nowait()
-    except queue.Empty:
-        graph = GraphWorker()
+    if _GRAPHS is None:
+        _GRAPHS = GraphPool()
     folder = Path(tempfile.mkdtemp(prefix='vdp-task-'))
     try:
         local = replace(config, bag=str(folder / Path(config.bag).name))
-        result = graph.run(local, stop)
-        bag = Path(local.bag)
-        files = {p.name: p.read_bytes() for p in bag.iterdir() if p.is_file()} \
-            if bag.is_dir() else {}
-        return result, files
+        result = _GRAPHS.run(local, stop)
+        return result, bag_files(local.bag)
     finally:
-        _GRAPHS.put(graph)
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def bag_files(bag: str | Path) -> dict:
+    """{file name: bytes} of a bag's folder ({} if there is none): how a bag travels."""
+    bag = Path(bag)
+    return {p.name: p.read_bytes() for p in bag.iterdir() if p.is_file()} \
+        if bag.is_dir() else {}
+
+
+def write_bag_files(bag: str | Path, files: dict) -> None:
+    """Write a bag's `files` as the folder `bag`, which appears whole or not at all."""
+    bag = Path(bag)
+    partial = bag.with_name(bag.name + '.part')
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    for name, data in files.items():
+        (partial / name).write_bytes(data)
+    partial.rename(bag)
 
 
 def analyze_task(name: str, files: dict):
@@ -104,11 +112,8 @@ def analyze_task(name: str, files: dict):
     from .analysis.runs import analyzed_or_problem
     folder = Path(tempfile.mkdtemp(prefix='vdp-analyze-'))
     try:
-        bag = folder / name
-        bag.mkdir()
-        for file_name, data in files.items():
-            (bag / file_name).write_bytes(data)
-        return analyzed_or_problem(bag)
+        write_bag_files(folder / name, files)
+        return analyzed_or_problem(folder / name)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -145,12 +150,7 @@ class ClusterRunner:
         if bag.exists():
             shutil.rmtree(bag)
         if files:
-            partial = bag.with_name(bag.name + '.part')
-            shutil.rmtree(partial, ignore_errors=True)
-            partial.mkdir(parents=True)
-            for name, data in files.items():
-                (partial / name).write_bytes(data)
-            partial.rename(bag)  # a bag appears whole or not at all
+            write_bag_files(bag, files)
         future.release()
         return replace(result, bag=str(bag))
 
@@ -176,8 +176,7 @@ def analyze_on_cluster(address: str, bags: list, in_flight: int = 32) -> list:
 
     def submit():
         position, bag = waiting.pop()
-        files = {p.name: p.read_bytes() for p in Path(bag).iterdir() if p.is_file()}
-        future = client.submit(analyze_task, Path(bag).name, files, pure=False)
+        future = client.submit(analyze_task, Path(bag).name, bag_files(bag), pure=False)
         positions[future.key] = position
         return future
     try:

@@ -4,7 +4,6 @@ What a sweep varies (cases, the paper's grid, variant axes) is in study.py."""
 import csv
 import itertools
 import os
-import queue
 import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -19,7 +18,7 @@ from vdp_plant.validation import check, finite_number, one_of
 
 from .controllers import CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
-from .launcher.persistent import GraphWorker
+from .launcher.persistent import GraphPool
 from .study import (
     VARY_FIELDS,
     Case,
@@ -192,23 +191,11 @@ class LocalRunner:
     def __init__(self, jobs, fresh_processes):
         self.interrupt = threading.Event()
         self.pool = ThreadPoolExecutor(max_workers=jobs)
-        self.workers = None if fresh_processes else queue.SimpleQueue()
-        self.started = []
-        for _ in range(0 if fresh_processes else jobs):
-            self.started.append(GraphWorker())
-            self.workers.put(self.started[-1])
+        self.graphs = None if fresh_processes else GraphPool(jobs)
 
     def submit(self, config):
-        return self.pool.submit(self.run, config)
-
-    def run(self, config):
-        if self.workers is None:
-            return run(config, self.interrupt)
-        worker = self.workers.get()
-        try:
-            return worker.run(config, self.interrupt)
-        finally:
-            self.workers.put(worker)
+        return self.pool.submit(self.graphs.run if self.graphs else run, config,
+                                self.interrupt)
 
     as_completed = staticmethod(as_completed)
 
@@ -224,8 +211,8 @@ class LocalRunner:
 
     def close(self):
         self.pool.shutdown(wait=True)
-        for worker in self.started:
-            worker.close()
+        if self.graphs:
+            self.graphs.close()
 
 
 def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,

@@ -23,7 +23,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import get_chunk_data_stream
 from rosbags.interfaces import Nodetype
 
-from .bag import TYPESTORE, deserialize
+from .bag import TYPESTORE, deserialize, read_messages
 
 _PRIMITIVES = {'bool': '<u1', 'byte': '<u1', 'char': '<u1', 'int8': '<i1', 'uint8': '<u1',
                'int16': '<i2', 'uint16': '<u2', 'int32': '<i4', 'uint32': '<u4',
@@ -260,7 +260,6 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
 
 
 def _read_columns_slowly(bag, fields, whole):
-    from .bag import read_messages
     topics, _ = read_messages(bag)
     columns = {topic: {path: _column([_attribute(m, path) for m in topics[topic].messages])
                        for path in wanted}

@@ -12,7 +12,7 @@ from .figures import (
     time_history_figure,
 )
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
-from .runs import load_runs
+from .runs import folder_list, load_runs
 from .tables import (
     comparison_table,
     computation_table,
@@ -33,10 +33,11 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     """Analyse every bag under `run_dirs` (one folder or several), by `jobs` processes or
     on the Dask cluster at `scheduler`; write tables, figures and report.md to `out_dir`.
     Returns (number of runs analysed, problem lines, files written)."""
+    run_dirs = folder_list(run_dirs)
+    # Read first: a scheduler that does not answer is refused before anything is written.
+    every_run, problems = load_runs(run_dirs, jobs, scheduler)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run_dirs = [run_dirs] if isinstance(run_dirs, (str, Path)) else list(run_dirs)
-    every_run, problems = load_runs(run_dirs, jobs, scheduler)
     repeated = repeated_groups(every_run)
     runs = [r for r in every_run if not r.variant]  # the paper's tables: its own setting
     varied = len(runs) < len(every_run)

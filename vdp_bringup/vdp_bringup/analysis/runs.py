@@ -114,12 +114,16 @@ def analyzed_or_problem(path: str | Path) -> 'AnalyzedRun | str':
         return str(problem)
 
 
+def folder_list(folders: str | Path | list) -> list:
+    """One folder or several, as a list."""
+    return [folders] if isinstance(folders, (str, Path)) else list(folders)
+
+
 def load_runs(folders: str | Path | list, jobs: int = 1,
               scheduler: str | None = None) -> tuple[list[AnalyzedRun], list[str]]:
     """([AnalyzedRun], [problem line]) of every bag under `folders` (one or several), read
     by `jobs` processes here, or as tasks on the Dask cluster at `scheduler`."""
-    folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
-    bags = [bag for folder in folders for bag in find_bags(folder)]
+    bags = [bag for folder in folder_list(folders) for bag in find_bags(folder)]
     results = _analyzed(bags, jobs, scheduler)
     runs = [r for r in results if isinstance(r, AnalyzedRun)]
     for run in runs:  # here, not in the readers: torch loads each checkpoint once

@@ -32,9 +32,6 @@ def main(args):
             raise ParameterError(f'runs: {folder} is not a folder')
         if not find_bags(folder):
             raise ParameterError(f'runs: no bag (a folder with metadata.yaml) in {folder}')
-    if args.scheduler:
-        from ..cluster import check_scheduler
-        check_scheduler(args.scheduler)
     count, problems, files = write_report(args.runs, out, args.jobs or os.cpu_count() or 1,
                                           args.scheduler)
     for line in problems:

@@ -7,6 +7,7 @@ context and new nodes.  A worker that dies is started again and its run retried 
 """
 
 import json
+import queue
 import select
 import shutil
 import signal
@@ -116,3 +117,33 @@ class GraphWorker:
                 self.kill()
         self.stack.close()
         shutil.rmtree(self.workdir, ignore_errors=True)
+
+
+class GraphPool:
+    """Persistent graphs shared by threads: a run takes an idle one (or starts one when
+    none is idle) and gives it back when it ends."""
+
+    def __init__(self, size: int = 0):
+        self.idle = queue.SimpleQueue()
+        self.graphs = []
+        for _ in range(size):  # started up front: their domains are leased at once
+            self.idle.put(self.new_graph())
+
+    def new_graph(self) -> GraphWorker:
+        self.graphs.append(GraphWorker())
+        return self.graphs[-1]
+
+    def run(self, config: RunConfig, interrupt=None) -> RunResult:
+        """GraphWorker.run on an idle graph."""
+        try:
+            graph = self.idle.get_nowait()
+        except queue.Empty:
+            graph = self.new_graph()
+        try:
+            return graph.run(config, interrupt)
+        finally:
+            self.idle.put(graph)
+
+    def close(self):
+        for graph in self.graphs:
+            graph.close()
