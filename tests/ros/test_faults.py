@@ -129,7 +129,8 @@ def test_divergence_ends_the_run_and_is_reported(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=20.0,
                        params={'plant': {'state_bound': 3.0}})
     result = run(config)
-    assert result.status == 'diverged' and result.reason.startswith('diverged at t=')
+    assert result.status == 'diverged' and result.reason.startswith('diverged at t='), \
+        result.summary()
     record = read_run(config.bag)
     assert record.status['state'] == 'diverged'
     assert np.max(np.abs(record.x)) <= 3.0 and len(record.t) < 2001
