@@ -22,6 +22,8 @@ from pathlib import Path
 
 from vdp_plant.errors import ParameterError
 
+from .launcher.result import logs_folder
+
 CONNECT_TIMEOUT_S = 5.0
 RETRIES = 1  # a task that raised (not a run that failed: that returns its result)
 STOP_POLL_S = 0.5
@@ -72,19 +74,20 @@ class _StopFlag:
 
 def run_task(config, stop_event: str):
     """Run `config` on one of this worker's graphs, into a temporary folder; returns
-    (RunResult, {file name: bytes} of the bag)."""
+    (RunResult, {file name: bytes} of the bag, {file name: bytes} of its logs folder, kept
+    where a process hung)."""
     global _GRAPHS
     from .launcher.persistent import GraphPool
     stop = _StopFlag(stop_event)
     if stop.is_set():
-        return None, {}  # the sweep was stopped before this run started: it is not run
+        return None, {}, {}  # the sweep was stopped before this run started: it is not run
     if _GRAPHS is None:
         _GRAPHS = GraphPool()
     folder = Path(tempfile.mkdtemp(prefix='vdp-task-'))
     try:
         local = replace(config, bag=str(folder / Path(config.bag).name))
         result = _GRAPHS.run(local, stop)
-        return result, bag_files(local.bag)
+        return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -143,7 +146,7 @@ class ClusterRunner:
     def collect(future, bag: str):
         """The RunResult of a finished task, its bag written to `bag` (replacing any);
         None for a run the sweep was stopped before."""
-        result, files = future.result()
+        result, files, logs = future.result()
         if result is None:
             return None
         bag = Path(bag)
@@ -151,8 +154,11 @@ class ClusterRunner:
             shutil.rmtree(bag)
         if files:
             write_bag_files(bag, files)
+        shutil.rmtree(logs_folder(bag), ignore_errors=True)
+        if logs:
+            write_bag_files(logs_folder(bag), logs)
         future.release()
-        return replace(result, bag=str(bag))
+        return replace(result, bag=str(bag), stacks=str(logs_folder(bag)) if logs else None)
 
     def stop(self, futures, wait_s=20.0):
         """Ctrl-C: the runs under way stop (their bags are closed, marked incomplete) and

@@ -30,7 +30,7 @@ from .study import (
 )
 
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
-                'steps', 'wall_s', 'bag')
+                'steps', 'wall_s', 'bag', 'warnings')
 GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary')
 
 
@@ -162,8 +162,9 @@ def index_row(row, collect, future):
                 'steps': 0, 'wall_s': ''}
     if result is None:
         return None
+    warnings = result.warnings + ([f'stacks in {result.stacks}'] if result.stacks else [])
     return {**row, 'status': result.status, 'reason': result.reason, 'steps': result.steps,
-            'wall_s': f'{result.wall_s:.3f}'}
+            'wall_s': f'{result.wall_s:.3f}', 'warnings': '; '.join(warnings)}
 
 
 def plan(spec, out):
@@ -254,6 +255,8 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
             if done['status'] != 'finished':
                 failed += 1
                 bar.write(f"failed: {done['name']}: {done['reason']}")
+            elif done.get('warnings'):
+                bar.write(f"warning: {done['name']}: {done['warnings']}")
             bar.update()
             bar.set_postfix(failed=failed)
             write_index(out, ordered())

@@ -6,7 +6,9 @@ Each episode gets a new ROS context, new nodes and a new executor: nothing of on
 can leak into the next, and every bag is the bag of a fresh composed run.  The protocol
 is one JSON line per episode on stdin, {"args": [the composed command line], "log":
 path}, answered by one JSON line on stdout, {"exit_code": n}; the episode's own output
-goes to its log.  End of input ends the worker.
+goes to its log.  End of input ends the worker.  An episode whose teardown hangs once its
+bag is whole is answered with {"exit_code": n, "teardown": why}, and the worker ends
+(exit 3): its ROS state is not to be trusted with another run.
 """
 
 import json
@@ -16,7 +18,7 @@ from contextlib import contextmanager
 
 from rclpy.context import Context
 
-from vdp_plant.protocol import run_nodes
+from vdp_plant.protocol import exit_now, run_nodes
 
 from .composed import graph
 
@@ -41,11 +43,23 @@ def output_to(path):
             os.close(saved[1])
 
 
-def episode(request):
+TEARDOWN_CUT_SHORT_EXIT = 3
+
+
+def reply(replies, exit_code, **extra):
+    replies.write(json.dumps({'exit_code': exit_code, **extra}) + '\n')
+    replies.flush()
+
+
+def episode(request, replies):
     """Run one episode; its exit code as a composed process's would be."""
+    def cut_short(code, why):  # the answer first: the run is done, only the graph is lost
+        reply(replies, code, teardown=why)
+        exit_now(TEARDOWN_CUT_SHORT_EXIT)
     with output_to(request['log']):
         try:
-            return run_nodes(graph(request['args']), request['args'], context=Context())
+            return run_nodes(graph(request['args']), request['args'], context=Context(),
+                             cut_short=cut_short)
         except SystemExit as error:  # argparse refusing the command line
             return error.code if isinstance(error.code, int) else 2
 
@@ -54,10 +68,10 @@ def main():
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
     try:
         for line in sys.stdin:
-            code = episode(json.loads(line))
-            replies.write(json.dumps({'exit_code': code}) + '\n')
+            code = episode(json.loads(line), replies)
+            reply(replies, code)
             if code == 130:  # interrupted: the sweep is being stopped
                 break
     except KeyboardInterrupt:  # between the nodes' own handling of it: still an answer
-        replies.write(json.dumps({'exit_code': 130}) + '\n')
+        reply(replies, 130)
     sys.exit(0)

@@ -3,7 +3,9 @@ runs one after the other in a ROS domain of its own, so that a sweep pays for st
 processes and importing rclpy, rosbags and torch once per worker, not once per run.
 
 A run on a worker gives the bag of a fresh composed run: every episode has a new ROS
-context and new nodes.  A worker that dies is started again and its run retried once.
+context and new nodes.  A worker that dies is started again and its run retried once.  A
+worker whose teardown of a run hangs answers for that run, then ends, and the next run
+starts a new one: no run is lost or repeated, and the run's result carries a warning.
 """
 
 import json
@@ -25,8 +27,9 @@ from .config import RunConfig
 from .domains import domain_lease
 from .executables import commands, executable
 from .params_file import write_params_file
+from .processes import dump_stacks
 from .result import RunResult, outcome
-from .start import prepare_bag_path, run_environment, run_timeout
+from .start import keep_logs, prepare_bag_path, run_environment, run_timeout
 
 WORKER_DIED = None  # what an episode gives when its worker went away
 
@@ -56,26 +59,41 @@ class GraphWorker:
         self.started += 1
 
     def episode(self, args, log, timeout, interrupt):
-        """Run one episode; its exit code, 'timeout', or WORKER_DIED."""
+        """Run one episode; (its exit code, 'timeout', or WORKER_DIED; why its teardown was
+        cut short, or None)."""
         self.ensure_started()
         try:
             self.proc.stdin.write(json.dumps({'args': args, 'log': str(log)}) + '\n')
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError):
-            return WORKER_DIED
+            return WORKER_DIED, None
         deadline = time.monotonic() + timeout
         while True:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.05)
             if ready:
                 line = self.proc.stdout.readline()
-                return json.loads(line)['exit_code'] if line else WORKER_DIED
+                if not line:
+                    return WORKER_DIED, None
+                answer = json.loads(line)
+                if answer.get('teardown'):
+                    self.retire()
+                return answer['exit_code'], answer.get('teardown')
             if interrupt is not None and interrupt.is_set():
                 self.proc.send_signal(signal.SIGINT)  # the episode closes its bag
                 interrupt = None
                 deadline = min(deadline, time.monotonic() + 10.0)
             if time.monotonic() > deadline:
+                dump_stacks('composed', self.proc, self.workdir)
                 self.kill()
-                return 'timeout'
+                return 'timeout', None
+
+    def retire(self):
+        """The worker ends itself after a teardown it cut short: wait for it (kill it if
+        it does not end), so that the next run starts a new one."""
+        try:
+            self.proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.kill()
 
     def run(self, config: RunConfig, interrupt: threading.Event | None = None) -> RunResult:
         """Run `config` on this graph (composed); a RunResult as run() gives."""
@@ -88,7 +106,7 @@ class GraphWorker:
         argv = commands(config, write_params_file(self.workdir, config))['composed']
         stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
-            code = self.episode(argv, log, timeout, interrupt)
+            code, teardown = self.episode(argv, log, timeout, interrupt)
             if code is not WORKER_DIED or stopping():
                 break  # an interrupted run is not retried: its bag stays as it is
             self.kill()
@@ -99,8 +117,14 @@ class GraphWorker:
             'composed' if code is WORKER_DIED or code == 2 or code < 0 else None
         returncode = -9 if code in ('timeout', WORKER_DIED) else code
         logs = {'composed': log.read_text(errors='replace') if log.exists() else ''}
-        return outcome(config, {'composed': SimpleNamespace(returncode=returncode)}, logs,
-                       culprit, interrupted, time.monotonic() - started, timeout)
+        stuck = {'composed': []} if code == 'timeout' else {}
+        stacks = keep_logs(self.workdir, config.bag) if stuck or teardown else None
+        result = outcome(config, {'composed': SimpleNamespace(returncode=returncode)}, logs,
+                         culprit, interrupted, time.monotonic() - started, timeout,
+                         stuck=stuck, stacks=stacks)
+        if teardown:
+            result.warnings.append(f'the graph was replaced: {teardown}')
+        return result
 
     def kill(self):
         if self.proc is not None and self.proc.poll() is None:

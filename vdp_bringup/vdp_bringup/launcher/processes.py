@@ -1,5 +1,7 @@
-"""Supervising the processes of a run: when to stop them, and their memory."""
+"""Supervising the processes of a run: when to stop them, their stacks when they hang, and
+their memory."""
 
+import shutil
 import signal
 import subprocess
 import time
@@ -9,6 +11,8 @@ PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing 
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
 RECORDER_CLOSE_GRACE_S = 3.0  # after a failed main process, for the recorder to close its bag
 STOP_GRACE_S = 5.0  # after SIGINT, before SIGKILL (a stopped process is killed at once)
+STACK_DUMP_SIGNAL = signal.SIGUSR1  # every node dumps its Python threads' stacks on it
+NATIVE_DUMP_TIMEOUT_S = 30.0
 
 
 def stopped(pid):
@@ -19,17 +23,41 @@ def stopped(pid):
         return False
 
 
-def stop(processes, grace_s=STOP_GRACE_S):
+def dump_stacks(role, proc, folder):
+    """Ask a live process that outlived its grace for its stacks, before it is killed:
+    its Python threads' (faulthandler, into its own log) and, where py-spy is installed,
+    its native ones into `folder`/ROLE.native.txt.  Returns the files written."""
+    if proc.poll() is not None:
+        return []
+    proc.send_signal(STACK_DUMP_SIGNAL)
+    spy = shutil.which('py-spy')
+    if spy is None:
+        time.sleep(0.2)  # for the process to write its dump
+        return []
+    native = Path(folder, f'{role}.native.txt')
+    with open(native, 'w') as out:
+        try:
+            subprocess.run([spy, 'dump', '--native', '--pid', str(proc.pid)], stdout=out,
+                           stderr=subprocess.STDOUT, timeout=NATIVE_DUMP_TIMEOUT_S, check=False)
+        except subprocess.TimeoutExpired:
+            out.write(f'py-spy dump did not answer within {NATIVE_DUMP_TIMEOUT_S:g} s\n')
+    return [native]
+
+
+def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):
     """SIGINT every live process (nodes close cleanly on it), SIGKILL what is left, and at
-    once what is stopped."""
+    once what is stopped.  `on_hang(role, proc)` is called before a process that did not
+    end within `grace_s` of its SIGINT is killed."""
     for proc in processes.values():
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL if stopped(proc.pid) else signal.SIGINT)
     deadline = time.monotonic() + grace_s
-    for proc in processes.values():
+    for role, proc in processes.items():
         try:
             proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
+            if on_hang is not None:
+                on_hang(role, proc)
             proc.kill()
             proc.wait()
 
@@ -50,11 +78,13 @@ def note_peaks(processes, peaks):
         peaks[role] = peak_rss_mb(proc.pid) or peaks.get(role)
 
 
-def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
+def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None, on_hang=None):
     """Wait for `main_role` to exit and for the others to follow; note each process's peak
     memory in `peaks`.  A process that refuses its configuration (exit 2) stops the run at
     once, and so does the recorder's end (a run without its record is worthless); a
-    controller that dies leaves the plant `grace_s` to notice and record why.
+    controller that dies leaves the plant `grace_s` to notice and record why.  A process
+    that has to be stopped because it outlived its time is first given to `on_hang(role,
+    proc)` (for its stacks).
     Returns the role that failed first (or 'timeout'), None if none did."""
     deadline = time.monotonic() + timeout
     culprit = None
@@ -73,7 +103,7 @@ def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
             culprit = failed[0]
             deadline = min(deadline, time.monotonic() + grace_s)
         if time.monotonic() > deadline:
-            stop(processes)
+            hang(processes, main_role, on_hang)
             return culprit or 'timeout'
         time.sleep(0.02)
     if code == 2:  # it refused its configuration: the others would wait for it forever
@@ -81,11 +111,18 @@ def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None):
         return main_role
     if code < 0:
         culprit = culprit or main_role  # killed: the others learn nothing from it
-    straggler = follow_main(processes, main_role, code, peaks)
+    straggler = follow_main(processes, main_role, code, peaks, on_hang)
     return culprit or straggler
 
 
-def follow_main(processes, main_role, code, peaks):
+def hang(processes, role, on_hang):
+    """`role` outlived its time: its stacks, then every process stopped."""
+    if on_hang is not None and not stopped(processes[role].pid):
+        on_hang(role, processes[role])
+    stop(processes, on_hang=on_hang)
+
+
+def follow_main(processes, main_role, code, peaks, on_hang=None):
     """Let the others follow the main process out; returns a role that had to be stopped
     or failed, None if every one ended well.  After a failed main process the recorder
     has time to close its bag (it has the final status), any other peer little, and a
@@ -100,7 +137,7 @@ def follow_main(processes, main_role, code, peaks):
             note_peaks({role: proc}, peaks)
             time.sleep(0.02)
         if proc.poll() is None:
-            stop(processes)
+            hang(processes, role, on_hang)
             return role
     # The main process's own exit code is explained by the run status in the bag.
     return next((role for role, proc in processes.items()

@@ -2,9 +2,10 @@
 
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
-from vdp_plant.topics import STATE
+from vdp_plant.topics import FINAL_STATES, STATE
 
 
 @dataclass
@@ -17,6 +18,9 @@ class RunResult:
     returncodes: dict
     logs: dict = field(repr=False, default_factory=dict)
     peak_rss_mb: dict = field(default_factory=dict)  # per process, as last seen in /proc
+    # What went wrong without changing the verdict (a peer stopped after its bag was whole).
+    warnings: list = field(default_factory=list)
+    stacks: str | None = None  # the folder of the logs and stack dumps of a process that hung
 
     @property
     def ok(self) -> bool:
@@ -24,7 +28,16 @@ class RunResult:
 
     def summary(self) -> str:
         line = f'{self.status}: {self.steps} steps in {self.wall_s:.2f} s, bag {self.bag}'
-        return f'{line} ({self.reason})' if self.reason else line
+        notes = [self.reason] if self.reason else []
+        notes += [f'warning: {warning}' for warning in self.warnings]
+        if self.stacks:
+            notes.append(f'stacks in {self.stacks}')
+        return f"{line} ({'; '.join(notes)})" if notes else line
+
+
+def logs_folder(bag) -> Path:
+    """Where a run whose process hung keeps its logs and stack dumps: BAG.logs beside it."""
+    return Path(f'{bag}.logs')
 
 
 def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
@@ -89,11 +102,29 @@ def culprit_reason(culprit, code, status, logs):
     return reason
 
 
-def outcome(config, processes, logs, culprit, interrupted, wall, timeout):
+def whole(status, recorder) -> bool:
+    """Whether a bag is whole: the recorder closed it complete, with the plant's final
+    status."""
+    return bool(status and status.get('state') in FINAL_STATES and recorder
+                and recorder.get('complete'))
+
+
+def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=(),
+            stacks=None):
+    """The RunResult of a run; `stuck` names the processes stopped for outliving their
+    time.  A whole bag keeps the plant's verdict whatever had to be stopped after it was
+    written: those stops become warnings."""
     returncodes = {role: proc.returncode for role, proc in processes.items()}
     status, recorder, steps = read_outcome(config.bag)
     if status is None:  # no finalized bag: the plant's own count
         steps = plant_steps(logs) or steps
+    warnings = []
+    if not interrupted and stuck and whole(status, recorder) and \
+            (culprit is None or culprit == 'timeout' or culprit in stuck):
+        warnings = [f'{role} did not exit after its bag was whole and was stopped'
+                    for role in stuck]
+        culprit = None
+        returncodes = {role: code for role, code in returncodes.items() if role not in stuck}
     state, reason = 'failed', ''
     if interrupted:
         state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
@@ -119,4 +150,6 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout):
         reason = f'{bad} exited with code {returncodes[bad]}: {last_error_line(logs[bad])}'
     else:
         state = 'finished'
-    return RunResult(state, reason, steps, wall, str(config.bag), returncodes, logs)
+    codes = {role: proc.returncode for role, proc in processes.items()}
+    return RunResult(state, reason, steps, wall, str(config.bag), codes, logs,
+                     warnings=warnings, stacks=stacks)

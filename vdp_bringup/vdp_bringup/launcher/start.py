@@ -22,8 +22,8 @@ from .config import RunConfig
 from .domains import domain_lease
 from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
 from .params_file import write_params_file
-from .processes import stop, supervise
-from .result import RunResult, outcome
+from .processes import dump_stacks, stop, supervise
+from .result import RunResult, logs_folder, outcome
 
 
 def prepare_bag_path(bag, overwrite):
@@ -37,6 +37,21 @@ def prepare_bag_path(bag, overwrite):
         shutil.rmtree(path)
     if not path.parent.is_dir():
         raise ParameterError(f'bag: the folder {path.parent} does not exist')
+    # The stacks of an earlier run of this bag would be taken for this run's.
+    shutil.rmtree(logs_folder(path), ignore_errors=True)
+
+
+def keep_logs(workdir, bag) -> str:
+    """Copy a run's logs and native stack dumps from its `workdir` into the bag's logs
+    folder (BAG.logs), for a run that had a process stopped for hanging; returns it."""
+    folder = logs_folder(bag)
+    folder.mkdir(exist_ok=True)
+    for path in Path(workdir).iterdir():
+        if path.suffix == '.log':
+            shutil.copy(path, folder / path.name)
+        elif path.suffix == '.txt':  # a dump belongs to this run alone
+            shutil.move(path, folder / path.name)
+    return str(folder)
 
 
 def run_environment(domain_id: int) -> dict[str, str]:
@@ -63,6 +78,10 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
     timeout = run_timeout(config, grid)
     workdir = tempfile.mkdtemp(prefix='vdp-run-')
     processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
+    stuck = {}  # role: the stack dumps of a process stopped for outliving its time
+
+    def on_hang(role, proc):
+        stuck.setdefault(role, dump_stacks(role, proc, workdir))
     started = time.monotonic()
     try:
         params_file = write_params_file(workdir, config)
@@ -80,16 +99,19 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
             try:
                 step_timeout = float(config.params.get('plant', {}).get('step_timeout', 5.0))
                 culprit = supervise(processes, 'composed' if config.composed else 'plant',
-                                    timeout, peaks, step_timeout + ACK_TIMEOUT_S + 5.0, interrupt)
+                                    timeout, peaks, step_timeout + ACK_TIMEOUT_S + 5.0, interrupt,
+                                    on_hang)
             except KeyboardInterrupt:
                 interrupted = True
-                stop(processes)
+                stop(processes, on_hang=on_hang)
         wall = time.monotonic() - started
         for role in processes:
             logs[role] = Path(workdir, f'{role}.log').read_text(errors='replace')
+        stacks = keep_logs(workdir, config.bag) if stuck else None
     finally:
         stop(processes)  # a no-op for processes that have ended
         shutil.rmtree(workdir, ignore_errors=True)
-    result = outcome(config, processes, logs, culprit, interrupted, wall, timeout)
+    result = outcome(config, processes, logs, culprit, interrupted, wall, timeout,
+                     stuck=stuck, stacks=stacks)
     result.peak_rss_mb = peaks
     return result
