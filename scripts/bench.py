@@ -10,23 +10,33 @@
   sweep: the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
          and the analysis throughput (bags/s).
   cluster: runs/s on a local Dask cluster of 2 workers against 1, the client's overhead
-         per task, the tables' analysis in bags/s, and a 1,000-run Monte Carlo study
-         with its report and its projection to N workers (--no-monte-carlo skips it).
+         per task, the tables' analysis in bags/s, and with --monte-carlo a 1,000-run
+         Monte Carlo study with its report and its projection to N workers.
+  soak:  many short runs (fresh processes one and two at a time, and on persistent
+         graphs): how many did not end cleanly, the processes' exit time after the last
+         step, and where the stacks of any that hung are.  Not in the default set.
+
+SIGTERM and Ctrl-C end the whole bench (exit 130), whatever stage it is in.
 """
 
 import argparse
 import contextlib
 import os
 import re
+import shutil
+import signal
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
@@ -64,7 +74,7 @@ def ping_pong(n_round_trips, mode):
     """Round trips per second; `mode` 'composed' (one process) or 'separate'."""
     with domain_lease() as domain:
         os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # SIGTERM ends the bench
         child = None
         try:
             ping, state_pub, state, counter, done = ping_node(n_round_trips)
@@ -131,7 +141,7 @@ def controller_step_time(node_class, steps):
     """Mean wall seconds per state of a controller node called directly: (whole callback,
     messages and publishing included, with no subscriber; the control law alone, as the
     node's own compute_s counts it)."""
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = node_class()
         state = STATE_TYPE(name=['x'], position=[1.0], velocity=[0.0])
@@ -317,19 +327,97 @@ def bench_cluster(args):
               f'({per_run:.2f} s a run, the client {min(overhead) * 1e3:.0f} ms a task)')
 
 
+LOG_TIME = re.compile(r'\[INFO\] \[(\d+\.\d+)\] \[plant\]: finished:')
+
+
+def exit_after_last_step(result, ended):
+    """Seconds from the plant's last step (its 'finished:' log line, on the system clock)
+    to the end of the run's processes; None where the plant did not finish."""
+    found = LOG_TIME.findall(result.logs.get('plant') or result.logs.get('composed', ''))
+    return ended - float(found[-1]) if found else None
+
+
+def soak_runs(count, jobs, folder, graphs=None):
+    """`count` runs of 0.5 s of C, `jobs` at a time, fresh processes or on `graphs` (a
+    GraphPool); returns (results, exit times after the last step)."""
+    def one(i):
+        config = RunConfig(bag=str(Path(folder, f'run{i}')), controller='c', t_end=0.5)
+        result = graphs.run(config) if graphs else run(config)
+        ended = time.time()
+        shutil.rmtree(config.bag, ignore_errors=True)  # the logs folder of a hang stays
+        return result, exit_after_last_step(result, ended)
+    with ThreadPoolExecutor(jobs) as pool:
+        done = list(pool.map(one, range(count)))
+    return [r for r, _ in done], [t for _, t in done if t is not None]
+
+
+def bench_soak(args):
+    """Short runs one after another: every one must end cleanly (no process stopped, no
+    warning), and quickly after its last step."""
+    from vdp_bringup.launcher.persistent import GraphPool
+    folder = Path(tempfile.mkdtemp(prefix='vdp-soak-'))
+    stages = [('fresh processes, one at a time', args.soak_fresh, 1, False),
+              ('fresh processes, two at a time', args.soak_fresh, 2, False),
+              ('persistent graphs, two at a time', args.soak_persistent, 2, True)]
+    unclean_total = 0
+    for stage, (name, count, jobs, persistent) in enumerate(stages):
+        graphs = GraphPool(jobs) if persistent else None
+        (folder / f'stage{stage}').mkdir()
+        started = time.perf_counter()
+        try:
+            results, exits = soak_runs(count, jobs, folder / f'stage{stage}', graphs)
+        finally:
+            if graphs:
+                graphs.close()
+        wall = time.perf_counter() - started
+        unclean = [r for r in results if not r.ok or r.warnings or r.stacks]
+        unclean_total += len(unclean)
+        exits.sort()
+        p99 = exits[min(len(exits) - 1, int(0.99 * len(exits)))] if exits else float('nan')
+        print(f'soak: {name}: {len(unclean)} of {len(results)} runs did not end cleanly '
+              f'({wall:.0f} s); exit after the last step median '
+              f'{statistics.median(exits) if exits else float("nan"):.2f} s, p99 {p99:.2f} s, '
+              f'max {max(exits, default=float("nan")):.2f} s')
+        for result in unclean[:5]:
+            print(f'soak:   {result.summary()}')
+    if unclean_total:
+        print(f'soak: the logs and stacks of the runs that hung are in {folder}')
+    else:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main():
+    signal.signal(signal.SIGTERM, interrupt)  # SIGTERM ends the bench as Ctrl-C does
+    try:
+        return benchmarks()
+    except KeyboardInterrupt:
+        print('bench: interrupted', file=sys.stderr)
+        return 130
+
+
+def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
     parser.add_argument('--only', default='loop,pidoc,sweep,cluster',
-                        help='comma-separated benchmarks to run (default all)')
-    parser.add_argument('--monte-carlo', action=argparse.BooleanOptionalAction, default=True,
-                        help='with cluster: the 1,000-run study (~10 minutes here)')
+                        help='comma-separated benchmarks to run (default all but soak)')
+    parser.add_argument('--monte-carlo', action='store_true',
+                        help='with cluster: also the 1,000-run study (~12 minutes here)')
+    parser.add_argument('--soak-fresh', type=int, default=100,
+                        help='soak: runs with fresh processes, one and then two at a time')
+    parser.add_argument('--soak-persistent', type=int, default=400,
+                        help='soak: runs on persistent graphs')
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.pong:
         return pong_process()
     only = args.only.split(',')
+    if 'soak' in only:
+        bench_soak(args)
     if 'pidoc' in only:
         bench_pidoc(args)
     if 'cluster' in only:
