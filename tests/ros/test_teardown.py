@@ -13,25 +13,40 @@ from vdp_bringup.launcher import RunConfig, processes, run
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, read_index, sweep
 from vdp_plant.bag import custom_data
-from vdp_plant.protocol import HANG_TEARDOWN_VARIABLE, TEARDOWN_LIMIT_S
+from vdp_plant.protocol import HANG_TEARDOWN_VARIABLE
+from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 
 BOUND_S = 20.0  # generous: the bound is TEARDOWN_LIMIT_S after the run's end
 
 
-@pytest.mark.parametrize('role', ['recorder', 'controller', 'plant'])
-def test_a_node_whose_teardown_hangs_exits_by_itself_with_its_code(role, bag_path,
+HANGS = [('recorder', ''), ('controller', ''), ('plant', ''), ('recorder', 'gil'),
+         ('controller', 'gil')]
+
+
+@pytest.mark.parametrize('role, how', HANGS, ids=[f'{r}{"-gil" if h else ""}' for r, h in HANGS])
+def test_a_node_whose_teardown_hangs_exits_by_itself_with_its_code(role, how, bag_path,
                                                                    monkeypatch):
-    monkeypatch.setenv(HANG_TEARDOWN_VARIABLE, role)
+    """A hang that leaves the GIL free is cut short by a watchdog thread, which says where;
+    one that holds it (as rcl's participant destruction does) by native timers."""
+    monkeypatch.setenv(HANG_TEARDOWN_VARIABLE, f'{role}:{how}')
     result = run(RunConfig(bag=bag_path(), controller='c', t_end=0.5))
     assert result.ok and result.returncodes == {'recorder': 0, 'controller': 0, 'plant': 0}, \
         result.summary()
     assert not result.warnings and result.stacks is None  # nobody had to stop it
     assert TEARDOWN_LIMIT_S < result.wall_s < BOUND_S
-    warning = [line for line in result.logs[role].splitlines() if '[WARN]' in line]
-    assert len(warning) == 1, result.logs[role]
-    assert f'teardown cut short after {TEARDOWN_LIMIT_S:g} s, hung at vdp_plant/protocol.py' \
-        in warning[0] and 'in destroy_node' in warning[0] and 'exiting with code 0' in warning[0]
-    assert 'most recent call first' in result.logs[role]  # every thread's stack follows
+    log = result.logs[role]
+    warning = [line for line in log.splitlines() if '[WARN]' in line]
+    assert len(warning) == 1, log
+    if how == 'gil':
+        assert f'[{role if role != "controller" else "c_controller"}]: teardown cut short ' \
+            f'after {TEARDOWN_LIMIT_S + NATIVE_GRACE_S:g} s in native code holding the GIL' \
+            in warning[0], warning
+    else:
+        assert f'teardown cut short after {TEARDOWN_LIMIT_S:g} s, hung at ' \
+            'vdp_plant/protocol.py' in warning[0] and 'in destroy_node' in warning[0], warning
+    assert warning[0].endswith('exiting with code 0')
+    # Every thread's stack follows, the hung one in destroy_node.
+    assert 'most recent call first' in log and 'in destroy_node' in log
     assert custom_data(result.bag)['vdp.recorder']['complete'] is True
 
 
@@ -56,16 +71,17 @@ def test_a_peer_stopped_after_the_bag_is_whole_keeps_the_verdict_with_its_stacks
     assert {'plant.log', 'recorder.log'} <= {p.name for p in stacks.iterdir()}
 
 
+@pytest.mark.parametrize('how', ['', 'gil'])
 def test_a_graph_whose_teardown_hangs_is_replaced_and_no_run_is_lost_or_repeated(
-        tmp_path, monkeypatch):
-    monkeypatch.setenv(HANG_TEARDOWN_VARIABLE, 'recorder')
+        how, tmp_path, monkeypatch):
+    monkeypatch.setenv(HANG_TEARDOWN_VARIABLE, f'recorder:{how}')
     spec = SweepSpec(cases=[Case(1.0, 5.0), Case(1.0, 3.0)], controllers=['c'], t_end=0.5)
     rows = sweep(spec, tmp_path / 'runs', jobs=1, progress=False)
     assert [row['status'] for row in rows] == ['finished', 'finished'], rows
     index = read_index(tmp_path / 'runs')
     for row in rows:
         assert index[row['name']]['warnings'].startswith(
-            'the graph was replaced: teardown cut short after'), index[row['name']]
+            'the graph was replaced: teardown cut short '), index[row['name']]
         assert custom_data(row['bag'])['vdp.recorder']['counts']['/vdp/state'] == 51
     monkeypatch.delenv(HANG_TEARDOWN_VARIABLE)
     fresh = RunConfig(bag=str(tmp_path / 'fresh'), controller='c', lam=5.0, t_end=0.5,

@@ -8,7 +8,9 @@ is one JSON line per episode on stdin, {"args": [the composed command line], "lo
 path}, answered by one JSON line on stdout, {"exit_code": n}; the episode's own output
 goes to its log.  End of input ends the worker.  An episode whose teardown hangs once its
 bag is whole is answered with {"exit_code": n, "teardown": why}, and the worker ends
-(exit 3): its ROS state is not to be trusted with another run.
+(exit 3): its ROS state is not to be trusted with another run.  Where that teardown
+holds the GIL, the worker ends with exit 3 without an answer, and the bag tells how the
+run went.
 """
 
 import json
@@ -18,7 +20,8 @@ from contextlib import contextmanager
 
 from rclpy.context import Context
 
-from vdp_plant.protocol import exit_now, run_nodes
+from vdp_plant.protocol import run_nodes
+from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT, exit_now
 
 from .composed import graph
 
@@ -43,9 +46,6 @@ def output_to(path):
             os.close(saved[1])
 
 
-TEARDOWN_CUT_SHORT_EXIT = 3
-
-
 def reply(replies, exit_code, **extra):
     replies.write(json.dumps({'exit_code': exit_code, **extra}) + '\n')
     replies.flush()
@@ -55,11 +55,11 @@ def episode(request, replies):
     """Run one episode; its exit code as a composed process's would be."""
     def cut_short(code, why):  # the answer first: the run is done, only the graph is lost
         reply(replies, code, teardown=why)
-        exit_now(TEARDOWN_CUT_SHORT_EXIT)
+        exit_now(GRAPH_CUT_SHORT_EXIT)
     with output_to(request['log']):
         try:
             return run_nodes(graph(request['args']), request['args'], context=Context(),
-                             cut_short=cut_short)
+                             cut_short=cut_short, stuck_code=GRAPH_CUT_SHORT_EXIT)
         except SystemExit as error:  # argparse refusing the command line
             return error.code if isinstance(error.code, int) else 2
 

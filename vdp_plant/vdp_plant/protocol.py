@@ -14,16 +14,12 @@ to may not have had it).  Receivers ignore what they already have, by stamp,
 so a resent message changes nothing.
 """
 
-import faulthandler
+import ctypes
 import json
 import os
-import signal
 import sys
-import sysconfig
 import threading
 import time
-import traceback
-from contextlib import contextmanager
 
 import rclpy
 import rclpy.clock
@@ -45,6 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
 from .errors import ParameterError
+from .teardown import bounded_teardown, enable_stack_dumps, exit_now
 from .topics import (
     FINAL_STATES,
     LATCHED_TOPIC_TYPES,
@@ -86,11 +83,8 @@ ACK_TIMEOUT_S = 5.0  # at most, for a node's last messages to be acknowledged
 # ... after a failure: a peer that stopped answering never acknowledges.
 FAILED_ACK_TIMEOUT_S = 0.5
 
-# Once a node's work is done (the recorder's bag closed), its teardown (destroying the
-# nodes, shutting ROS down) may take this long before the process ends without it.
-TEARDOWN_LIMIT_S = 3.0
-STACK_DUMP_SIGNAL = signal.SIGUSR1  # dumps every thread's Python stack to stderr
-# A test hook: the role (or 'any') whose destroy_node blocks, as a hung teardown would.
+# A test hook: 'ROLE' (or 'any') makes that node's destroy_node block, as a hung teardown
+# does; 'ROLE:gil' makes it block holding the GIL, as rcl's participant destruction does.
 HANG_TEARDOWN_VARIABLE = 'VDP_TEST_HANG_TEARDOWN'
 
 
@@ -219,8 +213,11 @@ class LoopNode(Node):
         """Called once when the node stops, whatever the reason: release resources."""
 
     def destroy_node(self):
-        if os.environ.get(HANG_TEARDOWN_VARIABLE) in (self.role, 'any'):
-            threading.Event().wait()  # the test hook: a teardown that never returns
+        role, _, how = os.environ.get(HANG_TEARDOWN_VARIABLE, '').partition(':')
+        if role in (self.role, 'any'):  # the test hook: a teardown that never returns
+            if how == 'gil':
+                ctypes.PyDLL(None).pause()  # a C call that keeps the GIL
+            threading.Event().wait()
         super().destroy_node()
 
 
@@ -254,66 +251,11 @@ def spin_until_done(nodes, executor=None):
     return max(node.exit_code for node in nodes)
 
 
-def enable_stack_dumps():
-    """On STACK_DUMP_SIGNAL, write every thread's Python stack to stderr (the node's log):
-    the launcher asks for it before it kills a process that hangs.  faulthandler writes
-    from the signal handler itself, so a process stuck in native code answers too."""
-    faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True)
-
-
-def where(frame) -> str:
-    """'file:line in function < its caller' of a stack's innermost frames outside the
-    standard library (a wait's own frames say nothing)."""
-    stdlib = sysconfig.get_paths()['stdlib']
-    frames = [f for f in traceback.extract_stack(frame) if not f.filename.startswith(stdlib)] \
-        if frame is not None else []
-    return ' < '.join(f'{short_path(f.filename)}:{f.lineno} in {f.name}'
-                      for f in reversed(frames[-2:])) or 'an unknown place'
-
-
-def short_path(filename):
-    """A source file by its package folder and name: rclpy/node.py."""
-    return os.sep.join(filename.split(os.sep)[-2:])
-
-
-def exit_now(exit_code, message=None):
-    """End the process at once with `exit_code`, its output flushed (`message`, the
-    teardown's WARN line, is in the log already)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(exit_code)
-
-
-@contextmanager
-def bounded_teardown(name, exit_code, cut_short=exit_now):
-    """Bound the teardown that follows a node's work: if it takes longer than
-    TEARDOWN_LIMIT_S, log one WARN line saying where it hangs, dump every thread's stack,
-    and call `cut_short(exit_code(), that line)`, which ends the process with the code it
-    would have had.  A teardown can hang in rcl/rmw node or participant destruction (see
-    docs/faults.md); what the node had to do is done by then."""
-    finished = threading.Event()
-    tearing_down = threading.get_ident()
-
-    def watch():
-        if finished.wait(TEARDOWN_LIMIT_S):
-            return
-        code = exit_code()
-        message = (f'teardown cut short after {TEARDOWN_LIMIT_S:g} s, hung at '
-                   f'{where(sys._current_frames().get(tearing_down))}; exiting with code {code}')
-        rclpy.logging.get_logger(name).warning(message)
-        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-        cut_short(code, message)
-    threading.Thread(target=watch, name='teardown-watchdog', daemon=True).start()
-    try:
-        yield
-    finally:
-        finished.set()
-
-
-def run_nodes(factories, args=None, context=None, cut_short=exit_now):
+def run_nodes(factories, args=None, context=None, cut_short=exit_now, stuck_code=None):
     """Init ROS, build nodes from `factories`, spin them, shut down: a `main()` body.
     With a `context` of its own, the same process can run one graph after another.
-    A teardown that hangs once the nodes are done ends in `cut_short(exit_code, why)`."""
+    A teardown that hangs once the nodes are done is bounded (teardown.py): it ends in
+    `cut_short(exit_code, why)`, or `_exit(stuck_code)` where it holds the GIL."""
     enable_stack_dumps()
     rclpy.init(args=args, context=context)
     options = {'context': context} if context is not None else {}
@@ -329,7 +271,7 @@ def run_nodes(factories, args=None, context=None, cut_short=exit_now):
         return code
     finally:
         name = nodes[0].get_name() if len(nodes) == 1 else 'composed'
-        with bounded_teardown(name, lambda: code, cut_short):
+        with bounded_teardown(name, code, cut_short, stuck_code):
             for node in nodes:
                 node.destroy_node()
             rclpy.try_shutdown(context=context)

@@ -22,6 +22,8 @@ from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
+from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT
+
 from ..controllers import WORKER
 from .config import RunConfig
 from .domains import domain_lease
@@ -73,7 +75,7 @@ class GraphWorker:
             if ready:
                 line = self.proc.stdout.readline()
                 if not line:
-                    return WORKER_DIED, None
+                    return self.died()
                 answer = json.loads(line)
                 if answer.get('teardown'):
                     self.retire()
@@ -86,6 +88,14 @@ class GraphWorker:
                 dump_stacks('composed', self.proc, self.workdir)
                 self.kill()
                 return 'timeout', None
+
+    def died(self):
+        """The worker went away without an answer: killed (WORKER_DIED), or it ended itself
+        after a teardown that held the GIL, its run done (then the bag tells how it went)."""
+        self.retire()
+        if self.proc.returncode == GRAPH_CUT_SHORT_EXIT:
+            return 0, 'teardown cut short in native code holding the GIL (see the log)'
+        return WORKER_DIED, None
 
     def retire(self):
         """The worker ends itself after a teardown it cut short: wait for it (kill it if
