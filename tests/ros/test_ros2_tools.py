@@ -24,6 +24,21 @@ pytestmark = pytest.mark.skipif(
     ROS2 is None, reason='no ros2 on PATH and no ../shared/ros2-tools to install it from')
 
 
+def ros2_daemons():
+    """The pids of the ros2 daemons running on this host."""
+    found = subprocess.run(['pgrep', '-f', '_ros2_daemon'], capture_output=True, text=True)
+    return set(found.stdout.split())
+
+
+@pytest.fixture(autouse=True, scope='module')
+def no_daemon_left():
+    """The tools run without the daemon (--no-daemon where a verb would start one): a
+    daemon would outlive the suite."""
+    before = ros2_daemons()
+    yield
+    assert ros2_daemons() - before == set(), 'a ros2 daemon was started and left running'
+
+
 @pytest.fixture
 def domain():
     """A ROS domain of its own, localhost only, as `vdp run` gives each run."""
@@ -79,8 +94,8 @@ def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
     runner = threading.Thread(target=lambda: results.append(run(config)))
     runner.start()
     try:
-        echo = ros2(domain, 'topic', 'echo', '--once', '/vdp/state', 'sensor_msgs/msg/JointState',
-                    timeout=60)
+        echo = ros2(domain, 'topic', 'echo', '--no-daemon', '--once', '/vdp/state',
+                    'sensor_msgs/msg/JointState', timeout=60)
         assert echo.returncode == 0, echo.stderr
         assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
         assert 'frame_id: ff_controller' in echo.stdout
