@@ -126,12 +126,20 @@ def pong_process():
         rclpy.try_shutdown()
 
 
-def loop_run(composed, steps):
-    with tempfile.TemporaryDirectory() as folder:
-        result = run(RunConfig(bag=str(Path(folder, 'bag')), controller='c', dt=0.01,
-                               t_end=steps * 0.01, composed=composed))
+def checked(result):
+    """A run's result for a figure: an interrupted run ends the bench (SIGTERM, Ctrl-C), a
+    failed one too, with its summary."""
+    if result.status == 'interrupted':
+        raise KeyboardInterrupt
     if not result.ok:
         raise SystemExit(f'bench: the run failed: {result.summary()}')
+    return result
+
+
+def loop_run(composed, steps):
+    with tempfile.TemporaryDirectory() as folder:
+        result = checked(run(RunConfig(bag=str(Path(folder, 'bag')), controller='c',
+                                       dt=0.01, t_end=steps * 0.01, composed=composed)))
     plant_log = result.logs['composed' if composed else 'plant']
     rate = float(re.search(r'([0-9.]+) steps/s from step 0', plant_log).group(1))
     return rate, result
@@ -226,8 +234,7 @@ def bench_fixed_cost(args):
             for i in range(args.repeat + 1):  # the first run on a worker starts it
                 config = RunConfig(bag=str(Path(folder, f'{len(costs)}-{i}')), controller='ff',
                                    t_end=0.02, composed=bool(composed))
-                result = worker.run(config) if composed is None else run(config)
-                assert result.ok, result.summary()
+                result = checked(worker.run(config) if composed is None else run(config))
                 walls.append(result.wall_s)
             costs[name] = min(walls[1:])
     worker.close()
@@ -344,6 +351,8 @@ def soak_runs(count, jobs, folder, graphs=None):
         config = RunConfig(bag=str(Path(folder, f'run{i}')), controller='c', t_end=0.5)
         result = graphs.run(config) if graphs else run(config)
         ended = time.time()
+        if result.status == 'interrupted':
+            raise KeyboardInterrupt
         shutil.rmtree(config.bag, ignore_errors=True)  # the logs folder of a hang stays
         return result, exit_after_last_step(result, ended)
     with ThreadPoolExecutor(jobs) as pool:

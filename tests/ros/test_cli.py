@@ -143,3 +143,19 @@ def test_a_run_longer_than_a_day_or_larger_than_the_disk_is_warned_of(tmp_path):
     assert lines[0] == 'warning: t_end: 10000000000 steps take about 57.9 days at ~2000 steps/s'
     assert lines[1].startswith('warning: bag: about 4.2e+03 GB at 420 bytes a step, but ')
     assert result.returncode == 2 and result.stdout.startswith('refused: '), result.stdout
+
+
+def test_sigterm_ends_the_whole_bench_not_only_its_stage():
+    """SIGTERM (as `timeout` sends it) during the soak: the bench stops there, with 130,
+    and starts no later stage; rclpy in the bench must not take SIGTERM over."""
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'bench'), '--only', 'soak,loop',
+                             '--soak-fresh', '30', '--soak-persistent', '0'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # set-up (a no-op here) and the first fresh runs
+    assert proc.poll() is None
+    proc.terminate()
+    started = time.monotonic()
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out + err
+    assert time.monotonic() - started < 30
+    assert 'bench: interrupted' in err and '# lockstep loop benchmark' not in out
