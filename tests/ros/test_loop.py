@@ -2,6 +2,7 @@
 checked against the same closed loop computed directly with the pure functions."""
 
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,8 +33,8 @@ def check_run_equals_direct(config):
     assert record.counts['/vdp/desired'] == record.counts['/clock'] == n
     assert np.array_equal(record.t, np.array([grid.t(k) for k in range(n)]))
     want = direct(config)
-    for name in ('x', 'v', 'force'):
-        assert np.max(np.abs(getattr(record, name) - np.array(getattr(want, name)))) <= 1e-12
+    for name in ('x', 'v', 'force'):  # bit for bit: the same float operations in both
+        assert np.array_equal(getattr(record, name), np.array(getattr(want, name))), name
     assert np.allclose(record.xd, config.lam * np.sin(record.t), atol=1e-12)
     assert record.status['state'] == 'finished'
     assert record.run_info['controller']['controller'] == config.controller
@@ -76,3 +77,65 @@ def test_concurrent_runs_in_their_own_domains_match_runs_alone(bag_path):
         alone = RunConfig(**{**config.__dict__, 'bag': bag_path(f'alone{i}')})
         assert run(alone).ok
         assert step_payloads(config.bag) == step_payloads(alone.bag)
+
+
+TAMPERING_CONTROLLER = '''
+"""FF that, after each regular answer, sends the same step's command again with another
+force and the previous step's command with a wild one."""
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+
+from vdp_controllers.ff_node import FeedforwardController
+from vdp_plant.protocol import run_nodes, stamp_from_ns
+from vdp_plant.topics import stamp_ns
+
+
+class Tampering(FeedforwardController):
+    def on_state(self, msg):
+        super().on_state(msg)
+        ns = stamp_ns(msg.header.stamp)
+        for stamp, force in ((ns, self.command_msg.wrench.force.x + 100.0),
+                             (ns - 10_000_000, -1000.0)):
+            if stamp >= 0:
+                extra = WrenchStamped()
+                stamp_from_ns(stamp, extra.header.stamp)
+                extra.wrench.force.x = force
+                self.command_pub.publish(extra)
+
+
+sys.exit(run_nodes([Tampering], sys.argv))
+'''
+
+
+def test_resent_and_stale_commands_are_neither_applied_nor_recorded(tmp_path):
+    """At the protocol level, over DDS: a controller that sends every step's command twice
+    (the second with another force) and the previous step's once more.  The plant applies
+    only the first command for t_k, the recorder records it once: the bag is the direct
+    loop, bit for bit."""
+    import subprocess
+    import sys
+
+    from ament_index_python.packages import get_package_prefix
+
+    from vdp_bringup.launcher.domains import domain_lease
+    from vdp_bringup.launcher.start import run_environment
+    script = tmp_path / 'tampering.py'
+    script.write_text(TAMPERING_CONTROLLER)
+    bag = tmp_path / 'bag'
+
+    def node(package, name):
+        return str(Path(get_package_prefix(package), 'lib', package, name))
+    with domain_lease() as domain:
+        commands = [[node('vdp_plant', 'recorder'), '--ros-args', '-p', f'bag:={bag}'],
+                    [sys.executable, str(script), '--ros-args', '-r', '__node:=ff_controller'],
+                    [node('vdp_plant', 'plant'), '--ros-args', '-p', 't_end:=1.0']]
+        procs = [subprocess.Popen(argv, env=run_environment(domain), stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True) for argv in commands]
+        outputs = [proc.communicate(timeout=90)[0] for proc in procs]
+    assert [proc.returncode for proc in procs] == [0, 0, 0], outputs
+    record = read_run(bag)
+    want = simulate(make_control_law('ff', 5.0, 1.0), time_grid(0.01, 1.0), 1.0)
+    assert record.counts['/vdp/command'] == record.counts['/vdp/state'] == 101
+    assert np.array_equal(record.force, np.array(want.force))
+    assert np.array_equal(record.x, np.array(want.x)) and np.array_equal(record.v, np.array(want.v))

@@ -174,7 +174,10 @@ class PlantNode(LoopNode):
             return  # a resent or stale command: only the one for t_k counts
         force = msg.wrench.force.x
         if self.k == 0 and not self.peers_ready():
-            self.pending_force = force
+            # The first command for t_0 counts, as for every step and as the recorder keeps
+            # it: a command resent during the handshake must not replace it.
+            if self.pending_force is None:
+                self.pending_force = force
             return
         self.advance(force)
 
