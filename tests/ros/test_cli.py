@@ -72,8 +72,10 @@ def test_existing_bag_is_refused_unless_overwrite(tmp_path):
 
 @pytest.mark.parametrize('package, name', [('vdp_plant', 'plant'), ('vdp_plant', 'recorder'),
                                            ('vdp_bringup', 'composed'), ('vdp_bringup', 'vdp'),
+                                           ('vdp_bringup', 'worker'),
                                            ('vdp_controllers', 'ff'), ('vdp_controllers', 'fb'),
-                                           ('vdp_controllers', 'c'), ('vdp_pidoc', 'pidoc')])
+                                           ('vdp_controllers', 'c'), ('vdp_controllers', 'mpc'),
+                                           ('vdp_pidoc', 'pidoc'), ('vdp_dpc', 'dpc')])
 def test_executables_are_where_ros2_run_looks(package, name):
     path = Path(get_package_prefix(package), 'lib', package, name)
     assert os.access(path, os.X_OK)
@@ -159,3 +161,27 @@ def test_sigterm_ends_the_whole_bench_not_only_its_stage():
     assert proc.returncode == 130, out + err
     assert time.monotonic() - started < 30
     assert 'bench: interrupted' in err and '# lockstep loop benchmark' not in out
+
+
+def test_a_failed_run_exits_1_with_its_cause(tmp_path):
+    result = vdp('run', '--controller', 'ff', '--t-end', '20', '--param', 'plant.state_bound=3.0',
+                 '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stdout.startswith('diverged: ') and 'diverged at t=' in result.stdout
+
+
+def test_every_ros_domain_taken_is_a_run_time_error_exit_1(tmp_path):
+    from contextlib import ExitStack
+
+    from vdp_bringup.launcher.domains import DOMAIN_IDS, domain_lease
+    with ExitStack() as held:
+        for domain_id in DOMAIN_IDS:
+            try:
+                held.enter_context(domain_lease(domain_id))
+            except Exception:  # noqa: BLE001 - held by another run here: taken all the same
+                pass
+        result = vdp('run', '--t-end', '0.5', '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stderr.strip() == \
+        f'vdp run: error: every ROS domain id in {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use'
+    assert not (tmp_path / 'b').exists()

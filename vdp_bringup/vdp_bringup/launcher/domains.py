@@ -43,4 +43,4 @@ def domain_lease(domain_id=None):
         return
     if domain_id is not None:
         raise ParameterError(f'domain_id: {domain_id} is held by another run on this host')
-    raise RunError(f'every ROS domain id in {candidates[0]}..{candidates[-1]} is in use')
+    raise RunError(f'every ROS domain id in {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use')
