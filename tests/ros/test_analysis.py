@@ -7,14 +7,17 @@ import shutil
 import numpy as np
 import pytest
 
+from vdp_bringup.analysis.records import FIELDS
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag, load_runs
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_controllers.laws import make_control_law, resolve_gains
+from vdp_plant.bag_columns import read_columns
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
+from vdp_plant.topics import RUN_INFO, RUN_STATUS
 
 T = np.arange(0, 5001) * 0.01
 L = 5.0
@@ -24,6 +27,9 @@ XD = L * np.sin(T)
 def test_analysis_of_a_bag_equals_analysis_of_the_same_loop_in_memory(tmp_path):
     config = RunConfig(bag=str(tmp_path / 'c'), controller='c', mu=1.0, lam=L, t_end=10.0)
     assert run(config).ok
+    # A run's bag is read by the fast walk, every column checked against rosbags.
+    assert read_columns(config.bag, FIELDS, {RUN_INFO, RUN_STATUS}).read_by == 'columns'
+
     from_bag = analyze_bag(config.bag)
     gains = resolve_gains('cooper2017', 1.0)
     traj = simulate(make_control_law('c', L, 1.0, gains), time_grid(0.01, 10.0), 1.0)

@@ -71,6 +71,7 @@ def assert_same(fast, slow):
 def test_columns_equal_rosbags_message_by_message(tmp_path):
     write_bag(tmp_path / 'bag')
     fast = read_columns(tmp_path / 'bag', FIELDS, {'/info'})
+    assert fast.read_by == 'columns'  # the walk, not the fallback, gave these columns
     assert_same(fast, _read_columns_slowly(tmp_path / 'bag', FIELDS, {'/info'}))
     assert fast.counts == {'/state': 300, '/command': 300, '/desired': 300, '/info': 1,
                            '/other': 300}
@@ -93,7 +94,9 @@ def test_a_type_the_walk_does_not_fit_is_read_the_slow_way(tmp_path):
         decode_columns(messages, 'geometry_msgs/msg/PoseWithCovarianceStamped',
                        {'pose.pose.position.x'})
     fields = {'/pose': {'pose.pose.position.x', 'header.stamp.nanosec'}}
-    columns = read_columns(tmp_path / 'bag', fields, set()).columns['/pose']
+    read = read_columns(tmp_path / 'bag', fields, set())
+    assert read.read_by.startswith('rosbags: unsupported field') and 'fixed-size' in read.read_by
+    columns = read.columns['/pose']
     assert columns['pose.pose.position.x'].tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]
     assert columns['header.stamp.nanosec'].tolist() == [0, 1, 2, 3, 4]
 

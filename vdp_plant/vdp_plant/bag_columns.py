@@ -232,6 +232,8 @@ class BagColumns:
     columns: dict  # {topic: {field path: column}} of the topics asked for by field
     messages: dict  # {topic: [message]} of the topics asked for whole, deserialized
     counts: dict  # {topic: number of messages} of every topic
+    # 'columns' (the fast walk), or 'rosbags: why the walk did not fit' (message by message)
+    read_by: str = 'columns'
 
 
 def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) -> BagColumns:
@@ -255,17 +257,17 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
         messages = {topic: [deserialize(bytes(d), raw[topic].msgtype) for d in raw[topic].data]
                     for topic in whole if topic in raw}
         return BagColumns(columns, messages, counts)
-    except LayoutMismatch:
-        return _read_columns_slowly(bag, fields, whole)
+    except LayoutMismatch as mismatch:
+        return _read_columns_slowly(bag, fields, whole, f'rosbags: {mismatch}')
 
 
-def _read_columns_slowly(bag, fields, whole):
+def _read_columns_slowly(bag, fields, whole, why='rosbags'):
     topics, _ = read_messages(bag)
     columns = {topic: {path: _column([_attribute(m, path) for m in topics[topic].messages])
                        for path in wanted}
                for topic, wanted in fields.items() if topic in topics}
     return BagColumns(columns, {t: topics[t].messages for t in whole if t in topics},
-                      {t: len(entry.messages) for t, entry in topics.items()})
+                      {t: len(entry.messages) for t, entry in topics.items()}, why)
 
 
 def _column(values):
