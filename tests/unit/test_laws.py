@@ -11,6 +11,7 @@ from vdp_controllers.laws import (
     desired_trajectory,
     feedback_force,
     feedforward_force,
+    inverse_dynamics_force,
     make_control_law,
     resolve_gains,
     textbook_lqr_gains,
@@ -23,6 +24,14 @@ def test_feedforward_is_the_plant_inverse_along_x_d(t, lam, mu):
     # x_d'' + x_d = 0, so FF reduces to -mu (1 - x_d^2) x_d'.
     want = -mu * (1 - (lam * math.sin(t)) ** 2) * lam * math.cos(t)
     assert feedforward_force(t, lam, mu) == pytest.approx(want, abs=1e-12)
+
+
+def test_inverse_dynamics_off_the_trajectory_in_numbers():
+    """Away from x_d, where x_d'' = -x_d no longer hides a sign: F = a - mu (1 - x^2) v + x
+    at x = 2, v = 3, a = -1, mu = 1.5 is -1 - 1.5 (1 - 4) 3 + 2 = 14.5."""
+    assert inverse_dynamics_force(2.0, 3.0, -1.0, 1.5) == 14.5
+    assert inverse_dynamics_force(-0.5, 0.0, 0.25, 4.0) == -0.25  # v = 0: F = a + x
+    assert inverse_dynamics_force(0.0, -2.0, 0.0, 3.0) == 6.0  # x = 0: F = a - mu v
 
 
 def test_desired_trajectory_is_the_circle_of_radius_lam():

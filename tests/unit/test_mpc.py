@@ -7,16 +7,36 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from vdp_controllers.mpc import SOLVERS, MpcLaw, MpcSettings, tracking_cost
+from vdp_controllers.mpc import SOLVERS, MpcLaw, MpcSettings
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
 from vdp_plant.timebase import time_grid
 
 
+def horizon_cost(forces, x, v, t, lam, mu, dt, wx=1000.0, wv=1.0):
+    """The MPC's problem written again from its definition, not from the law's code: 10
+    steps of RK4 of x'' = mu (1 - x^2) x' - x + F with F held over each step, and the
+    weighted squared error of x and x' against L sin t and L cos t at each step's end."""
+    def acceleration(x, v, force):
+        return mu * (1 - x * x) * v - x + force
+    cost = 0.0
+    for j, force in enumerate(forces):
+        k1 = (v, acceleration(x, v, force))
+        k2 = (v + dt / 2 * k1[1], acceleration(x + dt / 2 * k1[0], v + dt / 2 * k1[1], force))
+        k3 = (v + dt / 2 * k2[1], acceleration(x + dt / 2 * k2[0], v + dt / 2 * k2[1], force))
+        k4 = (v + dt * k3[1], acceleration(x + dt * k3[0], v + dt * k3[1], force))
+        x += dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v += dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        tj = t + (j + 1) * dt
+        cost += wx * (x - lam * math.sin(tj)) ** 2 + wv * (v - lam * math.cos(tj)) ** 2
+    return cost
+
+
 def direct_solve(t, x, v, lam, mu, dt, settings):
     """The same finite-horizon problem, solved by scipy from the floats alone."""
-    cost = lambda forces: tracking_cost(forces, x, v, t, lam, mu, dt, settings,  # noqa: E731
-                                        math.sin, math.cos)
+    assert (settings.horizon, settings.weight_x, settings.weight_v, settings.weight_force) \
+        == (10, 1000.0, 1.0, 0.0)  # the problem horizon_cost writes out
+    cost = lambda forces: horizon_cost(forces, x, v, t, lam, mu, dt)  # noqa: E731
     bounds = [(-settings.force_bound, settings.force_bound)] * settings.horizon
     start = np.zeros(settings.horizon)
     result = minimize(cost, start, method='L-BFGS-B', bounds=bounds,
@@ -32,7 +52,7 @@ def test_the_law_solves_the_horizon_problem(t, x, v, mu, solver):
     law = MpcLaw(5.0, mu, 0.01, settings)
     forces, ok = law.solve(t, x, v)
     want, best = direct_solve(t, x, v, 5.0, mu, 0.01, settings)
-    cost = tracking_cost(forces, x, v, t, 5.0, mu, 0.01, settings, math.sin, math.cos)
+    cost = horizon_cost(forces, x, v, t, 5.0, mu, 0.01)
     assert ok and cost <= best * (1 + 1e-6) + 1e-12  # at least as good as scipy's optimum
     assert forces[0] == pytest.approx(want[0], rel=1e-3, abs=1e-3)
 
@@ -68,3 +88,19 @@ def test_a_failed_solve_falls_back_to_the_last_plan_and_is_counted(solver):
     failing.plan = plan
     assert failing(0.01, 1.0, 0.0) == plan[1]  # the last plan's next force
     assert failing.stats.fallbacks == 1 and first == plan[0]
+
+
+def test_a_solve_sqp_does_not_converge_is_rescued_by_ipopt_and_counted():
+    """Far from the trajectory with a force bound of 1 N, SQP's step vanishes at the bound
+    before its tolerances are met; IPOPT solves the same problem, and the law says so."""
+    settings = MpcSettings(force_bound=1.0)
+    law = MpcLaw(5.0, 1.0, 0.01, settings)
+    forces, ok = law.solve(0.3, -8.0, 0.0)
+    assert ok and law.stats.ipopt_rescues == 1
+    alone, ok_alone = MpcLaw(5.0, 1.0, 0.01, MpcSettings(force_bound=1.0, solver='ipopt')) \
+        .solve(0.3, -8.0, 0.0)
+    assert ok_alone and forces == pytest.approx(alone, abs=1e-6)
+    want, best = direct_solve(0.3, -8.0, 0.0, 5.0, 1.0, 0.01, settings)
+    assert horizon_cost(forces, -8.0, 0.0, 0.3, 5.0, 1.0, 0.01) <= best * (1 + 1e-6) + 1e-9
+    # At the bound, within IPOPT's bound relaxation (bound_relax_factor, 1e-8 by default).
+    assert all(1.0 - 1e-6 < f <= 1.0 + 2e-8 for f in forces)
