@@ -1,12 +1,16 @@
-"""Helpers the test modules share: a bag's raw messages, and Ctrl-C at the right moment."""
+"""Helpers the test modules share: a bag's raw messages, Ctrl-C at the right moment, waiting
+on a run's progress, network hosts, and a run whose cluster task raises."""
 
 import contextlib
 import os
 import signal
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 
 from rosbags.rosbag2 import Reader
+
+from vdp_bringup.launcher import RunConfig
 
 
 def raw_messages(bag):
@@ -91,3 +95,91 @@ def veth_bytes(ns, dev, direction):
     out = subprocess.run(['ip', '-n', ns, '-j', '-s', 'link', 'show', 'dev', dev],
                          check=True, capture_output=True, text=True).stdout
     return json.loads(out)[0]['stats64'][direction]['bytes']
+
+
+@contextlib.contextmanager
+def recorder_progress(domain_id):
+    """A function giving the stamp (ns) of the last state that the recorder of the run in
+    ROS domain `domain_id` says it holds (its heartbeat), -1 before the first: a test waits
+    on it instead of sleeping a time that assumes the loop's rate."""
+    import threading
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from vdp_plant.protocol import PROGRESS_QOS, message_type
+    from vdp_plant.topics import RECORDER_PROGRESS
+    saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # as a run's processes have it
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    latest = {'ns': -1}
+
+    def on_progress(msg):
+        latest['ns'] = max(latest['ns'], msg.clock.sec * 10**9 + msg.clock.nanosec)
+    node = rclpy.create_node('test_recorder_progress', context=context)
+    node.create_subscription(message_type(RECORDER_PROGRESS), RECORDER_PROGRESS, on_progress,
+                             PROGRESS_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        yield lambda: latest['ns']
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(5)
+        if saved is None:
+            os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE')
+        else:
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
+
+
+def free_domain():
+    """A ROS domain id free now, for a run the test must reach from outside."""
+    from vdp_bringup.launcher.domains import domain_lease
+    with domain_lease() as domain_id:
+        return int(domain_id)
+
+
+def bar_count(proc):
+    """Read `proc`'s stderr as it comes, in a thread; returns a function giving the largest
+    count its tqdm bar has shown ('... 12/1000 ...'), 0 before the first, and one giving all
+    the text read so far."""
+    import re
+    import threading
+    text = []
+
+    def read():
+        for chunk in iter(lambda: proc.stderr.read(64), ''):
+            text.append(chunk)
+    threading.Thread(target=read, daemon=True).start()
+
+    def count():
+        counts = re.findall(r'\| *(\d+)/\d+ ', ''.join(text))
+        return max(map(int, counts), default=0)
+    return count, lambda: ''.join(text)
+
+
+def wait_for(condition, timeout, proc=None):
+    """Wait until `condition()` (while `proc` runs, if given); fail after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, 'the condition did not come'
+        assert proc is None or proc.poll() is None, 'the process ended first'
+        time.sleep(0.05)
+
+
+@dataclass
+class RaisingConfig(RunConfig):
+    """A run whose task raises on a cluster worker (not a run that fails: that returns its
+    result), counting its attempts in the file `attempts`."""
+    attempts: str = ''
+
+    def validated(self):
+        with open(self.attempts, 'a') as stream:
+            stream.write('attempt\n')
+        raise RuntimeError('this worker cannot start the run')

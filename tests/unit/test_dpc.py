@@ -135,3 +135,35 @@ def test_shipped_policies_hold_the_trajectory_in_the_loop_computed_directly():
     t, x = np.array(loop.t), np.array(loop.x)
     last = t >= 10.0
     assert math.sqrt(np.mean((x[last] - 5 * np.sin(t[last])) ** 2)) / 5.0 < 0.05
+
+
+def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):
+    """SIGTERM (the command line's Ctrl-C) after the first validations: the checkpoint
+    holds the policy with the lowest validation loss seen, and says it was interrupted."""
+    import subprocess
+    from pathlib import Path
+
+    from helpers import bar_count, wait_for
+    out = tmp_path / 'policy.pt'
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
+    proc = subprocess.Popen([str(vdp), 'train-dpc', '--mu', '1', '--lam', '5', '--threads', '1',
+                             '--out', str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    count, stderr = bar_count(proc)
+    config = DpcConfig(mu=1.0, lam=5.0)
+    wait_for(lambda: count() > 2 * config.validate_every, timeout=180, proc=proc)
+    proc.terminate()
+    proc.wait(timeout=60)
+    assert proc.returncode == 0, stderr()
+    assert proc.stdout.read().startswith('interrupted: ')
+    policy, meta = load(out)
+    assert meta['stop'] == 'interrupted' and meta['iterations'] > 2 * config.validate_every
+    assert meta['iterations'] < config.iterations
+    losses = [validation for _, _, validation, _ in meta['history']]
+    assert len(losses) >= 3 and meta['validation_loss'] == min(losses)
+    # The saved policy is that best one: its validation loss, computed again.
+    validation = initial_states(config, config.batch,
+                                torch.Generator().manual_seed(config.seed + 1_000_003))
+    with torch.no_grad():
+        again = rollout_loss(policy, *validation, config).item()
+    assert again == pytest.approx(meta['validation_loss'], rel=1e-12)

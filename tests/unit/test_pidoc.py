@@ -247,17 +247,20 @@ def test_training_continues_from_a_checkpoint(tmp_path):
 
 def test_interrupted_training_saves_the_best_network_so_far(tmp_path):
     import subprocess
-    import time
     from pathlib import Path
+
+    from helpers import bar_count, wait_for
     out = tmp_path / 'net.pt'
     vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
     proc = subprocess.Popen([str(vdp), 'train-pidoc', '--mu', '1', '--lam', '5',
-                             '--quiet', '--out', str(out)],
+                             '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # imports, training data, then some iterations
+    count, stderr = bar_count(proc)
+    wait_for(lambda: count() >= 5, timeout=120, proc=proc)  # some iterations done
     proc.terminate()  # as Ctrl-C: the command line turns SIGTERM into KeyboardInterrupt
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 0, stderr
+    proc.wait(timeout=60)
+    stdout = proc.stdout.read()
+    assert proc.returncode == 0, stderr()
     assert stdout.startswith('interrupted: ')
     net, meta = load(out)
     assert meta['stop'] == 'interrupted' and meta['iterations'] > 0
