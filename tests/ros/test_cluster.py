@@ -15,9 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from helpers import interrupt_when, network_hosts, step_payloads, veth_bytes
+from helpers import RaisingConfig, interrupt_when, network_hosts, step_payloads, veth_bytes
+from vdp_bringup.cluster import ClusterRunner
+from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import Case
-from vdp_bringup.sweep import SweepSpec, sweep
+from vdp_bringup.sweep import SweepSpec, index_row, sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
@@ -32,9 +34,12 @@ def free_port():
 
 
 def dask(*args, prefix=(), log):
-    """A `dask` command of the venv, in a process group of its own."""
+    """A `dask` command of the venv, in a process group of its own; its Python finds the
+    tests' helpers too (a task may carry a class of theirs)."""
+    path = os.pathsep.join(filter(None, [str(ROOT / 'tests'), os.environ.get('PYTHONPATH')]))
     return subprocess.Popen([*prefix, str(Path(sys.executable).parent / 'dask'), *args],
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            env=dict(os.environ, PYTHONPATH=path))
 
 
 def wait_for_workers(address, count, prefix=(), timeout=60):
@@ -120,24 +125,41 @@ def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_s
                 (tmp_path / 'report2' / table).read_text()
 
 
-def test_a_worker_killed_mid_run_loses_nothing(tmp_path):
+def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
+    """A worker process killed in the middle of a run, twice (its nanny starts it again):
+    each killed run is run again elsewhere, and every run is in the index once."""
     spec = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0), Case(5.0, 5.0)],
-                     controllers=['ff', 'c'], t_end=100.0)  # 6 runs of 10,001 steps, ~3 s
+                     controllers=['ff', 'c'], t_end=150.0)  # 6 runs of 15,001 steps, ~4 s
     with cluster(tmp_path) as address:
         proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,3,5', '--controllers', 'ff,c',
-                                 '--t-end', '100', '--quiet', '--scheduler', address,
+                                 '--t-end', '150', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        killed = kill_a_busy_worker(address)
-        stdout, stderr = proc.communicate(timeout=240)
-        assert killed, 'no worker was found running a task'
+        killed = [kill_a_busy_worker(address) for _ in range(2)]
+        stdout, stderr = proc.communicate(timeout=300)
+        assert killed == [True, True], 'no worker was found running a task'
         assert proc.returncode == 0, stderr
     rows = index(tmp_path / 'runs')
     assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
     assert {row['status'] for row in rows} == {'finished'} and len(rows) == 6
-    assert {row['steps'] for row in rows} == {'10001'}
+    assert {row['steps'] for row in rows} == {'15001'}
     assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
+
+
+def test_a_task_that_raises_is_retried_once_then_reported(tmp_path):
+    attempts = tmp_path / 'attempts'
+    row = {'name': 'ff_mu1_lam5', 'bag': str(tmp_path / 'ff_mu1_lam5')}
+    with cluster(tmp_path) as address:
+        runner = ClusterRunner(address)
+        try:
+            future = runner.submit(RaisingConfig(bag=row['bag'], attempts=str(attempts)))
+            done = index_row(row, runner.collect, future)
+        finally:
+            runner.close()
+    assert done['status'] == 'failed' and done['reason'] == 'this worker cannot start the run'
+    assert attempts.read_text().splitlines() == ['attempt', 'attempt']  # once, then once more
+    assert not Path(row['bag']).exists()
 
 
 def kill_a_busy_worker(address, timeout=60):
@@ -203,6 +225,20 @@ def test_a_bad_scheduler_is_refused_before_anything_runs(tmp_path):
                               timeout=60)
         assert done.returncode == 2 and message in done.stderr.splitlines()[-1]
         assert not (tmp_path / 'runs').exists()
+
+
+def test_analyze_with_a_dead_scheduler_exits_2_before_writing(tmp_path):
+    runs = tmp_path / 'runs'
+    runs.mkdir()
+    assert run(RunConfig(bag=str(runs / 'ff'), controller='ff', t_end=0.5)).ok
+    address = f'tcp://127.0.0.1:{free_port()}'  # nothing listens there
+    done = subprocess.run([VDP, 'analyze', str(runs), '--scheduler', address, '--out',
+                           str(tmp_path / 'report')], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines()[-1].startswith(
+        f'vdp analyze: error: scheduler: no Dask scheduler answers at {address}')
+    assert not (tmp_path / 'report').exists()
 
 
 SUBNET = '10.213.9.'

@@ -46,25 +46,35 @@ def same_bag(episode_bag, fresh_bag):
 
 
 def test_episodes_after_each_other_give_the_bags_of_fresh_runs(worker, tmp_path):
+    """Every controller (MPC keeps a warm start, DPC a policy), and a diverged, a refused
+    and a failed episode in between, each with the status it must have."""
     sequence = [
-        RunConfig(bag='', controller='ff', t_end=3.0),
-        RunConfig(bag='', controller='fb', t_end=3.0, mu=3.0),
-        RunConfig(bag='', controller='c', t_end=20.0,
-                  params={'plant': {'state_bound': 3.0}}),  # diverges on its way to L = 5
-        RunConfig(bag='', controller='pidoc', t_end=3.0, lam=3.0),
-        RunConfig(bag='', controller='pidoc', t_end=60.0),  # refused: beyond its training span
-        RunConfig(bag='', controller='c', t_end=3.0, noise_std=0.05, noise_seed=2,
-                  disturbance=('sine', 0.5, 1.0, 2.0)),
-        RunConfig(bag='', controller='ff', t_end=3.0, switch_at=((1.0, 'c'),)),
+        ('finished', RunConfig(bag='', controller='ff', t_end=3.0)),
+        ('finished', RunConfig(bag='', controller='fb', t_end=3.0, mu=3.0)),
+        ('diverged', RunConfig(bag='', controller='c', t_end=20.0,
+                               params={'plant': {'state_bound': 3.0}})),  # on its way to L = 5
+        ('finished', RunConfig(bag='', controller='pidoc', t_end=3.0, lam=3.0)),
+        ('refused', RunConfig(bag='', controller='pidoc', t_end=60.0)),  # past its span
+        ('finished', RunConfig(bag='', controller='mpc', t_end=3.0, mu=5.0)),
+        # A recorder that waits for an observer nobody starts: the plant gives up.
+        ('failed', RunConfig(bag='', controller='ff', t_end=1.0, params={
+            'recorder': {'require_info': ['plant', 'controller', 'observer']},
+            'plant': {'startup_timeout': 1.0}})),
+        ('finished', RunConfig(bag='', controller='dpc', t_end=3.0, mu=3.0, lam=5.0)),
+        ('finished', RunConfig(bag='', controller='mpc', t_end=3.0)),  # a new warm start
+        ('finished', RunConfig(bag='', controller='c', t_end=3.0, noise_std=0.05,
+                               noise_seed=2, disturbance=('sine', 0.5, 1.0, 2.0))),
+        ('finished', RunConfig(bag='', controller='ff', t_end=3.0, switch_at=((1.0, 'c'),))),
     ]
-    for i, config in enumerate(sequence):
+    for i, (status, config) in enumerate(sequence):
         config.bag = str(tmp_path / f'episode{i}')
         result = worker.run(config)
+        assert result.status == status, result.summary()
         for composed in (False, True):  # a fresh `vdp run` in either mode
             fresh = RunConfig(**{**config.__dict__, 'composed': composed,
                                  'bag': str(tmp_path / f'fresh{i}-{composed}')})
             want = run(fresh)
-            assert result.status == want.status, result.summary()
+            assert want.status == status, want.summary()
             if want.status != 'refused':
                 assert result.steps == want.steps
             if want.status in ('finished', 'diverged'):

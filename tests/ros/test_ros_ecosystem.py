@@ -1,6 +1,7 @@
 """What a ROS 2 user relies on: parameter files, sim time, replay, and bags that the
 standard tools read.  test_ros2_tools.py runs the launch file under the real launch_ros."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ from vdp_bringup.analysis.records import read_run
 from vdp_bringup.controllers import CONTROLLERS
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import paper_cases
-from vdp_plant.bag import bag_metadata, custom_data
+from vdp_plant.bag import bag_metadata, custom_data, read_messages
 
 SHARE = Path(get_package_share_directory('vdp_bringup'))
 
@@ -31,21 +32,37 @@ def recorded(tmp_path_factory):
     return bags
 
 
-def declared_parameters(bag):
-    info = read_run(bag).run_info
-    return {role: set(entry['parameters']) | {'use_sim_time'} for role, entry in info.items()}
+@pytest.fixture(scope='module')
+def announced(tmp_path_factory):
+    """{node: its run info} of every node, each announcing the parameters it declares:
+    short composed runs, the controllers side by side (PIDOC, which cannot be switched to
+    or from, in a run of its own)."""
+    folder = tmp_path_factory.mktemp('all')
+    others = tuple(sorted(set(CONTROLLERS) - {'pidoc', 'ff'}))
+    nodes = {}
+    for name, standby in (('ff', others), ('pidoc', ())):
+        bag = folder / name
+        result = run(RunConfig(bag=str(bag), controller=name, standby=standby, t_end=0.05,
+                               composed=True))
+        assert result.ok, result.summary()
+        for message in read_messages(bag)[0]['/vdp/run_info'].messages:
+            info = json.loads(message.data)
+            nodes[info['node']] = info
+    assert set(nodes) == {'/plant', '/recorder'} | {f'/{s.node_name}'
+                                                     for s in CONTROLLERS.values()}
+    return nodes
 
 
 @pytest.mark.parametrize('case', paper_cases(), ids=lambda c: f'mu{c.mu:g}_lam{c.lam:g}')
-def test_paper_parameter_files_set_known_parameters_of_known_nodes(case, recorded):
+def test_paper_parameter_files_set_known_parameters_of_known_nodes(case, announced):
+    """Each node's section names parameters that this very node declares."""
     document = yaml.safe_load((SHARE / 'config' / f'paper_mu{case.mu:g}_lam{case.lam:g}.yaml')
                               .read_text())
-    known = declared_parameters(recorded['pidoc'])
-    nodes = {'/plant': 'plant'} | {f'/{s.node_name}': 'controller' for s in CONTROLLERS.values()}
-    assert set(document) == set(nodes)
+    assert set(document) == {'/plant'} | {f'/{s.node_name}' for s in CONTROLLERS.values()}
     for node, section in document.items():
         parameters = section['ros__parameters']
-        assert set(parameters) <= known[nodes[node]]
+        declared = set(announced[node]['parameters']) | {'use_sim_time'}
+        assert set(parameters) <= declared, (node, set(parameters) - declared)
         assert parameters['mu'] == case.mu and parameters.get('lam', case.lam) == case.lam
 
 
@@ -119,14 +136,14 @@ def test_replay_fed_to_a_recorder_gives_the_same_bag(recorded, tmp_path, monkeyp
     assert replayed['controller'] == original['controller']
 
 
-def test_the_parameter_catalogue_is_what_the_nodes_declare(recorded):
-    """check_params_file's catalogue holds, for every node, the names and ROS types that
-    the node declares (read from the run info the nodes announce)."""
+def test_the_parameter_catalogue_is_what_the_nodes_declare(announced):
+    """check_params_file's catalogue holds, for every node (the six controllers too), the
+    names and ROS types that the node declares (read from the run info it announces)."""
     from vdp_bringup.launcher.params_file import COMMON_PARAMETERS, NODE_PARAMETERS, type_error
-    for bag in recorded.values():
-        for entry in read_run(bag).run_info.values():
-            node = entry['node'].lstrip('/')
-            assert set(NODE_PARAMETERS[node]) == set(entry['parameters']), node
-            for name, value in entry['parameters'].items():
-                assert type_error(NODE_PARAMETERS[node][name], value) is None, (node, name)
+    assert set(NODE_PARAMETERS) == {node.lstrip('/') for node in announced}
+    for entry in announced.values():
+        node = entry['node'].lstrip('/')
+        assert set(NODE_PARAMETERS[node]) == set(entry['parameters']), node
+        for name, value in entry['parameters'].items():
+            assert type_error(NODE_PARAMETERS[node][name], value) is None, (node, name)
     assert COMMON_PARAMETERS == {'use_sim_time': 'bool'}

@@ -31,8 +31,8 @@ def test_scheduled_switch_from_ff_to_c_at_t_20(bag_path):
     assert record.active == ['ff_controller'] * 2000 + ['c_controller'] * 3001
     want = simulate(lambda t, x, v: FF(t, x, v) if t < 20.0 - 1e-12 else C(t, x, v),
                     time_grid(0.01, 50.0), 1.0)
-    assert np.max(np.abs(record.x - np.array(want.x))) <= 1e-12
-    assert np.max(np.abs(record.force - np.array(want.force))) <= 1e-12
+    assert np.array_equal(record.x, np.array(want.x))  # bit for bit
+    assert np.array_equal(record.force, np.array(want.force))
 
 
 def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
