@@ -17,7 +17,7 @@ from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import Case
-from vdp_bringup.sweep import SweepSpec, plan, sweep
+from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.bag import custom_data, salvageable_messages
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -174,17 +174,21 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     assert interrupted  # the runs under way left their bags: readable, marked incomplete
     for name in interrupted:
         assert custom_data(out / name)['vdp.recorder']['complete'] is False
-    # The next sweep of the same grid keeps the finished bag and runs every other again.
-    again = SweepSpec(cases=[Case(1.0, 5.0), Case(1.0, 3.0)], controllers=['ff', 'fb', 'c'],
-                      t_end=1000.0)
-    kept, todo = plan(again, out)
-    assert list(kept) == ['ff_mu1_lam5'] and kept['ff_mu1_lam5']['status'] == 'finished'
-    assert sorted(row['name'] for row, _ in todo) == sorted(
-        f'{c}_mu1_lam{lam}' for c in ('ff', 'fb', 'c') for lam in (5, 3)
-        if (c, lam) != ('ff', 5))
     for leftover in ('vdp-run-', 'lib/vdp_bringup/worker'):  # fresh processes, graph workers
         left = subprocess.run(['pgrep', '-f', leftover], capture_output=True, text=True).stdout
         assert left == '', leftover
+    # The next sweep of the grid (shorter, to be quick) keeps the finished bag and runs the
+    # interrupted and the never started again.
+    kept = step_payloads(out / 'ff_mu1_lam5')
+    again = SweepSpec(cases=[Case(1.0, 5.0), Case(1.0, 3.0)], controllers=['ff', 'fb', 'c'],
+                      t_end=1.0)
+    rows = {row['name']: row for row in sweep(again, out, jobs=2, progress=False)}
+    assert rows['ff_mu1_lam5']['reason'] == 'kept from an earlier sweep'
+    assert step_payloads(out / 'ff_mu1_lam5') == kept
+    for name, row in rows.items():
+        assert row['status'] == 'finished', row
+        assert custom_data(out / name)['vdp.recorder']['complete'] is True
+    assert sorted(rows) == sorted(f'{c}_mu1_lam{lam}' for c in ('ff', 'fb', 'c') for lam in (5, 3))
 
 
 def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
