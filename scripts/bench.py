@@ -381,6 +381,8 @@ def bench_soak(args):
         wall = time.perf_counter() - started
         unclean = [r for r in results if not r.ok or r.warnings or r.stacks]
         unclean_total += len(unclean)
+        cut = [line.split(']: ', 1)[-1] for r in results for log in r.logs.values()
+               for line in log.splitlines() if 'teardown cut short' in line]
         exits.sort()
         p99 = exits[min(len(exits) - 1, int(0.99 * len(exits)))] if exits else float('nan')
         print(f'soak: {name}: {len(unclean)} of {len(results)} runs did not end cleanly '
@@ -389,6 +391,8 @@ def bench_soak(args):
               f'max {max(exits, default=float("nan")):.2f} s')
         for result in unclean[:5]:
             print(f'soak:   {result.summary()}')
+        if cut:  # ended cleanly all the same: the node's own bound ended its teardown
+            print(f'soak:   {len(cut)} teardowns cut short by their bound, e.g. {cut[0]}')
     if unclean_total:
         print(f'soak: the logs and stacks of the runs that hung are in {folder}')
     else:

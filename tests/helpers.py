@@ -147,8 +147,8 @@ def free_domain():
 
 def bar_count(proc):
     """Read `proc`'s stderr as it comes, in a thread; returns a function giving the largest
-    count its tqdm bar has shown ('... 12/1000 ...'), 0 before the first, and one giving all
-    the text read so far."""
+    count its progress has shown ('DPC mu=1 L=5: 200/1000 iterations, ...' where stderr is
+    not a terminal), 0 before the first, and one giving all the text read so far."""
     import re
     import threading
     text = []
@@ -159,7 +159,7 @@ def bar_count(proc):
     threading.Thread(target=read, daemon=True).start()
 
     def count():
-        counts = re.findall(r'\| *(\d+)/\d+ ', ''.join(text))
+        counts = re.findall(r': (\d+)/\d+ ', ''.join(text))
         return max(map(int, counts), default=0)
     return count, lambda: ''.join(text)
 

@@ -185,3 +185,13 @@ def test_every_ros_domain_taken_is_a_run_time_error_exit_1(tmp_path):
     assert result.stderr.strip() == \
         f'vdp run: error: every ROS domain id in {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use'
     assert not (tmp_path / 'b').exists()
+
+
+def test_a_sweep_logged_to_a_file_writes_plain_progress_lines(tmp_path):
+    """Standard error not a terminal (CI, nohup, `> log`): lines, no carriage returns."""
+    result = vdp('sweep', '--mu', '1', '--lam', '3,5', '--controllers', 'ff', '--t-end', '0.5',
+                 '--out', str(tmp_path / 'runs'))
+    assert result.returncode == 0, result.stderr
+    assert '\r' not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith('sweep: ')]
+    assert lines[-1].startswith('sweep: 2/2 runs, failed=0, ') and 'runs/s' in lines[-1]

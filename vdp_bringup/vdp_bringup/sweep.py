@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 
 from vdp_plant.errors import ParameterError
+from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
 
@@ -222,7 +223,6 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     """Run every run of `spec` under `out`, `jobs` at a time, on persistent graphs (or
     each in fresh processes), or as tasks on the Dask cluster at `scheduler`; skip those
     already finished.  Returns the index rows (also written to out/index.csv)."""
-    from tqdm import tqdm
     spec.validated()
     out = Path(out)
     names = [name for name, *_ in spec.runs()]
@@ -245,7 +245,7 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
             rows[row['name']] = done
         return done
     failed = 0
-    bar = tqdm(total=len(todo), unit='run', desc='sweep', disable=not progress)
+    bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
     futures = {runner.submit(config): row for row, config in todo}
     try:
         for future in runner.as_completed(list(futures)):

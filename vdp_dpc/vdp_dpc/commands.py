@@ -29,7 +29,8 @@ def add_train_arguments(train):
 
 def train_command(args):
     import torch
-    from tqdm import tqdm
+
+    from vdp_plant.progress import progress_bar
 
     from .checkpoint import checkpoint_name, save
     from .training import DpcConfig, train
@@ -40,8 +41,8 @@ def train_command(args):
                        learning_rate=args.learning_rate, width=args.width, depth=args.depth,
                        seed=args.seed, max_time_s=args.max_time)
     out = args.out or f'runs/dpc/{checkpoint_name(args.mu, args.lam)}'
-    bar = tqdm(total=args.iterations, unit='it', desc=f'DPC mu={args.mu:g} L={args.lam:g}',
-               disable=args.quiet)
+    bar = progress_bar(args.iterations, f'DPC mu={args.mu:g} L={args.lam:g}', 'iteration',
+                       disable=args.quiet)
 
     def progress(iteration, loss, best, elapsed):
         bar.update(iteration - bar.n)

@@ -51,7 +51,8 @@ def continued_checkpoint(path, config):
 
 def train_command(args):
     import torch
-    from tqdm import tqdm
+
+    from vdp_plant.progress import progress_bar
 
     from .checkpoint import checkpoint_name, save
     from .training import TrainConfig, train
@@ -65,8 +66,8 @@ def train_command(args):
                          precision=args.precision)
     out = args.out or f'runs/pidoc/{checkpoint_name(args.mu, args.lam)}'
     init = continued_checkpoint(args.init, config) if args.init else None
-    bar = tqdm(total=args.max_iter, unit='it', desc=f'PIDOC mu={args.mu:g} L={args.lam:g}',
-               disable=args.quiet)
+    bar = progress_bar(args.max_iter, f'PIDOC mu={args.mu:g} L={args.lam:g}', 'iteration',
+                       disable=args.quiet)
 
     def progress(iteration, terms, elapsed):
         bar.update(iteration - bar.n)

@@ -1,0 +1,57 @@
+"""Progress where standard error is not a terminal: plain lines, not a bar's carriage
+returns; on a terminal, tqdm's bar."""
+
+import io
+
+from vdp_plant import progress
+from vdp_plant.progress import LogProgress, progress_bar
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_a_log_gets_a_plain_line_every_tenth_and_at_the_end():
+    log = io.StringIO()
+    bar = progress_bar(40, 'sweep', 'run', stream=log)
+    assert isinstance(bar, LogProgress)
+    for i in range(40):
+        if i == 7:
+            bar.write('failed: c_mu5_lam5: diverged at t=3.1')
+        bar.set_postfix(failed=int(i >= 7))
+        bar.update()
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert '\r' not in log.getvalue()
+    assert lines[0].startswith('sweep: 4/40 runs, failed=0, ') and lines[0].endswith(' s left')
+    assert 'failed: c_mu5_lam5: diverged at t=3.1' in lines
+    assert lines[-1].startswith('sweep: 40/40 runs, failed=1, ') and 'runs/s' in lines[-1]
+    assert len(lines) == 11  # ten lines, one every 4 runs, and the one written
+
+
+def test_a_line_every_ten_seconds_of_a_slow_job(monkeypatch):
+    clock = iter([0.0, 12.0, 13.0, 30.0, 31.0])
+    monkeypatch.setattr(progress.time, 'monotonic', lambda: next(clock))
+    log = io.StringIO()
+    bar = LogProgress(1000, 'DPC mu=1 L=5', 'iteration', stream=log)
+    bar.update(3)  # at 12 s: a line although only 3 of 1000 are done
+    bar.update(2)  # at 13 s: none
+    bar.update(5)  # at 30 s: a line
+    assert log.getvalue().splitlines() == [
+        'DPC mu=1 L=5: 3/1000 iterations, 0.25 iterations/s, ~3988 s left',
+        'DPC mu=1 L=5: 10/1000 iterations, 0.33 iterations/s, ~2970 s left']
+
+
+def test_quiet_says_nothing_and_a_terminal_gets_the_bar():
+    log = io.StringIO()
+    bar = progress_bar(5, 'sweep', 'run', disable=True, stream=log)
+    bar.update(5)
+    bar.write('a line')
+    bar.close()
+    assert log.getvalue() == ''
+    terminal = Terminal()
+    bar = progress_bar(5, 'sweep', 'run', stream=terminal)
+    bar.update(5)
+    bar.close()
+    assert type(bar).__name__ == 'tqdm' and '\r' in terminal.getvalue()
