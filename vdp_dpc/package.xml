@@ -9,7 +9,6 @@
 
   <exec_depend>vdp_plant</exec_depend>
   <exec_depend>vdp_controllers</exec_depend>
-  <exec_depend>vdp_pidoc</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -1,9 +1,9 @@
 """DPC checkpoints: the policy's state dict and a metadata record (how it was trained),
-in the file format of the project's learned controllers (vdp_pidoc.checkpoint)."""
+in the file format of the project's learned controllers (vdp_controllers.learned_checkpoint)."""
 
 from pathlib import Path
 
-from vdp_pidoc.checkpoint import (
+from vdp_controllers.learned_checkpoint import (
     CheckpointError,
     load_state,
     read_checkpoint,

@@ -62,7 +62,7 @@ def add_info_arguments(info):
 
 
 def info_command(args):
-    from vdp_pidoc.checkpoint import print_descriptions, shipped_folder
+    from vdp_controllers.learned_checkpoint import print_descriptions, shipped_folder
 
     from .checkpoint import describe, load
     return print_descriptions(args.checkpoints, shipped_folder('vdp_dpc'),

@@ -88,6 +88,8 @@ def add_info_arguments(info):
 
 
 def info_command(args):
-    from .checkpoint import describe, load, print_descriptions, shipped_folder
+    from vdp_controllers.learned_checkpoint import print_descriptions, shipped_folder
+
+    from .checkpoint import describe, load
     return print_descriptions(args.checkpoints, shipped_folder('vdp_pidoc'),
                               lambda path: load(path)[1], describe)
