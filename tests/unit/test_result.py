@@ -43,7 +43,7 @@ def processes(**codes):
 def test_a_peer_stopped_after_the_bag_is_whole_is_a_warning(tmp_path):
     config = bag_with(tmp_path / 'bag', 'finished', complete=True)
     result = outcome(config, processes(recorder=-9), {}, 'recorder', False, 16.0, 130.0,
-                     stuck={'recorder': []}, stacks=f'{config.bag}.logs')
+                     stuck={'recorder'}, stacks=f'{config.bag}.logs')
     assert result.status == 'finished' and result.ok and result.reason == ''
     assert result.warnings == ['recorder did not exit after its bag was whole and was stopped']
     assert result.returncodes['recorder'] == -9  # what happened, still said
@@ -55,7 +55,7 @@ def test_a_peer_stopped_after_the_bag_is_whole_is_a_warning(tmp_path):
 def test_a_whole_bag_of_a_diverged_run_keeps_that_verdict(tmp_path):
     config = bag_with(tmp_path / 'bag', 'diverged', complete=True)
     result = outcome(config, processes(plant=1, controller=-9), {}, 'controller', False, 1.0,
-                     130.0, stuck={'controller': []})
+                     130.0, stuck={'controller'})
     assert result.status == 'diverged' and result.reason == 'diverged at t=0.5'
     assert result.warnings == ['controller did not exit after its bag was whole and was stopped']
 
@@ -63,7 +63,7 @@ def test_a_whole_bag_of_a_diverged_run_keeps_that_verdict(tmp_path):
 def test_a_peer_stopped_before_the_bag_was_whole_fails_the_run(tmp_path):
     config = bag_with(tmp_path / 'bag', 'finished', complete=False)
     result = outcome(config, processes(recorder=-9), {}, 'recorder', False, 16.0, 130.0,
-                     stuck={'recorder': []})
+                     stuck={'recorder'})
     assert result.status == 'failed' and not result.warnings
     assert 'recorder exited with code -9' in result.reason
 

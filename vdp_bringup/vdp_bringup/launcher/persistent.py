@@ -127,7 +127,7 @@ class GraphWorker:
             'composed' if code is WORKER_DIED or code == 2 or code < 0 else None
         returncode = -9 if code in ('timeout', WORKER_DIED) else code
         logs = {'composed': log.read_text(errors='replace') if log.exists() else ''}
-        stuck = {'composed': []} if code == 'timeout' else {}
+        stuck = {'composed'} if code == 'timeout' else set()
         stacks = keep_logs(self.workdir, config.bag) if stuck or teardown else None
         result = outcome(config, {'composed': SimpleNamespace(returncode=returncode)}, logs,
                          culprit, interrupted, time.monotonic() - started, timeout,

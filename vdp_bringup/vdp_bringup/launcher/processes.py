@@ -7,11 +7,12 @@ import subprocess
 import time
 from pathlib import Path
 
+from vdp_plant.teardown import STACK_DUMP_SIGNAL
+
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
 RECORDER_CLOSE_GRACE_S = 3.0  # after a failed main process, for the recorder to close its bag
 STOP_GRACE_S = 5.0  # after SIGINT, before SIGKILL (a stopped process is killed at once)
-STACK_DUMP_SIGNAL = signal.SIGUSR1  # every node dumps its Python threads' stacks on it
 NATIVE_DUMP_TIMEOUT_S = 30.0
 
 
@@ -26,14 +27,14 @@ def stopped(pid):
 def dump_stacks(role, proc, folder):
     """Ask a live process that outlived its grace for its stacks, before it is killed:
     its Python threads' (faulthandler, into its own log) and, where py-spy is installed,
-    its native ones into `folder`/ROLE.native.txt.  Returns the files written."""
+    its native ones into `folder`/ROLE.native.txt."""
     if proc.poll() is not None:
-        return []
+        return
     proc.send_signal(STACK_DUMP_SIGNAL)
     spy = shutil.which('py-spy')
     if spy is None:
         time.sleep(0.2)  # for the process to write its dump
-        return []
+        return
     native = Path(folder, f'{role}.native.txt')
     with open(native, 'w') as out:
         try:
@@ -41,7 +42,6 @@ def dump_stacks(role, proc, folder):
                            stderr=subprocess.STDOUT, timeout=NATIVE_DUMP_TIMEOUT_S, check=False)
         except subprocess.TimeoutExpired:
             out.write(f'py-spy dump did not answer within {NATIVE_DUMP_TIMEOUT_S:g} s\n')
-    return [native]
 
 
 def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):

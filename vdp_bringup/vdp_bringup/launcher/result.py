@@ -109,12 +109,13 @@ def whole(status, recorder) -> bool:
                 and recorder.get('complete'))
 
 
-def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=(),
+def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=frozenset(),
             stacks=None):
-    """The RunResult of a run; `stuck` names the processes stopped for outliving their
+    """The RunResult of a run; `stuck`, the roles of the processes stopped for outliving their
     time.  A whole bag keeps the plant's verdict whatever had to be stopped after it was
     written: those stops become warnings."""
-    returncodes = {role: proc.returncode for role, proc in processes.items()}
+    codes = {role: proc.returncode for role, proc in processes.items()}
+    returncodes = codes  # those that tell the verdict
     status, recorder, steps = read_outcome(config.bag)
     if status is None:  # no finalized bag: the plant's own count
         steps = plant_steps(logs) or steps
@@ -122,9 +123,9 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
     if not interrupted and stuck and whole(status, recorder) and \
             (culprit is None or culprit == 'timeout' or culprit in stuck):
         warnings = [f'{role} did not exit after its bag was whole and was stopped'
-                    for role in stuck]
+                    for role in sorted(stuck)]
         culprit = None
-        returncodes = {role: code for role, code in returncodes.items() if role not in stuck}
+        returncodes = {role: code for role, code in codes.items() if role not in stuck}
     state, reason = 'failed', ''
     if interrupted:
         state, reason = 'interrupted', 'stopped by Ctrl-C or SIGTERM'
@@ -150,6 +151,5 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
         reason = f'{bad} exited with code {returncodes[bad]}: {last_error_line(logs[bad])}'
     else:
         state = 'finished'
-    codes = {role: proc.returncode for role, proc in processes.items()}
     return RunResult(state, reason, steps, wall, str(config.bag), codes, logs,
                      warnings=warnings, stacks=stacks)

@@ -78,10 +78,12 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
     timeout = run_timeout(config, grid)
     workdir = tempfile.mkdtemp(prefix='vdp-run-')
     processes, logs, peaks, interrupted, culprit = {}, {}, {}, False, None
-    stuck = {}  # role: the stack dumps of a process stopped for outliving its time
+    stuck = set()  # the roles stopped for outliving their time, their stacks taken
 
     def on_hang(role, proc):
-        stuck.setdefault(role, dump_stacks(role, proc, workdir))
+        if role not in stuck:
+            stuck.add(role)
+            dump_stacks(role, proc, workdir)
     started = time.monotonic()
     try:
         params_file = write_params_file(workdir, config)
