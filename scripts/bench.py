@@ -12,6 +12,10 @@
   cluster: runs/s on a local Dask cluster of 2 workers against 1, the client's overhead
          per task, the tables' analysis in bags/s, and with --monte-carlo a 1,000-run
          Monte Carlo study with its report and its projection to N workers.
+  bags:  the bag's chunk compression (zstd, lz4, none): the recorder's writer's cost per
+         step against none (the writer before), bytes per step, the paper's 40
+         bags' total size, and the analysis's bags/s on compressed bags against
+         uncompressed ones.
   soak:  many short runs (fresh processes one and two at a time, and on persistent
          graphs): how many did not end cleanly, the processes' exit time after the last
          step, and where the stacks of any that hung are.  Not in the default set.
@@ -31,6 +35,7 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 
 import rclpy
@@ -334,6 +339,72 @@ def bench_cluster(args):
               f'({per_run:.2f} s a run, the client {min(overhead) * 1e3:.0f} ms a task)')
 
 
+def writer_cost_per_step(messages, steps, writer_for, repeat):
+    """Best of `repeat` wall seconds per step of writing a run's `messages` ((topic,
+    msgtype, time, raw)) into a new bag with `writer_for(path)`, closing it included."""
+    from vdp_plant.bag import offered_qos
+    qos = offered_qos('keep_all', 0, 'reliable', 'volatile')
+    best = float('inf')
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(repeat):
+            writer = writer_for(Path(folder, str(i)))
+            started = time.perf_counter()
+            for topic, msgtype in dict.fromkeys((m[0], m[1]) for m in messages):
+                writer.add_topic(topic, msgtype, qos)
+            for topic, _, time_ns, raw in messages:
+                writer.write(topic, time_ns, raw)
+            writer.close()
+            best = min(best, (time.perf_counter() - started) / steps)
+    return best
+
+
+def bench_bags(args):
+    """The chunk compression: the writer's cost and bytes per step, the paper's 40 bags'
+    size, and the analysis's bags/s, zstd (the default) against lz4 and none."""
+    from rosbags.rosbag2 import Reader
+
+    from vdp_bringup.analysis.runs import load_runs
+    from vdp_bringup.analysis.tables import table_rows
+    from vdp_bringup.study import paper_cases
+    from vdp_bringup.sweep import SweepSpec
+    from vdp_plant.bag import BagWriter
+    from vdp_plant.bag_storage import COMPRESSIONS
+    with tempfile.TemporaryDirectory() as folder:
+        bag = Path(folder, 'c')
+        checked(run(RunConfig(bag=str(bag), controller='c', t_end=args.steps * 0.01,
+                              composed=True, compression='none')))
+        with Reader(bag) as reader:
+            messages = [(c.topic, c.msgtype, t, raw) for c, t, raw in reader.messages()]
+        steps = args.steps + 1
+        costs = {compression: writer_cost_per_step(
+            messages, steps, partial(BagWriter, compression=compression), args.repeat)
+            for compression in COMPRESSIONS}
+        for compression, cost in costs.items():  # none: the writer before compression
+            print(f"bags: the recorder's writer per step ({len(messages)} messages of a C run, "
+                  f"{steps} steps), {compression}: {cost * 1e6:.1f} us "
+                  f"({cost / costs['none']:.2f} of none)")
+        sizes, rates = {}, {}
+        for compression in ('zstd', 'none'):
+            out = Path(folder, compression)
+            spec = SweepSpec(cases=paper_cases(), compression=compression)
+            rows = timed_sweep(spec, out, jobs=2)[1]
+            files = list(out.glob('*/*.mcap'))
+            sizes[compression] = sum(f.stat().st_size for f in files)
+            per_step = sizes[compression] / sum(int(r['steps']) for r in rows)
+            print(f"bags: the paper's {len(files)} bags, {compression}: "
+                  f'{sizes[compression] / 1e6:.1f} MB, {per_step:.0f} bytes a step')
+            reading = []
+            for _ in range(args.repeat):
+                started = time.perf_counter()
+                runs, _ = load_runs(out, jobs=2)
+                table_rows(runs)
+                reading.append(len(runs) / (time.perf_counter() - started))
+            rates[compression] = max(reading)
+        print(f"bags: zstd makes the paper's bags {sizes['none'] / sizes['zstd']:.2f}x smaller")
+        print(f"bags: analysis for the tables, 2 processes: zstd {rates['zstd']:.1f} bags/s, "
+              f"none {rates['none']:.1f}: {rates['zstd'] / rates['none']:.2f} (target >= 0.8)")
+
+
 LOG_TIME = re.compile(r'\[INFO\] \[(\d+\.\d+)\] \[plant\]: finished:')
 
 
@@ -416,7 +487,7 @@ def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep,cluster',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
                         help='with cluster: also the 1,000-run study (~12 minutes here)')
@@ -431,6 +502,8 @@ def benchmarks():
     only = args.only.split(',')
     if 'soak' in only:
         bench_soak(args)
+    if 'bags' in only:
+        bench_bags(args)
     if 'pidoc' in only:
         bench_pidoc(args)
     if 'cluster' in only:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix
+from mcap.reader import make_reader
 
 from helpers import interrupt_when
 from vdp_bringup.analysis.records import read_run
@@ -43,6 +44,7 @@ def test_vdp_runs_from_a_plain_shell_and_prints_one_summary_line(tmp_path):
     (['--dt', '0.03', '--t-end', '1'], 'dt: must divide t_end into a whole number of steps'),
     (['--controller', 'pid'], "argument --controller: invalid choice: 'pid'"),
     (['--param', 'planet.mu=1.0'], 'must be NODE.NAME=VALUE with NODE one of plant'),
+    (['--compression', 'gzip'], "argument --compression: invalid choice: 'gzip'"),
 ])
 def test_bad_input_is_one_line_naming_the_parameter_and_exit_2(tmp_path, args, message):
     result = vdp('run', *args, '--bag', str(tmp_path / 'b'))
@@ -56,6 +58,15 @@ def test_unknown_node_parameter_is_refused_by_the_node_and_no_bag_is_left(tmp_pa
     result = vdp('run', '--param', 'plant.step_timout=2.0', '--bag', str(tmp_path / 'b'))
     assert result.returncode == 2
     assert 'step_timout: not a parameter of plant' in result.stdout
+    assert not (tmp_path / 'b').exists()
+
+
+def test_a_bad_recorder_parameter_is_refused_by_the_recorder_with_no_bag_to_salvage(tmp_path):
+    result = vdp('run', '--param', 'recorder.compression=gzip', '--bag', str(tmp_path / 'b'))
+    assert result.returncode == 2
+    assert result.stdout.strip().endswith(
+        "(recorder exited with code 2: error: compression: must be one of zstd, lz4, none, "
+        "got 'gzip')"), result.stdout
     assert not (tmp_path / 'b').exists()
 
 
@@ -143,7 +154,7 @@ def test_a_run_longer_than_a_day_or_larger_than_the_disk_is_warned_of(tmp_path):
                  str(tmp_path / 'b'))
     lines = result.stderr.strip().splitlines()
     assert lines[0] == 'warning: t_end: 10000000000 steps take about 57.9 days at ~2000 steps/s'
-    assert lines[1].startswith('warning: bag: about 4.2e+03 GB at 420 bytes a step, but ')
+    assert lines[1].startswith('warning: bag: about 1.5e+03 GB at 150 bytes a step, but ')
     assert result.returncode == 2 and result.stdout.startswith('refused: '), result.stdout
 
 
@@ -188,10 +199,17 @@ def test_every_ros_domain_taken_is_a_run_time_error_exit_1(tmp_path):
 
 
 def test_a_sweep_logged_to_a_file_writes_plain_progress_lines(tmp_path):
-    """Standard error not a terminal (CI, nohup, `> log`): lines, no carriage returns."""
+    """Standard error not a terminal (CI, nohup, `> log`): lines, no carriage returns; the
+    bags compressed as asked."""
     result = vdp('sweep', '--mu', '1', '--lam', '3,5', '--controllers', 'ff', '--t-end', '0.5',
-                 '--out', str(tmp_path / 'runs'))
+                 '--compression', 'lz4', '--out', str(tmp_path / 'runs'))
     assert result.returncode == 0, result.stderr
+    mcap_files = list((tmp_path / 'runs').glob('*/*.mcap'))
+    assert len(mcap_files) == 2
+    for mcap_file in mcap_files:
+        with open(mcap_file, 'rb') as stream:
+            assert {c.compression for c in make_reader(stream).get_summary().chunk_indexes} \
+                == {'lz4'}
     assert '\r' not in result.stderr
     lines = [line for line in result.stderr.splitlines() if line.startswith('sweep: ')]
     assert lines[-1].startswith('sweep: 2/2 runs, failed=0, ') and 'runs/s' in lines[-1]

@@ -210,11 +210,13 @@ def test_a_full_disk_ends_the_run_with_the_bag_readable_to_its_last_chunk(tmp_pa
     if mounted.returncode:
         pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip()}')
     try:
-        config = RunConfig(bag=str(disk / 'bag'), controller='ff', t_end=200.0)
+        # Uncompressed, so that 200 s of steps are more than the disk holds.
+        config = RunConfig(bag=str(disk / 'bag'), controller='ff', t_end=200.0,
+                           compression='none')
         result = run(config)
         assert result.status == 'failed'
         assert 'recorder exited with code 1: disk full: [Errno 28]' in result.reason
-        assert result.steps > 5000  # the plant's count: about 4 MB of bag at 420 bytes a step
+        assert result.steps > 5000  # the plant's count: about 4 MB of bag at 470 bytes a step
         salvaged = salvageable_messages(config.bag)
         assert salvaged > 4 * 5000 and f'{salvaged} messages are readable' in result.reason
     finally:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from helpers import step_payloads
 from vdp_bringup.analysis.records import read_run
@@ -60,6 +61,27 @@ def test_composed_mode_gives_the_same_bag_as_separate_processes(bag_path):
     composed = RunConfig(bag=bag_path('composed'), controller='c', t_end=10.0, composed=True)
     assert run(separate).ok and run(composed).ok
     assert step_payloads(separate.bag) == step_payloads(composed.bag)
+
+
+def chunk_compressions(bag):
+    (mcap_file,) = Path(bag).glob('*.mcap')
+    with open(mcap_file, 'rb') as stream:
+        return {chunk.compression for chunk in make_reader(stream).get_summary().chunk_indexes}
+
+
+def test_every_compression_records_the_same_messages(bag_path):
+    """zstd (the default, here with separate processes), lz4 and none (composed) bags hold
+    the same payloads; the analysis reads each, and the zstd one equals the direct loop."""
+    default = RunConfig(bag=bag_path('zstd'), controller='c', t_end=30.0)
+    check_run_equals_direct(default)
+    assert chunk_compressions(default.bag) == {'zstd'}
+    for compression, codec in (('lz4', 'lz4'), ('none', '')):
+        config = RunConfig(bag=bag_path(compression), controller='c', t_end=30.0,
+                           composed=True, compression=compression)
+        assert run(config).ok
+        assert chunk_compressions(config.bag) == {codec}
+        assert step_payloads(config.bag) == step_payloads(default.bag)
+        assert np.array_equal(read_run(config.bag).x, read_run(default.bag).x)
 
 
 def test_concurrent_runs_in_their_own_domains_match_runs_alone(bag_path):

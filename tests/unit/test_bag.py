@@ -17,6 +17,7 @@ from vdp_plant.bag import (
     offered_qos,
     read_messages,
 )
+from vdp_plant.bag_storage import COMPRESSIONS
 from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import stamp_from_ns
 
@@ -27,8 +28,8 @@ def state(ns, x, v):
     return msg
 
 
-def write_states(path, n=5):
-    writer = BagWriter(path)
+def write_states(path, n=5, compression='zstd'):
+    writer = BagWriter(path, compression)
     writer.add_topic('/vdp/state', 'sensor_msgs/msg/JointState',
                      offered_qos('keep_all', 0, 'reliable', 'volatile'))
     writer.add_topic('/vdp/run_info', 'std_msgs/msg/String',
@@ -46,8 +47,9 @@ def test_stamp_is_read_from_the_serialized_message():
     assert cdr_stamp_ns(raw) == 12 * 10**9 + 345
 
 
-def test_bag_round_trip_with_rosbags(tmp_path):
-    write_states(tmp_path / 'bag')
+@pytest.mark.parametrize('compression', COMPRESSIONS)
+def test_bag_round_trip_with_rosbags(tmp_path, compression):
+    write_states(tmp_path / 'bag', compression=compression)
     topics, custom = read_messages(tmp_path / 'bag')
     states = topics['/vdp/state']
     assert states.times_ns == [k * 10_000_000 for k in range(5)]
@@ -60,12 +62,15 @@ def test_bag_round_trip_with_rosbags(tmp_path):
     assert counts == {'/vdp/state': 5, '/vdp/run_info': 1}
 
 
-def test_bag_is_standard_mcap_readable_by_the_mcap_library(tmp_path):
-    write_states(tmp_path / 'bag')
+@pytest.mark.parametrize('compression', COMPRESSIONS)
+def test_bag_is_standard_mcap_readable_by_the_mcap_library(tmp_path, compression):
+    write_states(tmp_path / 'bag', compression=compression)
     (mcap_file,) = (tmp_path / 'bag').glob('*.mcap')
     with open(mcap_file, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == 'ros2'
+        chunks = reader.get_summary().chunk_indexes
+        assert {c.compression for c in chunks} == {'' if compression == 'none' else compression}
         decoded = [(channel.topic, schema.encoding, msg.log_time, ros)
                    for schema, channel, msg, ros in reader.iter_decoded_messages()]
     states = [d for d in decoded if d[0] == '/vdp/state']
@@ -81,3 +86,20 @@ def test_existing_bag_is_never_overwritten(tmp_path):
     with pytest.raises(ParameterError, match='bag: .* exists already'):
         BagWriter(tmp_path / 'bag')
     assert custom_data(tmp_path / 'bag')['vdp.status'] == {'state': 'finished'}
+
+
+def test_an_unknown_compression_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ParameterError, match=r'^compression: must be one of zstd, lz4, none, '
+                       r"got 'gzip'$"):
+        BagWriter(tmp_path / 'bag', 'gzip')
+    assert not (tmp_path / 'bag').exists()
+
+
+def test_zstd_makes_a_run_of_states_several_times_smaller(tmp_path):
+    """Smooth trajectories: the same bag four ways, its MCAP file's size each way."""
+    sizes = {}
+    for compression in COMPRESSIONS:
+        write_states(tmp_path / compression, n=5000, compression=compression)
+        sizes[compression] = sum(f.stat().st_size for f in (tmp_path / compression).glob('*.mcap'))
+    assert sizes['zstd'] < sizes['lz4'] < sizes['none']
+    assert sizes['zstd'] * 3 < sizes['none']

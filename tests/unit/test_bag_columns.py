@@ -15,6 +15,7 @@ from vdp_plant.bag_columns import (
     decode_columns,
     read_columns,
 )
+from vdp_plant.bag_storage import COMPRESSIONS
 from vdp_plant.protocol import stamp_from_ns
 
 QOS = offered_qos('keep_all', 0, 'reliable', 'volatile')
@@ -29,11 +30,11 @@ def stamped(msg, ns):
     return msg
 
 
-def write_bag(path, n=300):
+def write_bag(path, n=300, compression='zstd'):
     """States whose frame_id changes length (the layout changes), a command and a
     trajectory per step, a string topic, and a topic nobody asks for."""
     rng = np.random.default_rng(0)
-    writer = BagWriter(path)
+    writer = BagWriter(path, compression)
     for topic, msgtype in (('/state', 'sensor_msgs/msg/JointState'),
                            ('/command', 'geometry_msgs/msg/WrenchStamped'),
                            ('/desired', 'trajectory_msgs/msg/JointTrajectory'),
@@ -68,13 +69,14 @@ def assert_same(fast, slow):
     assert [m.data for m in fast.messages['/info']] == [m.data for m in slow.messages['/info']]
 
 
-def test_columns_equal_rosbags_message_by_message(tmp_path):
-    write_bag(tmp_path / 'bag')
+@pytest.mark.parametrize('compression', COMPRESSIONS)
+def test_columns_equal_rosbags_message_by_message(tmp_path, compression):
+    write_bag(tmp_path / 'bag', n=3000, compression=compression)  # several chunks
     fast = read_columns(tmp_path / 'bag', FIELDS, {'/info'})
     assert fast.read_by == 'columns'  # the walk, not the fallback, gave these columns
     assert_same(fast, _read_columns_slowly(tmp_path / 'bag', FIELDS, {'/info'}))
-    assert fast.counts == {'/state': 300, '/command': 300, '/desired': 300, '/info': 1,
-                           '/other': 300}
+    assert fast.counts == {'/state': 3000, '/command': 3000, '/desired': 3000, '/info': 1,
+                           '/other': 3000}
     frames = fast.columns['/state']['header.frame_id']
     assert set(frames) == {'', 'c_controller', 'ff_controller', 'mpc'}
 

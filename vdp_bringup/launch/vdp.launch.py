@@ -16,6 +16,7 @@ from launch_ros.actions import Node
 
 from vdp_bringup.controllers import CONTROLLERS, PLANT, RECORDER
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
+from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
 
 ARGUMENTS = {
@@ -26,6 +27,7 @@ ARGUMENTS = {
     'dt': ('0.01', 'loop step, s'),
     'bag': ('vdp_bag', 'rosbag2 directory the recorder creates'),
     'params_file': ('', 'optional parameter file applied to every node (e.g. a paper case)'),
+    'compression': (DEFAULT_COMPRESSION, f"of the bag's chunks: {', '.join(COMPRESSIONS)}"),
 }
 
 
@@ -34,7 +36,7 @@ def launch_setup(context):
     spec = CONTROLLERS[value['controller']]
     extra = [value['params_file']] if value['params_file'] else []
     mu, lam = float(value['mu']), float(value['lam'])
-    recorder = {'bag': value['bag'], 'use_sim_time': True}
+    recorder = {'bag': value['bag'], 'use_sim_time': True, 'compression': value['compression']}
     controller = {'mu': mu, 'lam': lam, 'use_sim_time': True}
     if spec.needs_dt:
         controller['dt'] = float(value['dt'])

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from vdp_plant.bag_storage import DEFAULT_COMPRESSION
 from vdp_plant.errors import ParameterError
 from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
@@ -42,6 +43,7 @@ class SweepSpec:
     t_end: float = 50.0
     dt: float = 0.01
     vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run
+    compression: str = DEFAULT_COMPRESSION  # of every bag's chunks
 
     def validated(self) -> 'SweepSpec':
         if not self.cases:
@@ -79,7 +81,8 @@ def config_for(controller: str, case: Case, variant: Variant, spec: 'SweepSpec',
                bag: str | Path) -> RunConfig:
     """The RunConfig of one run of a sweep."""
     return apply_variant(RunConfig(bag=str(bag), controller=controller, mu=case.mu,
-                                   lam=case.lam, t_end=spec.t_end, dt=spec.dt, overwrite=True),
+                                   lam=case.lam, t_end=spec.t_end, dt=spec.dt, overwrite=True,
+                                   compression=spec.compression),
                          variant)
 
 

@@ -2,7 +2,8 @@
 
 Bags are what `ros2 bag record -s mcap` writes: a directory holding
 metadata.yaml and one .mcap file with the 'ros2' profile and ros2msg schemas,
-message time = simulated time.
+message time = simulated time, its chunks compressed with zstd unless asked otherwise
+(bag_storage.py).
 """
 
 import json
@@ -20,11 +21,13 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
+from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, bag_writer
 from .errors import ParameterError
 from .timebase import NS_PER_S
+from .validation import one_of
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
@@ -69,13 +72,14 @@ def deserialize(raw: bytes, msgtype: str) -> Any:
 class BagWriter:
     """A rosbag2 MCAP bag being written; refuses to replace an existing path."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, compression: str = DEFAULT_COMPRESSION):
+        one_of('compression', compression, tuple(COMPRESSIONS))
         self.path = Path(path)
         if self.path.exists():
             raise ParameterError(f'bag: {self.path} exists already; choose a new path')
         if not self.path.parent.is_dir():
             raise ParameterError(f'bag: the folder {self.path.parent} does not exist')
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer = bag_writer(self.path, BAG_VERSION, compression)
         self._writer.open()
         self._connections = {}
 

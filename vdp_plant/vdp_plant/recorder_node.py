@@ -15,6 +15,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
+from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from .errors import ParameterError
 from .protocol import (
     FAILED_ACK_TIMEOUT_S,
@@ -40,7 +41,7 @@ from .topics import (
     STEP_TOPIC_TYPES,
     TOPIC_TYPES,
 )
-from .validation import finite_number
+from .validation import finite_number, one_of
 
 
 class RecorderNode(LoopNode):
@@ -56,6 +57,10 @@ class RecorderNode(LoopNode):
         self.close_timeout = finite_number('close_timeout', self.parameter(
             'close_timeout', 5.0, 'wall seconds to wait for late messages after the run ends'),
             positive=True)
+        compression = one_of('compression', self.parameter(
+            'compression', DEFAULT_COMPRESSION,
+            f"chunk compression of the bag's MCAP file: {', '.join(COMPRESSIONS)}"),
+            tuple(COMPRESSIONS))
         if not bag:
             raise ParameterError('bag: must name the bag directory to create')
         unknown = [topic for topic in topics if topic not in TOPIC_TYPES]
@@ -70,7 +75,8 @@ class RecorderNode(LoopNode):
         self.stats = {}
         self.watch_plant(self.on_run_end)
         self.reject_unknown_parameters()
-        self.writer = BagWriter(bag)  # last: a refused configuration leaves nothing on disk
+        # Last: a refused configuration leaves nothing on disk.
+        self.writer = BagWriter(bag, compression)
         self.step_topics = [topic for topic in topics if topic in STEP_TOPIC_TYPES]
         self.last_stamp = {topic: -1 for topic in self.step_topics}
         self.counts = {topic: 0 for topic in topics}

@@ -7,6 +7,7 @@ import yaml
 
 from vdp_controllers.laws import GAIN_SETS
 from vdp_plant.arguments import argument_type, number, run_parameter
+from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.perturbations import parse_disturbance
 
@@ -93,6 +94,13 @@ def add_graph_arguments(parser):
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag at --bag')
     parser.add_argument('--bag', required=True, help='rosbag2 directory to create')
+    add_compression_argument(parser)
+
+
+def add_compression_argument(parser):
+    parser.add_argument('--compression', choices=tuple(COMPRESSIONS), default=DEFAULT_COMPRESSION,
+                        help="compression of the bag's MCAP chunks (default zstd; every MCAP "
+                        'reader decompresses them)')
 
 
 def add_arguments(parser):
@@ -113,7 +121,7 @@ def config_from(args) -> RunConfig:
                      switch_at=tuple(args.switch_at), domain_id=args.domain_id,
                      standby=tuple(filter(None, args.standby.split(','))),
                      composed=args.composed, overwrite=args.overwrite,
-                     params_files=tuple(args.params_file))
+                     params_files=tuple(args.params_file), compression=args.compression)
 
 
 def main(args):

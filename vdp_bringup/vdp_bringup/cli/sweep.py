@@ -8,6 +8,7 @@ from vdp_plant.validation import check
 from ..cluster import scheduler_address
 from ..study import VARY_FIELDS, Case, axis_values, paper_cases
 from ..sweep import SweepSpec, load_grid, sweep
+from .run import add_compression_argument
 
 NAME = 'sweep'
 HELP = 'run a grid of cases into bags, in parallel'
@@ -46,6 +47,7 @@ def add_arguments(parser):
                         help='run the runs as tasks on this Dask cluster (default: here)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
+    add_compression_argument(parser)
 
 
 def spec_from(args) -> SweepSpec:
@@ -56,6 +58,7 @@ def spec_from(args) -> SweepSpec:
         spec.controllers = args.controllers.split(',')
     if args.t_end is not None:
         spec.t_end = args.t_end
+    spec.compression = args.compression
     for axis, values in args.vary:
         spec.vary[axis] = axis_values(axis, values)
     return spec

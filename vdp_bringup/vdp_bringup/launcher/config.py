@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vdp_controllers.laws import GAIN_SETS
+from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Disturbance, SensorNoise
@@ -18,7 +19,7 @@ from .params_file import check_params_file
 ROLES = ('plant', 'controller', 'recorder')
 # Measured here (2 cores): the loop's rate and a bag's size per step, for the warnings.
 STEPS_PER_S = {False: 2000.0, True: 6000.0}  # separate processes, composed
-BAG_BYTES_PER_STEP = 420
+BAG_BYTES_PER_STEP = {'zstd': 150, 'lz4': 190, 'none': 470}  # the paper's 40 bags
 A_DAY_S = 86400.0
 
 
@@ -47,6 +48,7 @@ class RunConfig:
     domain_id: int = None  # None: a free one
     standby: tuple = ()  # more controllers side by side, to switch to at run time
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
+    compression: str = DEFAULT_COMPRESSION  # of the bag's chunks: zstd, lz4 or none
 
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
@@ -73,6 +75,7 @@ class RunConfig:
             one_of('param', role, ROLES)
         if not self.bag:
             raise ParameterError('bag: must name the bag directory to create')
+        one_of('compression', self.compression, tuple(COMPRESSIONS))
         for when, controller in self.switch_at:
             finite_number('switch_at', when, nonnegative=True)
             one_of('switch_at', controller, tuple(CONTROLLERS))
@@ -94,11 +97,12 @@ class RunConfig:
         if grid.n_steps / rate > A_DAY_S:
             lines.append(f'warning: t_end: {grid.n_steps} steps take about '
                          f'{grid.n_steps / rate / A_DAY_S:.1f} days at ~{rate:.0f} steps/s')
-        need = (grid.n_steps + 1) * BAG_BYTES_PER_STEP
+        per_step = BAG_BYTES_PER_STEP[self.compression]
+        need = (grid.n_steps + 1) * per_step
         folder = Path(self.bag).resolve().parent
         free = shutil.disk_usage(next(p for p in (folder, *folder.parents) if p.exists())).free
         if need > free:
-            lines.append(f'warning: bag: about {need / 1e9:.3g} GB at {BAG_BYTES_PER_STEP} bytes '
+            lines.append(f'warning: bag: about {need / 1e9:.3g} GB at {per_step} bytes '
                          f'a step, but {free / 1e9:.3g} GB are free under {Path(self.bag).parent}')
         return lines
 
@@ -115,7 +119,8 @@ class RunConfig:
                       'disturbance_frequency': float(frequency)},
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
                            'lam': float(self.lam), 'use_sim_time': True},
-            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True},
+            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,
+                         'compression': self.compression},
         }
         extra_topics = list(CONTROLLERS[self.controller].extra_topics)
         if self.noise_std:

@@ -135,7 +135,7 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
         if returncodes.get(culprit) == 2:
             state = 'refused'  # a node rejected its configuration
         reason = culprit_reason(culprit, returncodes.get(culprit), status, logs)
-        if culprit == 'recorder' and status is None:
+        if culprit == 'recorder' and status is None and Path(config.bag).exists():
             reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
                       'messages are readable from its MCAP, up to the last complete chunk'
     elif status is None:
