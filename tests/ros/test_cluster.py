@@ -4,12 +4,14 @@ workers in two network namespaces joined by a veth pair."""
 
 import csv
 import os
+import re
 import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
+import urllib.request
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -33,44 +35,53 @@ def free_port():
         return probe.getsockname()[1]
 
 
-def dask(*args, prefix=(), log):
+def with_dask_config(folder):
+    """The environment with Dask's configuration in `folder` only (None: no DASK_CONFIG)."""
+    env = {k: v for k, v in os.environ.items() if k != 'DASK_CONFIG'}
+    return dict(env, DASK_CONFIG=str(folder)) if folder else env
+
+
+def dask(*args, prefix=(), log, config=None):
     """A `dask` command of the venv, in a process group of its own; its Python finds the
     tests' helpers too (a task may carry a class of theirs)."""
     path = os.pathsep.join(filter(None, [str(ROOT / 'tests'), os.environ.get('PYTHONPATH')]))
     return subprocess.Popen([*prefix, str(Path(sys.executable).parent / 'dask'), *args],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                            env=dict(os.environ, PYTHONPATH=path))
+                            env=dict(with_dask_config(config), PYTHONPATH=path))
 
 
-def wait_for_workers(address, count, prefix=(), timeout=60):
+def wait_for_workers(address, count, prefix=(), timeout=60, config=None):
     script = ('import sys, time\nfrom distributed import Client\n'
               f'c = Client({address!r}, timeout=30)\n'
               f'c.wait_for_workers({count}, timeout={timeout})\n'
               'print(len(c.scheduler_info()["workers"]))')
     out = subprocess.run([*prefix, sys.executable, '-c', script], capture_output=True,
-                         text=True, timeout=timeout + 30)
+                         text=True, timeout=timeout + 30, env=with_dask_config(config))
     assert out.returncode == 0 and out.stdout.strip() == str(count), out.stderr
 
 
 @contextmanager
-def cluster(tmp_path, hosts=None):
+def cluster(tmp_path, hosts=None, tls=None, dashboard=False):
     """tcp://ADDRESS:PORT of a scheduler with two workers (one thread each); `hosts`:
-    [(prefix, address)] of the scheduler's and each worker's network namespace."""
+    [(prefix, address)] of the scheduler's and each worker's network namespace; `tls`: the
+    folder of a `vdp cluster-certs` set, which every process then uses (tls://)."""
     hosts = hosts or [((), '127.0.0.1')] * 3
     port = free_port()
     (scheduler_prefix, scheduler_ip), *workers = hosts
-    address = f'tcp://{scheduler_ip}:{port}'
+    address = f"{'tls' if tls else 'tcp'}://{scheduler_ip}:{port}"
+    board = ['--dashboard-address', f'{scheduler_ip}:{free_port()}'] if dashboard \
+        else ['--no-dashboard']
     processes = []
     try:
         with open(tmp_path / 'scheduler.log', 'w') as log:
             processes.append(dask('scheduler', '--host', scheduler_ip, '--port', str(port),
-                                  '--no-dashboard', prefix=scheduler_prefix, log=log))
+                                  *board, prefix=scheduler_prefix, log=log, config=tls))
         for i, (prefix, ip) in enumerate(workers):
             with open(tmp_path / f'worker{i}.log', 'w') as log:
                 processes.append(dask('worker', address, '--nthreads', '1', '--host', ip,
                                       '--no-dashboard', '--name', f'w{i}', prefix=prefix,
-                                      log=log))
-        wait_for_workers(address, len(workers), scheduler_prefix)
+                                      log=log, config=tls))
+        wait_for_workers(address, len(workers), scheduler_prefix, config=tls)
         yield address
     finally:
         for proc in processes:
@@ -215,10 +226,47 @@ def busy_workers(address):
                               timeout=60).stdout.strip())
 
 
+def vdp_sweep_of_spec(out, address, config):
+    """SPEC's sweep by the command line, with Dask's configuration in `config`."""
+    return subprocess.run([VDP, 'sweep', '--mu', '1,3', '--lam', '5', '--controllers', 'ff,c',
+                           '--t-end', '2', '--vary', 'noise_std=0,0.05', '--scheduler', address,
+                           '--out', str(out)], capture_output=True, text=True, timeout=300,
+                          env=with_dask_config(config))
+
+
+def test_a_tls_cluster_runs_the_sweeps_of_its_certificates_only(tmp_path, local_sweep):
+    """A scheduler and workers with one set; a client with it gets the local bags and the
+    dashboard's address; one without a set, or with another CA's, is refused (exit 2)."""
+    for folder in ('certs', 'other'):
+        made = subprocess.run([VDP, 'cluster-certs', str(tmp_path / folder)],
+                              capture_output=True, text=True, timeout=60)
+        assert made.returncode == 0, made.stderr
+    with cluster(tmp_path, tls=tmp_path / 'certs', dashboard=True) as address:
+        assert address.startswith('tls://')
+        for config, says in ((None, f"scheduler: {address} needs this client's TLS "
+                                    'certificates: export DASK_CONFIG=DIR'),
+                             (tmp_path / 'other', f"scheduler: {address} and this client do "
+                                                  "not accept each other's TLS certificates")):
+            done = vdp_sweep_of_spec(tmp_path / 'refused', address, config)
+            assert done.returncode == 2, done.stderr
+            assert done.stderr.strip().splitlines()[-1].startswith(
+                f'vdp sweep: error: {says}'), done.stderr
+            assert not (tmp_path / 'refused').exists()
+        done = vdp_sweep_of_spec(tmp_path / 'runs', address, tmp_path / 'certs')
+        assert done.returncode == 0, done.stderr
+        assert_same_sweep(tmp_path / 'runs', local_sweep)
+        board = re.search(r"sweep: the cluster's dashboard: (http://\S+)", done.stderr)
+        assert board, done.stderr
+        with urllib.request.urlopen(board.group(1), timeout=30) as page:
+            assert page.status == 200 and b'Dask' in page.read()
+    # The other CA's client was turned away by the scheduler itself, in the handshake.
+    assert 'TLS handshake failed' in (tmp_path / 'scheduler.log').read_text()
+
+
 def test_a_bad_scheduler_is_refused_before_anything_runs(tmp_path):
     for address, message in (
-            ('localhost:8786', "argument --scheduler: must be tcp://HOST:PORT, got "
-                               "'localhost:8786'"),
+            ('localhost:8786', 'argument --scheduler: must be tcp://HOST:PORT or '
+                               "tls://HOST:PORT, got 'localhost:8786'"),
             (f'tcp://127.0.0.1:{free_port()}', 'scheduler: no Dask scheduler answers at')):
         done = subprocess.run([VDP, 'sweep', '--mu', '1', '--scheduler', address, '--out',
                                str(tmp_path / 'runs')], capture_output=True, text=True,

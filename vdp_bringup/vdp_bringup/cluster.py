@@ -22,6 +22,7 @@ from pathlib import Path
 
 from vdp_plant.errors import ParameterError
 
+from .cluster_tls import client_security
 from .launcher.result import logs_folder
 
 CONNECT_TIMEOUT_S = 5.0
@@ -30,20 +31,30 @@ STOP_POLL_S = 0.5
 
 
 def scheduler_address(text: str) -> str:
-    """argparse type of --scheduler: tcp://HOST:PORT (or tls://)."""
+    """argparse type of --scheduler: tcp://HOST:PORT or tls://HOST:PORT."""
     scheme, sep, rest = text.partition('://')
     host, colon, port = rest.rpartition(':')
     if scheme not in ('tcp', 'tls') or not sep or not colon or not host or \
             not port.isdigit() or not 0 < int(port) < 65536:
-        raise argparse.ArgumentTypeError(f'must be tcp://HOST:PORT, got {text!r}')
+        raise argparse.ArgumentTypeError(f'must be tcp://HOST:PORT or tls://HOST:PORT, '
+                                         f'got {text!r}')
     return text
 
 
 def connect(address: str):
-    """A Client of the scheduler at `address`; a ParameterError (exit 2) if none answers."""
+    """A Client of the scheduler at `address`, with the TLS certificates of Dask's
+    configuration for tls:// (cluster_tls.py); a ParameterError (exit 2) if none answers
+    or it refuses this client."""
     from distributed import Client
+    from distributed.comm.core import FatalCommClosedError
+    security = client_security(address)
     try:
-        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False,
+                      security=security)
+    except FatalCommClosedError as error:  # the TLS handshake failed: not a missing server
+        why = getattr(error.__cause__, 'verify_message', None) or error
+        raise ParameterError(f'scheduler: {address} and this client do not accept each '
+                             f"other's TLS certificates (a set of another CA?): {why}") from None
     except (OSError, TimeoutError) as error:
         raise ParameterError(f'scheduler: no Dask scheduler answers at {address} (within '
                              f'{CONNECT_TIMEOUT_S:g} s: {type(error).__name__})') from None
@@ -132,6 +143,14 @@ class ClusterRunner:
         self.token = uuid.uuid4().hex[:12]
         self.stop_name = f'vdp-sweep-stop-{self.token}'
         self.stop_event = Event(self.stop_name, client=self.client)
+
+    def dashboard_line(self) -> str:
+        """Where the scheduler's dashboard is (bokeh), said when a sweep starts."""
+        try:
+            return f"sweep: the cluster's dashboard: {self.client.dashboard_link}"
+        except KeyError:  # no dashboard among the scheduler's services
+            return (f'sweep: the scheduler at {self.client.scheduler.address} has no '
+                    'dashboard (started with --no-dashboard, or without bokeh)')
 
     def submit(self, config):
         return self.client.submit(run_task, config, self.stop_name, retries=RETRIES,

@@ -249,6 +249,8 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
         return done
     failed = 0
     bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
+    if scheduler:
+        bar.write(runner.dashboard_line())
     futures = {runner.submit(config): row for row, config in todo}
     try:
         for future in runner.as_completed(list(futures)):

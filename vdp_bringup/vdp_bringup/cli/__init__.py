@@ -12,10 +12,10 @@ import sys
 
 from vdp_plant.errors import VdpError
 
-from . import analyze, learned, replay, run, show, sweep, switch
+from . import analyze, cluster_certs, learned, replay, run, show, sweep, switch
 
 VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
-         learned.PIDOC_INFO, learned.DPC_INFO)
+         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,8 +19,9 @@ def add_arguments(parser):
     parser.add_argument('--out', help='report folder (default report/<name of the first runs>)')
     parser.add_argument('--jobs', type=whole_number('jobs'),
                         help='processes reading bags (default: cores)')
-    parser.add_argument('--scheduler', type=scheduler_address, metavar='tcp://HOST:PORT',
-                        help='read the bags as tasks on this Dask cluster instead')
+    parser.add_argument('--scheduler', type=scheduler_address, metavar='ADDRESS',
+                        help='read the bags as tasks on the Dask cluster at tcp://HOST:PORT or '
+                        'tls://HOST:PORT (certificates from Dask\'s configuration) instead')
 
 
 def main(args):

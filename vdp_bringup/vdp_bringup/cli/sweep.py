@@ -43,8 +43,9 @@ def add_arguments(parser):
     parser.add_argument('--fresh-processes', action='store_true',
                         help='start the processes of every run anew (default: each job runs '
                         'its runs one after another on a persistent graph)')
-    parser.add_argument('--scheduler', type=scheduler_address, metavar='tcp://HOST:PORT',
-                        help='run the runs as tasks on this Dask cluster (default: here)')
+    parser.add_argument('--scheduler', type=scheduler_address, metavar='ADDRESS',
+                        help='run the runs as tasks on the Dask cluster at tcp://HOST:PORT or '
+                        'tls://HOST:PORT (certificates from Dask\'s configuration; default: here)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
     add_compression_argument(parser)

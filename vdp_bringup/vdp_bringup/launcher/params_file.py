@@ -52,7 +52,7 @@ NODE_PARAMETERS = {
         'noise_seed': 'integer', 'wait_for_recorder': 'bool'},
     RECORDER_NODE: {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
                     'require_stats': 'string[]', 'close_timeout': 'double',
-                    'plant_timeout': 'double'},
+                    'plant_timeout': 'double', 'compression': 'string'},
     **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
                         **_OWN.get(spec.name, {})}
        for spec in CONTROLLERS.values()},
