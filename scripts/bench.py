@@ -263,27 +263,54 @@ def bench_paper_sweep(args):
 
 
 @contextlib.contextmanager
-def local_cluster(workers):
+def local_cluster(workers, tls=False):
     """The address of a Dask cluster on this host: a scheduler, `workers` worker
-    processes of one thread each, every worker's graph started by a first run."""
+    processes of one thread each, every worker's graph started by a first run; with
+    `tls`, every connection over mutual TLS with a new `vdp cluster-certs` set."""
+    import dask
     from distributed import LocalCluster
+    from distributed.security import Security
 
+    from vdp_bringup.cluster_tls import dask_tls_settings, write_certs
     from vdp_bringup.study import Case
     from vdp_bringup.sweep import SweepSpec
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, \
-            tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as folder, contextlib.ExitStack() as stack:
+        if tls:
+            write_certs(Path(folder, 'certs'), [])
+            stack.enter_context(dask.config.set(dask_tls_settings(Path(folder, 'certs'))))
+        cluster = stack.enter_context(LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            protocol='tls://' if tls else None, security=Security() if tls else None))
         warm = SweepSpec(cases=[Case(1.0, lam) for lam in range(1, 2 * workers + 1)],
                          controllers=['ff'], t_end=0.02)
-        timed_sweep(warm, Path(folder), cluster.scheduler_address)
+        timed_sweep(warm, Path(folder, 'warm'), cluster.scheduler_address)
         yield cluster.scheduler_address
+
+
+def lone_run_costs(repeat):
+    """(the loop alone, the whole episode) in s of a C run of the Monte Carlo study's case
+    on a persistent graph, alone on this host: best of `repeat`, after a first run."""
+    from vdp_bringup.launcher.persistent import GraphWorker
+    worker, loops, episodes = GraphWorker(), [], []
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            for i in range(repeat + 1):
+                result = checked(worker.run(RunConfig(
+                    bag=str(Path(folder, str(i))), controller='c', noise_std=0.05,
+                    noise_seed=i, composed=True)))
+                rate = re.search(r'([0-9.]+) steps/s from step 0', result.logs['composed'])
+                loops.append(result.steps / float(rate.group(1)))
+                episodes.append(result.wall_s)
+    finally:
+        worker.close()
+    return min(loops[1:]), min(episodes[1:])
 
 
 def bench_cluster(args):
     """Runs/s on 2 local workers against 1; the client's overhead per task; the tables'
     analysis in bags/s; a 1,000-run Monte Carlo study and its report."""
+    from vdp_bringup.analysis.loading import load_runs
     from vdp_bringup.analysis.report import write_report
-    from vdp_bringup.analysis.runs import load_runs
     from vdp_bringup.analysis.tables import table_rows
     from vdp_bringup.study import Case
     from vdp_bringup.sweep import SweepSpec
@@ -307,6 +334,12 @@ def bench_cluster(args):
               f'{rates[2] / rates[1]:.2f}x (target >= 1.8; 12 runs of 1001 steps)')
         print(f'cluster: client overhead {min(overhead) * 1e3:.0f} ms per task (target <= 50; '
               f'the wall of 20 two-step runs on 1 worker less their runs)')
+        with local_cluster(2, tls=True) as address:
+            assert address.startswith('tls://'), address
+            best = min(timed_sweep(spec, Path(folder, f'tls-{i}'), address)[0]
+                       for i in range(args.repeat))
+        print(f'cluster: over TLS {len(spec.runs()) / best:.2f} runs/s on 2 workers, tcp '
+              f'{rates[2]:.2f}: {len(spec.runs()) / best / rates[2]:.2f} (target >= 0.9)')
         reading = []
         for _ in range(args.repeat):
             started = time.perf_counter()
@@ -333,6 +366,11 @@ def bench_cluster(args):
     print(f'monte carlo: {len(rows)} runs (FF and C, noise std 0.05, seeds 0-499) in '
           f'{wall:.0f} s on 2 local workers, report in {analysis:.0f} s ({count} bags); '
           f'analysis for the tables {tables:.1f} bags/s with 2 processes (5001 steps)')
+    loop, episode = lone_run_costs(args.repeat)
+    study = wall * 2 / len(rows)
+    print(f"monte carlo: {study:.3f} s a run a worker; the runs' own episodes {per_run:.3f} s "
+          f'({study / per_run:.2f}, target <= 1.1); a lone run on a graph {episode:.3f} s, '
+          f'its loop alone {loop:.3f} s ({study / loop:.2f} of the loop)')
     for workers in (2, 8, 32, 128):
         projected = len(rows) * max(per_run / workers, min(overhead))
         print(f'monte carlo: on {workers} workers ~{projected:.0f} s '
@@ -363,7 +401,7 @@ def bench_bags(args):
     size, and the analysis's bags/s, zstd (the default) against lz4 and none."""
     from rosbags.rosbag2 import Reader
 
-    from vdp_bringup.analysis.runs import load_runs
+    from vdp_bringup.analysis.loading import load_runs
     from vdp_bringup.analysis.tables import table_rows
     from vdp_bringup.study import paper_cases
     from vdp_bringup.sweep import SweepSpec
@@ -490,7 +528,7 @@ def benchmarks():
     parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
-                        help='with cluster: also the 1,000-run study (~12 minutes here)')
+                        help='with cluster: also the 1,000-run study (~10 minutes here)')
     parser.add_argument('--soak-fresh', type=int, default=100,
                         help='soak: runs with fresh processes, one and then two at a time')
     parser.add_argument('--soak-persistent', type=int, default=400,

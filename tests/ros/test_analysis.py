@@ -7,9 +7,10 @@ import shutil
 import numpy as np
 import pytest
 
+from vdp_bringup.analysis.loading import load_runs
 from vdp_bringup.analysis.records import FIELDS
 from vdp_bringup.analysis.report import write_report
-from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag, load_runs
+from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep

@@ -1,5 +1,6 @@
 """The packages point one way, read from the sources: each imports only packages below it,
-and each package.xml declares the vdp packages it imports."""
+each package.xml declares the vdp packages it imports, and inside a package no two
+modules import each other, directly or round a longer cycle."""
 
 import ast
 import xml.etree.ElementTree as ET
@@ -47,6 +48,76 @@ def test_package_xml_declares_the_vdp_packages_it_imports(package):
     manifest = ET.parse(ROOT / package / 'package.xml').getroot()
     declared = {e.text for e in manifest if e.tag in ('depend', 'exec_depend')}
     assert set(imported_packages(package)) <= declared
+
+
+def module_imports(package):
+    """{module: {modules of `package` it imports}}, relative and lazy imports included;
+    `from .x import y` counts as importing x and, where y is a module, x.y."""
+    base = ROOT / package
+    modules = {}
+    for path in sorted((base / package).rglob('*.py')):
+        parts = list(path.relative_to(base).with_suffix('').parts)
+        is_package = parts[-1] == '__init__'
+        modules['.'.join(parts[:-1] if is_package else parts)] = (path, is_package)
+    edges = {}
+    for name, (path, is_package) in modules.items():
+        here = name.split('.') if is_package else name.split('.')[:-1]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                parent = node.module or ''
+                if node.level:  # relative: from the module's own package, up level - 1
+                    anchor = here[:len(here) - node.level + 1]
+                    parent = '.'.join(anchor + ([node.module] if node.module else []))
+                targets.add(parent)
+                targets.update(f'{parent}.{alias.name}' for alias in node.names)
+        edges[name] = {t for t in targets if t in modules and t != name}
+    return edges
+
+
+def import_cycle(edges):
+    """One cycle of modules importing each other, as a list, or None."""
+    done, path = set(), []
+
+    def visit(module):
+        path.append(module)
+        for target in sorted(edges[module]):
+            if target in path:
+                return path[path.index(target):] + [target]
+            if target not in done:
+                cycle = visit(target)
+                if cycle:
+                    return cycle
+        path.pop()
+        done.add(module)
+        return None
+    for module in sorted(edges):
+        if module not in done:
+            cycle = visit(module)
+            if cycle:
+                return cycle
+    return None
+
+
+@pytest.mark.parametrize('package', LAYERS)
+def test_no_two_modules_of_a_package_import_each_other(package):
+    cycle = import_cycle(module_imports(package))
+    assert cycle is None, f"{package}: {' -> '.join(cycle)}"
+
+
+def test_the_cycle_check_finds_a_lazy_mutual_import(tmp_path, monkeypatch):
+    """What the analysis and the cluster once did: each imported the other in a function."""
+    fake = tmp_path / 'vdp_bringup' / 'vdp_bringup'
+    (fake / 'analysis').mkdir(parents=True)
+    (fake / '__init__.py').write_text('')
+    (fake / 'analysis' / '__init__.py').write_text('')
+    (fake / 'analysis' / 'runs.py').write_text('def f():\n    from ..cluster import g\n')
+    (fake / 'cluster.py').write_text('def g():\n    from .analysis.runs import f\n')
+    monkeypatch.setattr(__import__(__name__), 'ROOT', tmp_path)
+    assert import_cycle(module_imports('vdp_bringup')) == [
+        'vdp_bringup.analysis.runs', 'vdp_bringup.cluster', 'vdp_bringup.analysis.runs']
 
 
 def test_the_launch_file_belongs_to_the_top_package():

@@ -9,10 +9,10 @@ file system, and a run is written once, by the client, from the one result its f
 gives: a worker that dies mid-run leaves nothing in the sweep's folder, and the scheduler
 runs the task again on another worker.  A run that fails by itself returns its failed
 result, which is reported, not retried.  distributed is imported only when a scheduler
-is given.
+is given.  The connection and how a bag travels are cluster_connection.py's, shared with
+the analysis on a cluster (analysis/on_cluster.py).
 """
 
-import argparse
 import shutil
 import tempfile
 import time
@@ -20,44 +20,11 @@ import uuid
 from dataclasses import replace
 from pathlib import Path
 
-from vdp_plant.errors import ParameterError
-
-from .cluster_tls import client_security
+from .cluster_connection import bag_files, connect, write_bag_files
 from .launcher.result import logs_folder
 
-CONNECT_TIMEOUT_S = 5.0
 RETRIES = 1  # a task that raised (not a run that failed: that returns its result)
 STOP_POLL_S = 0.5
-
-
-def scheduler_address(text: str) -> str:
-    """argparse type of --scheduler: tcp://HOST:PORT or tls://HOST:PORT."""
-    scheme, sep, rest = text.partition('://')
-    host, colon, port = rest.rpartition(':')
-    if scheme not in ('tcp', 'tls') or not sep or not colon or not host or \
-            not port.isdigit() or not 0 < int(port) < 65536:
-        raise argparse.ArgumentTypeError(f'must be tcp://HOST:PORT or tls://HOST:PORT, '
-                                         f'got {text!r}')
-    return text
-
-
-def connect(address: str):
-    """A Client of the scheduler at `address`, with the TLS certificates of Dask's
-    configuration for tls:// (cluster_tls.py); a ParameterError (exit 2) if none answers
-    or it refuses this client."""
-    from distributed import Client
-    from distributed.comm.core import FatalCommClosedError
-    security = client_security(address)
-    try:
-        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False,
-                      security=security)
-    except FatalCommClosedError as error:  # the TLS handshake failed: not a missing server
-        why = getattr(error.__cause__, 'verify_message', None) or error
-        raise ParameterError(f'scheduler: {address} and this client do not accept each '
-                             f"other's TLS certificates (a set of another CA?): {why}") from None
-    except (OSError, TimeoutError) as error:
-        raise ParameterError(f'scheduler: no Dask scheduler answers at {address} (within '
-                             f'{CONNECT_TIMEOUT_S:g} s: {type(error).__name__})') from None
 
 
 # --- on the worker -----------------------------------------------------------------
@@ -99,35 +66,6 @@ def run_task(config, stop_event: str):
         local = replace(config, bag=str(folder / Path(config.bag).name))
         result = _GRAPHS.run(local, stop)
         return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-
-
-def bag_files(bag: str | Path) -> dict:
-    """{file name: bytes} of a bag's folder ({} if there is none): how a bag travels."""
-    bag = Path(bag)
-    return {p.name: p.read_bytes() for p in bag.iterdir() if p.is_file()} \
-        if bag.is_dir() else {}
-
-
-def write_bag_files(bag: str | Path, files: dict) -> None:
-    """Write a bag's `files` as the folder `bag`, which appears whole or not at all."""
-    bag = Path(bag)
-    partial = bag.with_name(bag.name + '.part')
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir(parents=True)
-    for name, data in files.items():
-        (partial / name).write_bytes(data)
-    partial.rename(bag)
-
-
-def analyze_task(name: str, files: dict):
-    """analyzed_or_problem of a bag sent as its files."""
-    from .analysis.runs import analyzed_or_problem
-    folder = Path(tempfile.mkdtemp(prefix='vdp-analyze-'))
-    try:
-        write_bag_files(folder / name, files)
-        return analyzed_or_problem(folder / name)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -189,30 +127,3 @@ class ClusterRunner:
 
     def close(self):
         self.client.close()
-
-
-def analyze_on_cluster(address: str, bags: list, in_flight: int = 32) -> list:
-    """analyzed_or_problem of each bag, as tasks on the cluster, in the order of `bags`.
-    Each bag travels as its files, so the workers need not see the client's file system;
-    at most `in_flight` bags are held in memory at once."""
-    from distributed import as_completed
-    client = connect(address)
-    results, waiting = [None] * len(bags), list(enumerate(bags))[::-1]
-
-    def submit():
-        position, bag = waiting.pop()
-        future = client.submit(analyze_task, Path(bag).name, bag_files(bag), pure=False)
-        positions[future.key] = position
-        return future
-    try:
-        positions = {}
-        running = as_completed([submit() for _ in range(min(in_flight, len(waiting)))],
-                               loop=client.loop)
-        for future in running:
-            results[positions.pop(future.key)] = future.result()
-            future.release()
-            if waiting:
-                running.add(submit())
-        return results
-    finally:
-        client.close()

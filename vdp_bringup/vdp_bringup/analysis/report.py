@@ -11,8 +11,9 @@ from .figures import (
     series_cases,
     time_history_figure,
 )
+from .loading import load_runs
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
-from .runs import folder_list, load_runs
+from .runs import folder_list
 from .tables import (
     comparison_table,
     computation_table,

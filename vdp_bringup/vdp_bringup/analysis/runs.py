@@ -1,9 +1,9 @@
 """Offline analysis of recorded runs: the bags alone (and the learned controllers'
 checkpoints' training metadata) give every number of the report; nothing is simulated again.
 
-`analyze_bag(path)` gives one run's metrics; `load_runs(folders)` all runs of one or
-more sweeps with the bags that could not be read, in parallel; tables.py, figures.py
-and report.py turn them into the report.
+`analyze_bag(path)` gives one run's metrics; loading.py's `load_runs(folders)` all runs
+of one or more sweeps with the bags that could not be read, in parallel or on a cluster;
+tables.py, figures.py and report.py turn them into the report.
 """
 
 import functools
@@ -117,29 +117,3 @@ def analyzed_or_problem(path: str | Path) -> 'AnalyzedRun | str':
 def folder_list(folders: str | Path | list) -> list:
     """One folder or several, as a list."""
     return [folders] if isinstance(folders, (str, Path)) else list(folders)
-
-
-def load_runs(folders: str | Path | list, jobs: int = 1,
-              scheduler: str | None = None) -> tuple[list[AnalyzedRun], list[str]]:
-    """([AnalyzedRun], [problem line]) of every bag under `folders` (one or several), read
-    by `jobs` processes here, or as tasks on the Dask cluster at `scheduler`."""
-    bags = [bag for folder in folder_list(folders) for bag in find_bags(folder)]
-    results = _analyzed(bags, jobs, scheduler)
-    runs = [r for r in results if isinstance(r, AnalyzedRun)]
-    for run in runs:  # here, not in the readers: torch loads each checkpoint once
-        checkpoint = run.timing.get('checkpoint')
-        run.timing['training_s'] = training_time(run.controller, checkpoint) \
-            if checkpoint else 0.0
-    return runs, [r for r in results if isinstance(r, str)]
-
-
-def _analyzed(bags, jobs, scheduler):
-    """analyzed_or_problem of each bag, in order: on the cluster, in processes, or here."""
-    if scheduler:
-        from ..cluster import analyze_on_cluster
-        return analyze_on_cluster(scheduler, bags)
-    if jobs > 1 and len(bags) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-        with ProcessPoolExecutor(min(jobs, len(bags))) as pool:
-            return list(pool.map(analyzed_or_problem, bags, chunksize=4))
-    return [analyzed_or_problem(bag) for bag in bags]

@@ -7,7 +7,7 @@ from pathlib import Path
 from vdp_plant.arguments import whole_number
 from vdp_plant.errors import ParameterError
 
-from ..cluster import scheduler_address
+from ..cluster_connection import scheduler_address
 
 NAME = 'analyze'
 HELP = 'tables, figures and report from bags'

@@ -5,7 +5,7 @@ import argparse
 from vdp_plant.arguments import argument_type, run_parameter, whole_number
 from vdp_plant.validation import check
 
-from ..cluster import scheduler_address
+from ..cluster_connection import scheduler_address
 from ..study import VARY_FIELDS, Case, axis_values, paper_cases
 from ..sweep import SweepSpec, load_grid, sweep
 from .run import add_compression_argument
