@@ -54,8 +54,11 @@ def test_bad_input_is_one_line_naming_the_parameter_and_exit_2(tmp_path, args, m
     assert not (tmp_path / 'b').exists()
 
 
-def test_unknown_node_parameter_is_refused_by_the_node_and_no_bag_is_left(tmp_path):
-    result = vdp('run', '--param', 'plant.step_timout=2.0', '--bag', str(tmp_path / 'b'))
+@pytest.mark.parametrize('mode', [[], ['--composed']], ids=['separate', 'composed'])
+def test_unknown_node_parameter_is_refused_by_the_node_and_no_bag_is_left(tmp_path, mode):
+    """Composed, the recorder makes the bag before the plant refuses; separate, it may
+    have made it by then: either way the refused run leaves none."""
+    result = vdp('run', *mode, '--param', 'plant.step_timout=2.0', '--bag', str(tmp_path / 'b'))
     assert result.returncode == 2
     assert 'step_timout: not a parameter of plant' in result.stdout
     assert not (tmp_path / 'b').exists()

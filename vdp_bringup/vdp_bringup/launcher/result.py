@@ -1,6 +1,7 @@
 """How a run went: its RunResult, from the processes' exit codes, their logs and the bag."""
 
 import re
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -151,5 +152,10 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
         reason = f'{bad} exited with code {returncodes[bad]}: {last_error_line(logs[bad])}'
     else:
         state = 'finished'
+    if state == 'refused':
+        # A node refused its configuration: the run never started.  The recorder may have
+        # made the bag before the refusal stopped it (it starts alongside, or first in a
+        # composed graph), and then had no chance to remove it.
+        shutil.rmtree(config.bag, ignore_errors=True)
     return RunResult(state, reason, steps, wall, str(config.bag), codes, logs,
                      warnings=warnings, stacks=stacks)
