@@ -45,8 +45,8 @@ def launch_setup(context):
     return [
         Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
              parameters=[recorder, *extra]),
-        Node(package=spec.package, executable=spec.executable, name=spec.node_name,
-             output='screen', parameters=[controller, *extra]),
+        Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,
+             output='screen', arguments=list(spec.arguments), parameters=[controller, *extra]),
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
              parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt'])},
                          *extra]),

@@ -4,11 +4,20 @@ A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'dpc'): the `--contr
 executable (`ros2 run vdp_controllers c`), the node (`/c_controller`) and, in capitals,
 its label in tables ('C').  The launcher starts executables by (package, executable),
 exactly as `ros2 run` does; the composed mode imports the node classes instead.
+
+Controllers from other packages join them through the entry point group
+`vdp.controllers` (vdp_controllers/plugin.py): each is started as
+`ros2 run vdp_controllers plugin --controller NAME`.  A plugin whose name a built-in or
+another package has taken, or that cannot be loaded, is left out, and `check_plugins()`
+refuses to go on with its one-line problem.
 """
 
 import importlib
 from dataclasses import dataclass
 
+from vdp_controllers.plugin import find_plugins, law_parameters
+from vdp_controllers.plugin_node import plugin_node_class
+from vdp_plant.errors import ParameterError
 from vdp_plant.topics import REFERENCE, controller_node
 
 
@@ -34,12 +43,45 @@ class ControllerSpec:
     def label(self) -> str:
         return self.name.upper()
 
+    @property
+    def executable_package(self) -> str:
+        """The package whose executable runs the node (`ros2 run PACKAGE EXECUTABLE`)."""
+        return self.package
+
+    @property
+    def arguments(self) -> tuple:
+        """The executable's own arguments, before the ROS ones."""
+        return ()
+
     def load_class(self) -> type:
         module, name = self.node_class.split(':')
         return getattr(importlib.import_module(module), name)
 
 
-CONTROLLERS = {spec.name: spec for spec in (
+@dataclass(frozen=True)
+class PluginSpec(ControllerSpec):
+    """A controller of another package, its law found by its entry point."""
+
+    law_class: type = None
+    parameters: tuple = ()  # ((name, ROS type), ...) of the law's own parameters
+
+    @property
+    def executable_package(self) -> str:
+        return 'vdp_controllers'
+
+    @property
+    def executable(self) -> str:
+        return 'plugin'
+
+    @property
+    def arguments(self) -> tuple:
+        return ('--controller', self.name)
+
+    def load_class(self) -> type:
+        return plugin_node_class(self.name, self.law_class)
+
+
+BUILTIN = {spec.name: spec for spec in (
     ControllerSpec('ff', 'vdp_controllers', 'vdp_controllers.ff_node:FeedforwardController',
                    False),
     ControllerSpec('fb', 'vdp_controllers', 'vdp_controllers.fb_node:FeedbackController', True),
@@ -51,6 +93,37 @@ CONTROLLERS = {spec.name: spec for spec in (
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint'),
 )}
+
+
+def _plugins():
+    """({name: PluginSpec} of the installed plugins that load, [one-line problem])."""
+    found, problems = find_plugins({name: spec.package for name, spec in BUILTIN.items()})
+    specs = {}
+    for name, plugin in found.items():
+        try:
+            law_class = plugin.load()
+            parameters = tuple((key, p.ros_type())
+                               for key, p in law_parameters(law_class).items())
+        except Exception as error:  # noqa: BLE001 - another package's code: say why, go on
+            problems.append(f'controller: the plugin {name!r} of package {plugin.package} '
+                            f'cannot be loaded ({plugin.target}): '
+                            f'{type(error).__name__}: {str(error).splitlines()[0]}')
+            continue
+        specs[name] = PluginSpec(
+            name, plugin.package, plugin.target, False,
+            needs_dt=bool(getattr(law_class, 'holds_force_over_step', False)),
+            law_class=law_class, parameters=parameters)
+    return specs, problems
+
+
+PLUGINS, PLUGIN_PROBLEMS = _plugins()
+CONTROLLERS = {**BUILTIN, **PLUGINS}
+
+
+def check_plugins() -> None:
+    """A ParameterError (exit 2) with the first plugin problem, if there is one."""
+    if PLUGIN_PROBLEMS:
+        raise ParameterError(PLUGIN_PROBLEMS[0])
 
 
 def label(controller: str) -> str:

@@ -12,10 +12,11 @@ import sys
 
 from vdp_plant.errors import VdpError
 
-from . import analyze, cluster_certs, learned, replay, run, show, sweep, switch
+from ..controllers import check_plugins
+from . import analyze, cluster_certs, learned, new_controller, replay, run, show, sweep, switch
 
 VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
-         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs)
+         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, _terminate)  # stop the children as on Ctrl-C
     try:
+        check_plugins()
         return args.handler(args)
     except VdpError as error:
         print(f'vdp {args.command}: error: {error}', file=sys.stderr)

@@ -45,7 +45,7 @@ def add_case_arguments(parser):
     """The case and the plant: what a run and a study share."""
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
                         help='ff (feed-forward), fb (feedback), c (combined), pidoc, mpc (model-'
-                        'predictive), dpc (learned policy); default ff')
+                        'predictive), dpc (learned policy), or an installed plugin; default ff')
     parser.add_argument('--mu', type=run_parameter('mu'), default=1.0,
                         help='van der Pol nonlinearity (default 1)')
     parser.add_argument('--lam', type=run_parameter('lam'), default=5.0,

@@ -13,7 +13,7 @@ from vdp_plant.timebase import TimeGrid, time_grid
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TRUE_STATE
 from vdp_plant.validation import check, finite_number, one_of
 
-from ..controllers import CONTROLLERS
+from ..controllers import CONTROLLERS, check_plugins
 from .params_file import check_params_file
 
 ROLES = ('plant', 'controller', 'recorder')
@@ -57,6 +57,7 @@ class RunConfig:
 
     def validated(self) -> TimeGrid:
         """Check every field; raises ParameterError with a one-line message."""
+        check_plugins()
         one_of('controller', self.controller, tuple(CONTROLLERS))
         one_of('integrator', self.integrator, INTEGRATORS)
         one_of('gains', self.gains, GAIN_SETS)

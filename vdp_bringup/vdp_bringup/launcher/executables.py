@@ -48,10 +48,11 @@ def commands(config, params_file):
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
         return {'composed': [executable(*COMPOSED), *chosen, *ros_args]}
     argvs = {'recorder': [executable(*RECORDER), *ros_args],
-             'controller': [executable(spec.package, spec.executable), *ros_args]}
+             'controller': [executable(spec.executable_package, spec.executable), *spec.arguments,
+                            *ros_args]}
     for controller in config.controllers()[1:]:  # side by side, inactive until switched to
         other = CONTROLLERS[controller]
-        argvs[f'controller_{controller}'] = [executable(other.package, other.executable),
-                                             *ros_args]
+        argvs[f'controller_{controller}'] = [executable(other.executable_package, other.executable),
+                                             *other.arguments, *ros_args]
     argvs['plant'] = [executable(*PLANT), *ros_args]
     return argvs

@@ -54,7 +54,8 @@ NODE_PARAMETERS = {
                     'require_stats': 'string[]', 'close_timeout': 'double',
                     'plant_timeout': 'double', 'compression': 'string'},
     **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
-                        **_OWN.get(spec.name, {})}
+                        **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
+                        **({'dt': 'double'} if spec.needs_dt else {})}
        for spec in CONTROLLERS.values()},
 }
 COMMON_PARAMETERS = {'use_sim_time': 'bool'}  # rclpy's own, on every node
