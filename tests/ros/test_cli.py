@@ -107,8 +107,8 @@ def test_plant_honours_ros_args_and_names_the_missing_peers():
     assert result.returncode == 1
     assert time.monotonic() - started < 15
     assert '[lonely_plant]' in result.stderr
-    assert 'no peers after 0.5 s: missing controller (no command for t=0) and recorder' \
-        in result.stderr
+    assert 'no peers after 0.5 s: missing controller (no command for t=0, no run info with ' \
+        'role controller, no /vdp/desired for t=0) and recorder (no run info)' in result.stderr
 
 
 def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):

@@ -99,6 +99,16 @@ def test_a_sweep_with_two_built_ins_reports_it_in_every_table(overlay, tmp_path)
     assert '| PD |' in (report / 'report.md').read_text()
 
 
+def test_a_run_switches_to_it_and_back(overlay, tmp_path):
+    bag = tmp_path / 'switched'
+    done = shell(f'vdp run --controller c --switch-at 1:pd --switch-at 2:c --t-end 3 '
+                 f'--bag {bag}', [overlay])
+    assert done.returncode == 0, done.stdout + done.stderr
+    frames = read_run(bag).active
+    assert [frames[0], frames[150], frames[250]] == ['c_controller', 'pd_controller',
+                                                     'c_controller']
+
+
 def test_the_launch_file_and_composed_mode_take_it(overlay, tmp_path):
     from helpers import ros2_command
     composed = shell(f'vdp run --controller pd --t-end 2 --composed --bag {tmp_path / "c"}',
@@ -121,11 +131,13 @@ def test_a_name_taken_twice_is_refused_naming_both_packages(overlay, tmp_path):
     """Another package declaring `pd`, and one declaring `c`, a built-in: every command is
     refused with one line naming the packages, before anything runs."""
     clashes = tmp_path / 'clashes'
-    for scaffold, name in (('otherpd', 'pd'), ('myc', 'c')):
+    for scaffold, name in (('otherpd', 'pd'), ('myc', 'c'), ('broken', 'broken')):
         made = shell(f'vdp new-controller {scaffold} --out {clashes / "src"}')
         assert made.returncode == 0, made.stderr
         setup = clashes / 'src' / f'{scaffold}_controller' / 'setup.py'
         setup.write_text(setup.read_text().replace(f"'{scaffold} = ", f"'{name} = "))
+    law = clashes / 'src' / 'broken_controller' / 'broken_controller' / 'law.py'
+    law.write_text('import a_module_nobody_has\n' + law.read_text())
     build_overlay(clashes)
     done = shell(f'vdp run --controller ff --bag {tmp_path / "b"}', [overlay, clashes])
     assert done.returncode == 2
@@ -133,9 +145,15 @@ def test_a_name_taken_twice_is_refused_naming_both_packages(overlay, tmp_path):
         "vdp run: error: controller: the plugin 'c' of package myc_controller clashes with "
         "the built-in 'c' of vdp_controllers; rename the plugin"), done.stderr
     done = shell('python -c "from vdp_bringup.controllers import PLUGIN_PROBLEMS; '
-                 'print(PLUGIN_PROBLEMS[1])"', [overlay, clashes])
-    assert done.stdout.strip() == ("controller: the plugin 'pd' is declared by two packages, "
-                                   'otherpd_controller and pd_controller; rename one'), done.stderr
+                 'print(*PLUGIN_PROBLEMS, sep=chr(10))"', [overlay, clashes])
+    assert done.stdout.strip().splitlines() == [
+        "controller: the plugin 'c' of package myc_controller clashes with the built-in 'c' "
+        'of vdp_controllers; rename the plugin',
+        "controller: the plugin 'pd' is declared by two packages, otherpd_controller and "
+        'pd_controller; rename one',
+        "controller: the plugin 'broken' of package broken_controller cannot be loaded "
+        "(broken_controller.law:BrokenLaw): ModuleNotFoundError: No module named "
+        "'a_module_nobody_has'"], done.stdout + done.stderr
     assert not (tmp_path / 'b').exists()
 
 

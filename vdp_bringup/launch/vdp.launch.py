@@ -14,13 +14,13 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironment
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vdp_bringup.controllers import CONTROLLERS, PLANT, RECORDER
+from vdp_bringup.controllers import CONTROLLERS, EXTERNAL, PLANT, RECORDER
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
 
 ARGUMENTS = {
-    'controller': ('ff', f"one of {', '.join(CONTROLLERS)}"),
+    'controller': ('ff', f"one of {', '.join(CONTROLLERS)} (external: a node you start)"),
     'mu': ('1.0', 'van der Pol mu of the plant and of the controller model'),
     'lam': ('5.0', 'amplitude L of the desired trajectory'),
     't_end': ('50.0', 'end of the run, s'),
@@ -42,11 +42,14 @@ def launch_setup(context):
         controller['dt'] = float(value['dt'])
     if spec.extra_topics:
         recorder['topics'] = DEFAULT_RECORDED_TOPICS + list(spec.extra_topics)
+    # controller:=external: the user starts their own node (docs/protocol.md).
+    controllers = [] if spec.name == EXTERNAL else [
+        Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,
+             output='screen', arguments=list(spec.arguments), parameters=[controller, *extra])]
     return [
         Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
              parameters=[recorder, *extra]),
-        Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,
-             output='screen', arguments=list(spec.arguments), parameters=[controller, *extra]),
+        *controllers,
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
              parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt'])},
                          *extra]),

@@ -81,6 +81,19 @@ class PluginSpec(ControllerSpec):
         return plugin_node_class(self.name, self.law_class)
 
 
+@dataclass(frozen=True)
+class ExternalSpec(ControllerSpec):
+    """A controller node of the user's own (any client library) that speaks the loop's
+    topic contract (docs/protocol.md): started by the user, or by the launcher with
+    `--controller-cmd`; its name and label are what its run info says."""
+
+    def load_class(self) -> type:
+        raise ParameterError('composed: the external controller runs in a process of its '
+                             'own; drop --composed')
+
+
+EXTERNAL = 'external'
+
 BUILTIN = {spec.name: spec for spec in (
     ControllerSpec('ff', 'vdp_controllers', 'vdp_controllers.ff_node:FeedforwardController',
                    False),
@@ -92,6 +105,7 @@ BUILTIN = {spec.name: spec for spec in (
                    needs_dt=True),
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint'),
+    ExternalSpec(EXTERNAL, '', '', False),
 )}
 
 
@@ -127,8 +141,9 @@ def check_plugins() -> None:
 
 
 def label(controller: str) -> str:
-    """How tables and figures name a controller: 'C' for 'c'; an unknown name as it is."""
-    return CONTROLLERS[controller].label if controller in CONTROLLERS else controller
+    """How tables and figures name a controller: 'C' for 'c', and an external node's own
+    name upper-cased too ('MINE')."""
+    return CONTROLLERS[controller].label if controller in CONTROLLERS else controller.upper()
 
 
 def node_name(controller: str) -> str:

@@ -33,6 +33,7 @@ from .timebase import time_grid
 from .topics import (
     CLOCK,
     COMMAND,
+    DESIRED,
     PLANT_NODE,
     RECORDER_PROGRESS,
     RUN_INFO,
@@ -64,6 +65,8 @@ class PlantNode(LoopNode):
         self.x, self.v = x0, v0
         self.measured = (x0, v0)
         self.pending_force = None
+        self.controller_announced = False  # a run info of role controller came
+        self.desired_at_0 = False  # the desired trajectory for t = 0 came (see on_desired)
         self.recorder_ready = not self.wait_for_recorder
         self.recorder_seen = math.inf  # when the recorder last said it is alive
         self.status = None
@@ -132,6 +135,10 @@ class PlantNode(LoopNode):
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
         self.create_subscription(message_type(COMMAND), COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
+        # During the handshake only: whether the controller sends /vdp/desired, so that a
+        # run that cannot start names the real cause (the recorder waits for step 0 of it).
+        self.desired_sub = self.create_subscription(
+            message_type(DESIRED), DESIRED, self.on_desired, STEP_QOS)
         self.create_subscription(message_type(RECORDER_PROGRESS), RECORDER_PROGRESS,
                                  self.on_recorder_progress, PROGRESS_QOS)
         self.clock_msg = message_type(CLOCK)()
@@ -194,10 +201,28 @@ class PlantNode(LoopNode):
             self.recorder_ready = True
             self.recorder_seen = time.monotonic()
         if info.get('role') == 'controller':
+            self.controller_announced = True
             self.handover.announced(info.get('node', ''))
         if self.k == 0 and self.pending_force is not None and not self.status and \
                 self.peers_ready():
             self.advance(self.pending_force)
+
+    def on_desired(self, msg):
+        if stamp_ns(msg.header.stamp) == self.grid.stamp_ns(0):
+            self.desired_at_0 = True
+
+    def startup_gaps(self):
+        """What a run that never left step 0 waited for, the real cause first: what the
+        controller did not send (docs/protocol.md), then the recorder, which announces
+        itself only once it holds step 0 of every recorded topic and the peers' run info."""
+        unsent = [what for what, sent in (
+            ('no command for t=0', self.pending_force is not None),
+            ('no run info with role controller', self.controller_announced),
+            ('no /vdp/desired for t=0', self.desired_at_0)) if not sent]
+        gaps = [f"controller ({', '.join(unsent)})"] if unsent else []
+        if not self.recorder_ready:
+            gaps.append('recorder (no run info)')
+        return gaps + [f'{node} (no run info)' for node in sorted(self.handover.awaited)]
 
     def on_recorder_progress(self, msg):
         self.recorder_seen = time.monotonic()
@@ -206,6 +231,9 @@ class PlantNode(LoopNode):
         self.last_progress = time.monotonic()
         if self.k == 0:
             self.loop_started = self.last_progress  # the handshake is over
+            if self.desired_sub is not None:
+                self.destroy_subscription(self.desired_sub)
+                self.desired_sub = None
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
@@ -232,12 +260,8 @@ class PlantNode(LoopNode):
         now = time.monotonic()
         if self.k == 0:  # still in the handshake: step 0 is never left half-done
             if now - self.started > self.startup_timeout:
-                missing = [] if self.recorder_ready else ['recorder (no run info)']
-                missing += [f'{node} (no run info)' for node in sorted(self.handover.awaited)]
-                if self.pending_force is None:
-                    missing.insert(0, 'controller (no command for t=0)')
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
-                             f"{' and '.join(missing)}")
+                             f"{' and '.join(self.startup_gaps())}")
             else:
                 self.publish_step(resend=True)  # handshake: state 0 until every peer has it
         elif self.recorder_ready and now - self.recorder_seen > self.recorder_timeout:

@@ -56,6 +56,28 @@ def stamps_of(columns: dict) -> np.ndarray:
         columns['header.stamp.nanosec'].astype(np.int64)
 
 
+# What the analysis reads of each role's run info (docs/protocol.md), beyond its role.
+RUN_INFO_KEYS = {'plant': ('parameters', 'parameters.mu'),
+                 'controller': ('controller', 'parameters', 'parameters.lam')}
+
+
+def run_info_gap(run_info: dict) -> str | None:
+    """What the analysis needs of the plant's and the controller's run info and a bag
+    lacks, as a line naming the key ('the controller's run info lacks 'controller''), or
+    None."""
+    for role, keys in RUN_INFO_KEYS.items():
+        info = run_info.get(role)
+        if info is None:
+            return f'no run info of the {role}'
+        for key in keys:
+            head, _, tail = key.partition('.')
+            value = info.get(head) if not tail else (info.get(head) or {}).get(tail)
+            if value is None:
+                return (f"the {role}'s run info lacks {key!r} (docs/protocol.md says what a "
+                        'run info holds)')
+    return None
+
+
 def read_run(path: str | Path) -> RunRecord:
     """The run recorded in the bag at `path`.  Commands and desired values are matched to
     states by stamp; a step without one holds NaN."""

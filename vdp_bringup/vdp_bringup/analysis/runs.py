@@ -19,7 +19,7 @@ from vdp_plant.errors import ParameterError
 from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
 from .metrics import run_metrics
-from .records import read_run
+from .records import read_run, run_info_gap
 
 
 class BagProblem(Exception):
@@ -75,6 +75,9 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     if not len(record.t) or 'plant' not in record.run_info or \
             'controller' not in record.run_info:
         raise BagProblem(f'{path.name}: not a vdp-control run (no states or run info)')
+    gap = run_info_gap(record.run_info)
+    if gap:
+        raise BagProblem(f'{path.name}: {gap}')
     status = record.status.get('state', 'unfinished')
     if status != 'finished':
         raise BagProblem(f"{path.name}: the run did not finish ({status}: "

@@ -9,7 +9,7 @@ from vdp_plant.errors import ParameterError
 
 from ..controllers import label
 from .metrics import run_metrics
-from .records import RunRecord, read_run
+from .records import RunRecord, read_run, run_info_gap
 
 
 def recorded_prefix(record: RunRecord) -> int:
@@ -21,11 +21,15 @@ def recorded_prefix(record: RunRecord) -> int:
 
 def load(bag: str | Path) -> RunRecord:
     try:
-        return read_run(bag)
+        record = read_run(bag)
     except Exception as error:  # noqa: BLE001 - every unreadable bag is refused alike
         raise ParameterError(f'bag: cannot read {bag} ({type(error).__name__}: '
                              f'{str(error).splitlines()[0] if str(error) else "no detail"})'
                              ) from None
+    gap = run_info_gap(record.run_info)
+    if gap:
+        raise ParameterError(f'bag: {bag}: {gap}')
+    return record
 
 
 def summary_line(bag: str | Path, record: RunRecord) -> str:

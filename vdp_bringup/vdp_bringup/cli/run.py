@@ -45,7 +45,8 @@ def add_case_arguments(parser):
     """The case and the plant: what a run and a study share."""
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
                         help='ff (feed-forward), fb (feedback), c (combined), pidoc, mpc (model-'
-                        'predictive), dpc (learned policy), or an installed plugin; default ff')
+                        'predictive), dpc (learned policy), an installed plugin, or external '
+                        '(a node of your own: docs/protocol.md); default ff')
     parser.add_argument('--mu', type=run_parameter('mu'), default=1.0,
                         help='van der Pol nonlinearity (default 1)')
     parser.add_argument('--lam', type=run_parameter('lam'), default=5.0,
@@ -89,6 +90,10 @@ def add_graph_arguments(parser):
                         '(e.g. share/vdp_bringup/config/paper_mu3_lam5.yaml; repeatable)')
     parser.add_argument('--domain-id', type=int, help='ROS domain of the run (default: a free '
                         'one); name it to reach the run from outside, e.g. with vdp switch')
+    parser.add_argument('--controller-cmd', default='', metavar='COMMAND',
+                        help='with --controller external: the command that starts your own '
+                        'controller node, e.g. "ros2 run my_pkg my_node" (default: you start '
+                        'it yourself in the run\'s --domain-id; docs/protocol.md)')
     parser.add_argument('--composed', action='store_true',
                         help='all nodes in one process on one executor')
     parser.add_argument('--overwrite', action='store_true',
@@ -121,7 +126,8 @@ def config_from(args) -> RunConfig:
                      switch_at=tuple(args.switch_at), domain_id=args.domain_id,
                      standby=tuple(filter(None, args.standby.split(','))),
                      composed=args.composed, overwrite=args.overwrite,
-                     params_files=tuple(args.params_file), compression=args.compression)
+                     params_files=tuple(args.params_file), compression=args.compression,
+                     controller_cmd=args.controller_cmd)
 
 
 def main(args):

@@ -1,5 +1,6 @@
 """What to run: a RunConfig, checked field by field, and the parameters it gives each node."""
 
+import shlex
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +14,7 @@ from vdp_plant.timebase import TimeGrid, time_grid
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TRUE_STATE
 from vdp_plant.validation import check, finite_number, one_of
 
-from ..controllers import CONTROLLERS, check_plugins
+from ..controllers import CONTROLLERS, EXTERNAL, check_plugins
 from .params_file import check_params_file
 
 ROLES = ('plant', 'controller', 'recorder')
@@ -49,6 +50,7 @@ class RunConfig:
     standby: tuple = ()  # more controllers side by side, to switch to at run time
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
     compression: str = DEFAULT_COMPRESSION  # of the bag's chunks: zstd, lz4 or none
+    controller_cmd: str = ''  # with controller 'external': the command that starts it
 
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
@@ -84,11 +86,31 @@ class RunConfig:
             one_of('standby', controller, tuple(CONTROLLERS))
         if len(self.controllers()) > 1 and 'pidoc' in self.controllers():
             raise ParameterError('switch_at: switching to or from pidoc is not supported yet')
+        self.check_external()
         for path in self.params_files:
             if not Path(path).is_file():
                 raise ParameterError(f'params_file: no file at {path}')
             check_params_file(path)
         return grid
+
+    def check_external(self):
+        """The external controller (docs/protocol.md) runs alone, in a process of its own."""
+        if self.controller_cmd and self.controller != EXTERNAL:
+            raise ParameterError(f'controller_cmd: starts an external controller; give '
+                                 f'--controller {EXTERNAL} with it')
+        if self.controller_cmd:
+            try:
+                shlex.split(self.controller_cmd)
+            except ValueError as error:
+                raise ParameterError(f'controller_cmd: cannot split {self.controller_cmd!r}: '
+                                     f'{error}') from None
+        if EXTERNAL not in self.controllers():
+            return
+        if self.composed:
+            CONTROLLERS[EXTERNAL].load_class()  # refuses: it is not a node class of ours
+        if len(self.controllers()) > 1:
+            raise ParameterError(f'switch_at: switching to or from the {EXTERNAL} controller '
+                                 'is not supported yet')
 
     def warnings(self, grid: TimeGrid) -> list[str]:
         """One-line warnings on a run that is not refused but may not be meant: longer than

@@ -1,6 +1,7 @@
 """Where the run's executables are, and the command line of each process."""
 
 import os
+import shlex
 from pathlib import Path
 
 from ament_index_python.packages import (
@@ -11,7 +12,7 @@ from ament_index_python.packages import (
 
 from vdp_plant.errors import RunError
 
-from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER
+from ..controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANT, RECORDER
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 
@@ -47,9 +48,16 @@ def commands(config, params_file):
     if config.composed:
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
         return {'composed': [executable(*COMPOSED), *chosen, *ros_args]}
-    argvs = {'recorder': [executable(*RECORDER), *ros_args],
-             'controller': [executable(spec.executable_package, spec.executable), *spec.arguments,
-                            *ros_args]}
+    argvs = {'recorder': [executable(*RECORDER), *ros_args]}
+    if config.controller != EXTERNAL:
+        argvs['controller'] = [executable(spec.executable_package, spec.executable),
+                               *spec.arguments, *ros_args]
+    elif config.controller_cmd:  # a node of the user's: its model and amplitude as -p
+        values = config.node_parameters()['controller']
+        argvs['controller'] = [*shlex.split(config.controller_cmd), '--ros-args',
+                               *(arg for name in ('mu', 'lam') for arg in (
+                                   '-p', f'{name}:={values[name]!r}')),
+                               '-p', 'use_sim_time:=true']
     for controller in config.controllers()[1:]:  # side by side, inactive until switched to
         other = CONTROLLERS[controller]
         argvs[f'controller_{controller}'] = [executable(other.executable_package, other.executable),

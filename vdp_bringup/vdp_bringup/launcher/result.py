@@ -140,8 +140,10 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
             reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
                       'messages are readable from its MCAP, up to the last complete chunk'
     elif status is None:
-        reason = 'the bag has no run status: ' + last_error_line(
-            logs.get('recorder', logs.get('composed', '')))
+        # The plant says why (a run that never left step 0: its bag was removed), or else
+        # the recorder does.
+        reason = last_error_line(logs.get('plant', '')) or 'the bag has no run status: ' + \
+            last_error_line(logs.get('recorder', logs.get('composed', '')))
     elif status['state'] != 'finished':
         state, reason = status['state'], status.get('reason', '')
     elif not (recorder and recorder.get('complete')):

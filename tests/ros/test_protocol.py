@@ -1,0 +1,141 @@
+"""The contract of docs/protocol.md, held by a controller written from that page alone: its
+example node (plain rclpy, none of the project's classes), taken from the page, runs the
+loop started by the user or by the launcher, and its bag equals the loop computed
+directly; the same node with one piece left out fails with the line that names it."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import free_domain
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher import RunConfig, run
+from vdp_controllers.laws import cooper2017_gains, make_control_law
+from vdp_plant.bag import custom_data
+from vdp_plant.closed_loop import simulate
+from vdp_plant.timebase import time_grid
+
+ROOT = Path(__file__).resolve().parents[2]
+VDP = str(ROOT / 'scripts' / 'vdp')
+
+
+def example_node():
+    """The last Python block of docs/protocol.md: the example controller."""
+    blocks = re.findall(r'```python\n(.*?)```', (ROOT / 'docs' / 'protocol.md').read_text(),
+                        re.S)
+    return blocks[-1]
+
+
+def node_file(tmp_path, source, name='my_controller.py'):
+    path = tmp_path / name
+    path.write_text(source)
+    return path
+
+
+def direct_c(t_end):
+    law = make_control_law('c', 5.0, 1.0, cooper2017_gains())
+    return simulate(law, time_grid(0.01, t_end), 1.0, 1.0, 0.0)
+
+
+def assert_is_the_direct_loop(bag, t_end):
+    record, want = read_run(bag), direct_c(t_end)
+    for name in ('x', 'v', 'force'):
+        assert np.array_equal(getattr(record, name), np.array(getattr(want, name))), name
+    assert record.run_info['controller']['controller'] == 'mine'
+    return record
+
+
+def test_the_example_started_by_the_user_gives_the_direct_loop(tmp_path):
+    domain = free_domain()
+    bag = tmp_path / 'mine'
+    loop = subprocess.Popen([VDP, 'run', '--controller', 'external', '--domain-id', str(domain),
+                             '--t-end', '5', '--bag', str(bag)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen([sys.executable, str(node_file(tmp_path, example_node()))],
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                                     ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out, err = loop.communicate(timeout=120)
+    node_out = node.communicate(timeout=30)[0]
+    assert loop.returncode == 0, out + err + node_out
+    assert node.returncode == 0, node_out
+    assert out.startswith('finished: 501 steps')
+    record = assert_is_the_direct_loop(bag, 5.0)
+    assert record.counts['/vdp/desired'] == 501
+    stats = custom_data(bag)['vdp.stats.controller']  # its run stats reached the bag
+    assert stats['steps'] == 501 and stats['node'] == '/my_controller'
+
+
+def test_the_example_started_by_the_launcher_is_reported_like_a_built_in(tmp_path):
+    script = node_file(tmp_path, example_node())
+    done = subprocess.run([VDP, 'run', '--controller', 'external', '--controller-cmd',
+                           f'{sys.executable} {script}', '--t-end', '5', '--bag',
+                           str(tmp_path / 'mine')], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert_is_the_direct_loop(tmp_path / 'mine', 5.0)
+    shown = subprocess.run([VDP, 'show', str(tmp_path / 'mine')], capture_output=True,
+                           text=True, timeout=120)
+    assert shown.returncode == 0 and shown.stdout.startswith('mine: MINE mu=1 L=5, finished'), \
+        shown.stdout + shown.stderr
+
+
+# One piece of the contract left out at a time, and what the run then says.
+OMISSIONS = [
+    ('no run info', lambda s: s.replace("        self.info_pub.publish(",
+                                        "        (lambda message: None)("),
+     'no peers after 3 s: missing controller (no run info with role controller) and '
+     'recorder (no run info)'),
+    ('no desired', lambda s: s.replace("        self.desired_pub.publish(desired)\n", ""),
+     'no peers after 3 s: missing controller (no /vdp/desired for t=0) and recorder '
+     '(no run info)'),
+    ('wrong stamp', lambda s: s.replace("            command.header.stamp = msg.header.stamp\n",
+                                        "            command.header.stamp.sec = 99\n"),
+     'no peers after 3 s: missing controller (no command for t=0)'),
+]
+
+
+@pytest.mark.parametrize('what, change, says', OMISSIONS, ids=[o[0] for o in OMISSIONS])
+def test_a_node_that_leaves_out_a_piece_is_told_which(tmp_path, what, change, says):
+    source = change(example_node())
+    assert source != example_node(), 'the example no longer has the piece this test removes'
+    result = run(RunConfig(bag=str(tmp_path / 'b'), controller='external', t_end=1.0,
+                           controller_cmd=f'{sys.executable} {node_file(tmp_path, source)}',
+                           params={'plant': {'startup_timeout': 3.0}}))
+    assert result.status == 'failed'
+    assert says in result.reason, result.reason
+
+
+def test_a_run_info_without_the_controllers_name_is_refused_by_the_readers(tmp_path):
+    source = example_node().replace("'controller': 'mine', ", '')
+    assert source != example_node()
+    result = run(RunConfig(bag=str(tmp_path / 'b'), controller='external', t_end=1.0,
+                           controller_cmd=f'{sys.executable} {node_file(tmp_path, source)}'))
+    assert result.ok, result.summary()  # the loop itself does not need it
+    shown = subprocess.run([VDP, 'show', str(tmp_path / 'b')], capture_output=True, text=True,
+                           timeout=120)
+    assert shown.returncode == 2
+    assert shown.stderr.strip() == (
+        f"vdp show: error: bag: {tmp_path / 'b'}: the controller's run info lacks "
+        "'controller' (docs/protocol.md says what a run info holds)")
+
+
+def test_the_external_controller_is_refused_where_it_cannot_run(tmp_path):
+    for args, says in (
+            (['--controller', 'external', '--composed'], 'composed: the external controller '
+             'runs in a process of its own; drop --composed'),
+            (['--controller-cmd', 'my_node'], 'controller_cmd: starts an external controller; '
+             'give --controller external with it'),
+            (['--controller', 'external', '--switch-at', '1:c'], 'switch_at: switching to or '
+             'from the external controller is not supported yet')):
+        done = subprocess.run([VDP, 'run', *args, '--bag', str(tmp_path / 'b')],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 2 and done.stderr.strip().endswith(says), done.stderr
+    done = subprocess.run([VDP, 'sweep', '--mu', '1', '--controllers', 'ff,external', '--out',
+                           str(tmp_path / 'runs')], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "controllers: must be one of" in done.stderr
+    assert not (tmp_path / 'b').exists() and not (tmp_path / 'runs').exists()
