@@ -183,3 +183,20 @@ class RaisingConfig(RunConfig):
         with open(self.attempts, 'a') as stream:
             stream.write('attempt\n')
         raise RuntimeError('this worker cannot start the run')
+
+
+TAG_VARIABLE = 'VDP_TEST_TAG'
+
+
+def tagged_processes(tag):
+    """'pid command' of the live processes whose environment holds TAG_VARIABLE=tag: those a
+    test started and every process they started in turn (each inherits the environment)."""
+    import psutil
+    found = []
+    for proc in psutil.process_iter(['pid', 'cmdline']):
+        try:
+            if proc.environ().get(TAG_VARIABLE) == tag and proc.status() != psutil.STATUS_ZOMBIE:
+                found.append(f"{proc.pid} {' '.join(proc.info['cmdline'] or [])}")
+        except psutil.Error:  # gone, or not ours to read
+            continue
+    return found

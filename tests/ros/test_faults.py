@@ -12,7 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import free_domain, interrupt_when, recorder_progress, step_payloads
+from helpers import (
+    TAG_VARIABLE,
+    free_domain,
+    interrupt_when,
+    recorder_progress,
+    step_payloads,
+    tagged_processes,
+)
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
@@ -161,10 +168,12 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     out = tmp_path / 'runs'
     spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff'], t_end=1.0)
     sweep(spec, out, jobs=1, progress=False)  # one finished bag first
+    tag = f'ctrl-c-{os.getpid()}-{time.monotonic_ns()}'  # marks this sweep's processes
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'vdp'), 'sweep', '--controllers', 'ff,fb,c',
                              '--mu', '1', '--lam', '5,3', '--t-end', '1000', '--jobs', '2',
                              '--quiet', '--out', str(out)], start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, **{TAG_VARIABLE: tag}))
     out_text, err_text = interrupt_when(
         proc, lambda: any((out / name).exists() for name in ('fb_mu1_lam5', 'c_mu1_lam5')),
         settle_s=2.0)
@@ -174,9 +183,9 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     assert interrupted  # the runs under way left their bags: readable, marked incomplete
     for name in interrupted:
         assert custom_data(out / name)['vdp.recorder']['complete'] is False
-    for leftover in ('vdp-run-', 'lib/vdp_bringup/worker'):  # fresh processes, graph workers
-        left = subprocess.run(['pgrep', '-f', leftover], capture_output=True, text=True).stdout
-        assert left == '', leftover
+    # No process of this sweep is left (graph workers, their episodes' processes): found by
+    # the tag they inherit, not by name, since other runs may share the host.
+    assert tagged_processes(tag) == []
     # The next sweep of the grid (shorter, to be quick) keeps the finished bag and runs the
     # interrupted and the never started again.
     kept = step_payloads(out / 'ff_mu1_lam5')

@@ -73,6 +73,14 @@ def load_law_from(overlay):
     return module.PdLaw
 
 
+def test_the_scaffolds_own_test_passes_the_contract_check(overlay):
+    """The package's test (it runs `vdp check-controller pd`), as its author runs it."""
+    done = shell(f'cd {overlay} && python -m pytest -q -p no:cacheprovider '
+                 'src/pd_controller/test', [overlay])
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert '1 passed' in done.stdout
+
+
 def test_a_bad_value_of_its_own_parameter_is_refused_with_its_line(overlay, tmp_path):
     done = shell(f'vdp run --controller pd --param controller.kd=-1.0 --bag {tmp_path / "b"}',
                  [overlay])

@@ -7,6 +7,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -51,11 +52,14 @@ def assert_is_the_direct_loop(bag, t_end):
 
 
 def test_the_example_started_by_the_user_gives_the_direct_loop(tmp_path):
+    """Started 8 s after the loop: later than the peers' plant_timeout (6 s), which counts
+    from the plant's first state, resent all along the handshake."""
     domain = free_domain()
     bag = tmp_path / 'mine'
     loop = subprocess.Popen([VDP, 'run', '--controller', 'external', '--domain-id', str(domain),
                              '--t-end', '5', '--bag', str(bag)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
+    time.sleep(8.0)
     node = subprocess.Popen([sys.executable, str(node_file(tmp_path, example_node()))],
                             env=dict(os.environ, ROS_DOMAIN_ID=str(domain),
                                      ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
@@ -139,3 +143,31 @@ def test_the_external_controller_is_refused_where_it_cannot_run(tmp_path):
                            str(tmp_path / 'runs')], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "controllers: must be one of" in done.stderr
     assert not (tmp_path / 'b').exists() and not (tmp_path / 'runs').exists()
+
+
+def check_controller(command):
+    return subprocess.run([VDP, 'check-controller', 'external', '--controller-cmd', command],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_contract_check_passes_the_example(tmp_path):
+    done = check_controller(f'{sys.executable} {node_file(tmp_path, example_node())}')
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert [line.split(':')[0] + ':' + line.split(':')[1] for line in lines[:-1]] == [
+        'pass: run info', 'pass: state 0', 'pass: desired trajectory', 'pass: resent state',
+        'pass: frame_id', 'pass: end of the run', 'pass: silent plant', 'pass: short run',
+        'skip: direct loop', 'skip: switch']
+    assert lines[-1] == 'check-controller: external: every check passed (2 skipped)'
+
+
+@pytest.mark.parametrize('what, change, says', [
+    OMISSIONS[2][:2] + ("FAIL: state 0: answered state 0 with commands stamped [99000000000] "
+                        "ns (the stamp must be the state's, copied)",),
+    OMISSIONS[0][:2] + ('FAIL: run info: no run info with role controller on /vdp/run_info '
+                        'within 10 s of its start',)], ids=['wrong stamp', 'no run info'])
+def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, change, says):
+    done = check_controller(f'{sys.executable} {node_file(tmp_path, change(example_node()))}')
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert says in done.stdout.splitlines(), done.stdout
+    assert 'checks failed' in done.stdout.splitlines()[-1]

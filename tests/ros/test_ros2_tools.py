@@ -11,7 +11,7 @@ import pytest
 
 from helpers import ros2_command, step_payloads
 from vdp_bringup.analysis.records import read_run
-from vdp_bringup.controllers import CONTROLLERS
+from vdp_bringup.controllers import BUILTIN as CONTROLLERS  # the project's own
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
 from vdp_controllers.laws import make_control_law, resolve_gains

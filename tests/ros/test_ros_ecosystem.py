@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from vdp_bringup.analysis.records import read_run
-from vdp_bringup.controllers import CONTROLLERS
+from vdp_bringup.controllers import BUILTIN as CONTROLLERS  # the project's own
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import paper_cases
 from vdp_plant.bag import bag_metadata, custom_data, read_messages

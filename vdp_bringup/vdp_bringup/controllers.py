@@ -105,13 +105,15 @@ BUILTIN = {spec.name: spec for spec in (
                    needs_dt=True),
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint'),
-    ExternalSpec(EXTERNAL, '', '', False),
 )}
+EXTERNAL_SPEC = ExternalSpec(EXTERNAL, 'vdp_bringup', '', False)
 
 
 def _plugins():
     """({name: PluginSpec} of the installed plugins that load, [one-line problem])."""
-    found, problems = find_plugins({name: spec.package for name, spec in BUILTIN.items()})
+    taken = {**{name: spec.package for name, spec in BUILTIN.items()},
+             EXTERNAL: 'vdp_bringup (a node of your own, docs/protocol.md)'}
+    found, problems = find_plugins(taken)
     specs = {}
     for name, plugin in found.items():
         try:
@@ -131,7 +133,9 @@ def _plugins():
 
 
 PLUGINS, PLUGIN_PROBLEMS = _plugins()
-CONTROLLERS = {**BUILTIN, **PLUGINS}
+CONTROLLERS = {**BUILTIN, **PLUGINS, EXTERNAL: EXTERNAL_SPEC}
+# The controllers whose node the project starts: every one but the external.
+NODE_CONTROLLERS = {name: spec for name, spec in CONTROLLERS.items() if name != EXTERNAL}
 
 
 def check_plugins() -> None:

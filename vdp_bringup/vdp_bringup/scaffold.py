@@ -1,6 +1,7 @@
 """`vdp new-controller NAME --out DIR`: a minimal ament_python package of a controller
 plugin (vdp_controllers/plugin.py) that builds with colcon on top of the project's
-workspace and runs unchanged: its law, its entry point, package.xml, and a test."""
+workspace and runs unchanged: its law, its entry point, package.xml, and a test that
+runs `vdp check-controller` on it."""
 
 import keyword
 import re
@@ -43,28 +44,18 @@ class {cls}(ControlLaw):
         return {{'law_steps': self.steps}}
 '''
 
-TEST = '''"""{name} on the loop over DDS: its bag equals the loop computed directly with its law."""
+TEST = '''"""{name} put through the loop's contract (vdp check-controller): the handshake, a
+resent state, the end of a run, a plant that falls silent, a short run whose bag equals
+the loop computed directly with this law, and a switch to it and back."""
 
 import subprocess
 
-import numpy as np
 
-from {package}.law import {cls}
-from vdp_bringup.analysis.records import read_run
-from vdp_plant.closed_loop import simulate
-from vdp_plant.timebase import time_grid
-
-
-def test_{name}_runs_on_the_loop_and_its_bag_is_its_law(tmp_path):
-    bag = tmp_path / 'bag'
-    done = subprocess.run(['vdp', 'run', '--controller', '{name}', '--t-end', '5',
-                           '--bag', str(bag)], capture_output=True, text=True, timeout=120)
+def test_{name}_passes_the_loops_contract():
+    done = subprocess.run(['vdp', 'check-controller', '{name}'], capture_output=True,
+                          text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
-    record = read_run(bag)
-    law = {cls}(mu=1.0, lam=5.0, **{{k: p.default for k, p in {cls}.parameters.items()}})
-    direct = simulate(law.force, time_grid(0.01, 5.0), 1.0, 1.0, 0.0)
-    assert np.array_equal(record.force, np.array(direct.force))
-    assert record.run_info['controller']['controller'] == '{name}'
+    assert 'pass: direct loop' in done.stdout
 '''
 
 PACKAGE_XML = '''<?xml version="1.0"?>

@@ -18,7 +18,7 @@ from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
 
-from .controllers import CONTROLLERS, EXTERNAL
+from .controllers import NODE_CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
 from .launcher.persistent import GraphPool
 from .study import (
@@ -51,7 +51,7 @@ class SweepSpec:
         if not self.controllers:
             raise ParameterError('controllers: the grid has no controller')
         for controller in self.controllers:
-            one_of('controllers', controller, tuple(c for c in CONTROLLERS if c != EXTERNAL))
+            one_of('controllers', controller, tuple(NODE_CONTROLLERS))
         time_grid(self.dt, self.t_end)
         for axis, values in self.vary.items():
             one_of('vary', axis, tuple(VARY_FIELDS))

@@ -103,6 +103,8 @@ class RecorderNode(LoopNode):
         self.progress_pub.publish(self.progress_msg)
 
     def on_step_message(self, topic, raw):
+        if topic == STATE:
+            self.plant_active()  # a resent state too: the plant is alive in a long handshake
         ns = cdr_stamp_ns(raw)
         if ns <= self.last_stamp[topic]:
             return  # resent (handshake or stalled step): already recorded
@@ -113,8 +115,6 @@ class RecorderNode(LoopNode):
             self.disk_failure(error)
             return
         self.counts[topic] += 1
-        if topic == STATE:
-            self.plant_active()
         if not self.ready:
             self.check_ready()
 

@@ -61,6 +61,16 @@ RUN_INFO_KEYS = {'plant': ('parameters', 'parameters.mu'),
                  'controller': ('controller', 'parameters', 'parameters.lam')}
 
 
+def missing_key(info: dict, keys) -> str | None:
+    """The first of `keys` ('parameters.lam': a key of a nested object) that `info` lacks."""
+    for key in keys:
+        head, _, tail = key.partition('.')
+        value = info.get(head) if not tail else (info.get(head) or {}).get(tail)
+        if value is None:
+            return key
+    return None
+
+
 def run_info_gap(run_info: dict) -> str | None:
     """What the analysis needs of the plant's and the controller's run info and a bag
     lacks, as a line naming the key ('the controller's run info lacks 'controller''), or
@@ -69,12 +79,10 @@ def run_info_gap(run_info: dict) -> str | None:
         info = run_info.get(role)
         if info is None:
             return f'no run info of the {role}'
-        for key in keys:
-            head, _, tail = key.partition('.')
-            value = info.get(head) if not tail else (info.get(head) or {}).get(tail)
-            if value is None:
-                return (f"the {role}'s run info lacks {key!r} (docs/protocol.md says what a "
-                        'run info holds)')
+        key = missing_key(info, keys)
+        if key:
+            return (f"the {role}'s run info lacks {key!r} (docs/protocol.md says what a run "
+                    'info holds)')
     return None
 
 

@@ -13,10 +13,21 @@ import sys
 from vdp_plant.errors import VdpError
 
 from ..controllers import check_plugins
-from . import analyze, cluster_certs, learned, new_controller, replay, run, show, sweep, switch
+from . import (
+    analyze,
+    check_controller,
+    cluster_certs,
+    learned,
+    new_controller,
+    replay,
+    run,
+    show,
+    sweep,
+    switch,
+)
 
 VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
-         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller)
+         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller, check_controller)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,7 +7,7 @@ import yaml
 from vdp_plant.errors import ParameterError
 from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
-from ..controllers import CONTROLLERS
+from ..controllers import CONTROLLERS, NODE_CONTROLLERS
 
 
 def write_params_file(folder, config):
@@ -56,7 +56,7 @@ NODE_PARAMETERS = {
     **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
                         **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
                         **({'dt': 'double'} if spec.needs_dt else {})}
-       for spec in CONTROLLERS.values()},
+       for spec in NODE_CONTROLLERS.values()},
 }
 COMMON_PARAMETERS = {'use_sim_time': 'bool'}  # rclpy's own, on every node
 WILDCARDS = ('/**', '**', '/*')

@@ -1,0 +1,346 @@
+"""`vdp check-controller`: a controller (built-in, plugin or external node) put through the
+loop's contract (docs/protocol.md), one check at a time, each a pass or fail line.
+
+The first checks talk to the controller alone: a probe node here plays the plant (state 0,
+resent, a state for another node, the final status, then silence); the last ones run the
+whole loop with the launcher (a short run, compared with the loop computed directly where
+the law is known here, and a switch to the controller and back)."""
+
+import json
+import shlex
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from vdp_controllers.laws import LAWS, cooper2017_gains, make_control_law
+from vdp_controllers.plugin import law_parameters
+from vdp_plant.closed_loop import simulate
+from vdp_plant.errors import ParameterError
+from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, json_message, message_type, stamp_from_ns
+from vdp_plant.timebase import time_grid
+from vdp_plant.topics import (
+    CLOCK,
+    COMMAND,
+    DESIRED,
+    RUN_INFO,
+    RUN_STATS,
+    RUN_STATUS,
+    STATE,
+    parse_json,
+    stamp_ns,
+)
+from vdp_plant.validation import one_of
+
+from .analysis.records import RUN_INFO_KEYS, missing_key, read_run
+from .controllers import CONTROLLERS, EXTERNAL
+from .launcher import RunConfig, run
+from .launcher.domains import domain_lease
+from .launcher.executables import executable
+from .launcher.start import run_environment
+
+START_S = 10.0  # for the controller's process to start and announce itself
+ANSWER_S = 5.0  # for each answer the probe waits for
+SILENT_EXTRA_S = 4.0  # beyond the node's plant_timeout, for it to end
+PLANT_TIMEOUT_S = 6.0
+STEP_NS = 10_000_000
+SHORT_RUN_S = 2.0
+SETTLE_S = 0.5  # for answers in flight, before a check counts new ones
+SHORT_RUN_STARTUP_S = 15.0  # a controller that never does the handshake fails sooner
+
+
+@dataclass
+class Check:
+    name: str
+    ok: bool | None  # None: skipped
+    detail: str
+
+    def line(self) -> str:
+        verdict = {True: 'pass', False: 'FAIL', None: 'skip'}[self.ok]
+        return f'{verdict}: {self.name}' + (f': {self.detail}' if self.detail else '')
+
+
+class Probe(Node):
+    """Plays the plant for one controller: publishes states and the run status, and keeps
+    what comes back."""
+
+    def __init__(self, context):
+        super().__init__('vdp_check_probe', context=context)
+        self.clock_pub = self.create_publisher(message_type(CLOCK), CLOCK, STEP_QOS)
+        self.state_pub = self.create_publisher(message_type(STATE), STATE, STEP_QOS)
+        self.status_pub = self.create_publisher(message_type(RUN_STATUS), RUN_STATUS,
+                                                LATCHED_QOS)
+        self.commands, self.desired, self.infos, self.stats = [], [], [], []
+        self.create_subscription(message_type(COMMAND), COMMAND, lambda m: self.commands.append(
+            (stamp_ns(m.header.stamp), m.wrench.force.x)), STEP_QOS)
+        self.create_subscription(message_type(DESIRED), DESIRED, lambda m: self.desired.append(
+            stamp_ns(m.header.stamp)), STEP_QOS)
+        self.create_subscription(message_type(RUN_INFO), RUN_INFO, lambda m: self.infos.append(
+            parse_json(m.data) or {}), LATCHED_QOS)
+        self.create_subscription(message_type(RUN_STATS), RUN_STATS, lambda m: self.stats.append(
+            parse_json(m.data) or {}), LATCHED_QOS)
+
+    def send_state(self, k, x=1.0, v=0.0, frame_id=''):
+        clock = message_type(CLOCK)()
+        stamp_from_ns(k * STEP_NS, clock.clock)
+        state = message_type(STATE)(name=['x'], position=[x], velocity=[v])
+        stamp_from_ns(k * STEP_NS, state.header.stamp)
+        state.header.frame_id = frame_id
+        self.clock_pub.publish(clock)
+        self.state_pub.publish(state)
+
+    def send_status(self, state):
+        self.status_pub.publish(json_message({'state': state, 't': 0.0, 'reason': ''}))
+
+
+class Session:
+    """The controller's process and the probe, in a ROS domain of their own."""
+
+    def __init__(self, argv, log: Path):
+        self.lease = domain_lease()
+        domain = self.lease.__enter__()
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(domain))
+        self.probe = Probe(self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.probe)
+        self.log = open(log, 'a')
+        self.proc = subprocess.Popen(argv, env=run_environment(domain), stdout=self.log,
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     start_new_session=True, pass_fds=(domain.lock_fd,))
+
+    def wait_until(self, condition, timeout, every=None):
+        """Spin until `condition()` or `timeout` s; `every()` is called each 50 ms (a resend)."""
+        deadline, last = time.monotonic() + timeout, 0.0
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            if every and time.monotonic() - last > 0.05:
+                every()
+                last = time.monotonic()
+            self.executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    def exit_code(self, timeout):
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.lease.__exit__(None, None, None)
+        self.log.close()
+
+
+def controller_argv(name: str, command: str) -> list[str]:
+    """How the controller is started: its executable, or the external node's command."""
+    values = ['--ros-args', '-p', 'mu:=1.0', '-p', 'lam:=5.0', '-p', 'use_sim_time:=true']
+    if name == EXTERNAL:
+        return [*shlex.split(command), *values]
+    spec = CONTROLLERS[name]
+    return [executable(spec.executable_package, spec.executable), *spec.arguments, *values]
+
+
+def announced(probe) -> dict | None:
+    infos = [info for info in probe.infos if info.get('role') == 'controller']
+    return infos[-1] if infos else None
+
+
+def run_info_check(info) -> Check:
+    if info is None:
+        return Check('run info', False, f'no run info with role controller on {RUN_INFO} '
+                     f'within {START_S:g} s of its start')
+    key = missing_key(info, ('node', *RUN_INFO_KEYS['controller']))
+    if key:
+        return Check('run info', False, f'its run info lacks {key!r}: {json.dumps(info)}')
+    return Check('run info', True, f"{info['node']}, controller {info['controller']!r}")
+
+
+def answers_state_0(session) -> list[Check]:
+    """State 0, sent every 50 ms as the plant does until it is answered."""
+    probe = session.probe
+    got = session.wait_until(lambda: any(ns == 0 for ns, _ in probe.commands), ANSWER_S,
+                             every=lambda: probe.send_state(0))
+    if not got:
+        stamps = sorted({ns for ns, _ in probe.commands})
+        return [Check('state 0', False, f'answered state 0 with commands stamped {stamps} ns '
+                      '(the stamp must be the state\'s, copied)' if stamps else
+                      f'no command for state 0 within {ANSWER_S:g} s')]
+    # Another topic: it may come after the command, or its first copies before the probe's
+    # reader matched; the state is resent as the plant resends it.
+    got = session.wait_until(lambda: 0 in probe.desired, ANSWER_S,
+                             every=lambda: probe.send_state(0))
+    desired = Check('desired trajectory', got, '' if got else
+                    f'no {DESIRED} stamped 0 within {ANSWER_S:g} s (the recorder holds step 0 '
+                    'until it has one)')
+    return [Check('state 0', True, f'F = {probe.commands[-1][1]!r}'), desired]
+
+
+def answers_a_resent_state(session) -> Check:
+    probe = session.probe
+    first = next(force for ns, force in probe.commands if ns == 0)
+    session.wait_until(lambda: False, SETTLE_S)  # the answers to earlier copies come in
+    count = len(probe.commands)
+    probe.send_state(0)
+    if not session.wait_until(lambda: len(probe.commands) > count, 2.0):
+        return Check('resent state', False, 'did not answer state 0 sent again (a resent '
+                     'state must be answered again, with the same messages)')
+    ns, force = probe.commands[-1]
+    same = ns == 0 and force == first
+    return Check('resent state', same, '' if same else
+                 f'answered it with a command stamped {ns} ns, F = {force!r} (first F = {first!r})')
+
+
+def follows_frame_id(session, node: str) -> Check:
+    """A state for another node is left alone; one for this node is answered."""
+    probe = session.probe
+    probe.send_state(1, frame_id='another_controller')
+    if session.wait_until(lambda: any(ns == STEP_NS for ns, _ in probe.commands), SETTLE_S):
+        return Check('frame_id', False, "answered a state whose frame_id names another node")
+    if not session.wait_until(lambda: any(ns == STEP_NS for ns, _ in probe.commands), ANSWER_S,
+                              every=lambda: probe.send_state(1, frame_id=node)):
+        return Check('frame_id', False, f'did not answer a state whose frame_id is its name '
+                     f'{node!r}')
+    return Check('frame_id', True, '')
+
+
+def ends_on_the_final_status(session) -> Check:
+    probe = session.probe
+    probe.send_status('finished')
+    stats = session.wait_until(lambda: any(s.get('role') == 'controller' for s in probe.stats),
+                               ANSWER_S)
+    code = session.exit_code(10.0)
+    if not stats:
+        return Check('end of the run', False, f'no run stats on {RUN_STATS} after the final '
+                     'run status')
+    if code != 0:
+        return Check('end of the run', False, 'still running 10 s after the final run status'
+                     if code is None else f'exited with code {code} after a finished run')
+    return Check('end of the run', True, 'run stats sent, exit code 0')
+
+
+def ends_when_the_plant_falls_silent(session) -> Check:
+    limit = PLANT_TIMEOUT_S + SILENT_EXTRA_S
+    started = time.monotonic()
+    code = session.exit_code(limit)
+    if code is None:
+        return Check('silent plant', False, f'still running {limit:g} s after the plant fell '
+                     'silent')
+    return Check('silent plant', code != 0, f'exited with code {code} '
+                 f'{time.monotonic() - started:.1f} s after the last state' +
+                 ('' if code else ' (a run that did not end must not exit 0)'))
+
+
+def probe_checks(argv, log) -> list[Check]:
+    """The checks against the controller alone: two sessions, the second going silent."""
+    checks = []
+    session = Session(argv, log)
+    try:
+        session.wait_until(lambda: announced(session.probe), START_S)
+        info = announced(session.probe)
+        checks.append(run_info_check(info))
+        node = (info or {}).get('node', '').rsplit('/', 1)[-1]
+        state_0 = answers_state_0(session)
+        checks += state_0
+        if not state_0[0].ok:
+            return checks  # nothing more to ask of a node that does not answer
+        checks.append(answers_a_resent_state(session))
+        checks.append(follows_frame_id(session, node) if node else
+                      Check('frame_id', None, 'its node is not known (no run info)'))
+        checks.append(ends_on_the_final_status(session))
+    finally:
+        session.close()
+    session = Session(argv, log)
+    try:
+        session.wait_until(lambda: any(ns == 0 for ns, _ in session.probe.commands),
+                           START_S, every=lambda: session.probe.send_state(0))
+        checks.append(ends_when_the_plant_falls_silent(session))
+    finally:
+        session.close()
+    return checks
+
+
+def known_law(name: str):
+    """force(t, x, v) of the controller at mu = 1, L = 5, where it is known here: the
+    paper's laws and the plugins' (theirs with their defaults); None for the others."""
+    spec = CONTROLLERS[name]
+    if name in LAWS:
+        return make_control_law(name, 5.0, 1.0, cooper2017_gains() if name != 'ff' else None)
+    law_class = getattr(spec, 'law_class', None)
+    if law_class is None:
+        return None
+    values = {key: parameter.default for key, parameter in law_parameters(law_class).items()}
+    if spec.needs_dt:
+        values['dt'] = 0.01
+    return law_class(mu=1.0, lam=5.0, **values).force
+
+
+def direct_loop_check(name: str, bag: str) -> Check:
+    law = known_law(name)
+    if law is None:
+        return Check('direct loop', None, f'the law of {name} is not known here')
+    record = read_run(bag)
+    want = simulate(law, time_grid(0.01, SHORT_RUN_S), 1.0, 1.0, 0.0)
+    for field in ('x', 'v', 'force'):
+        got, expected = getattr(record, field), np.array(getattr(want, field))
+        if not np.array_equal(got, expected):
+            k = int(np.argmax(got != expected)) if got.shape == expected.shape else 0
+            return Check('direct loop', False, f'{field} differs from the loop computed '
+                         f'directly with its law, first at step {k}')
+    return Check('direct loop', True, 'the bag equals the loop computed directly, bit for bit')
+
+
+def loop_checks(name: str, command: str, folder: Path) -> list[Check]:
+    """The whole loop with the launcher: a short run, and a switch to the controller and
+    back."""
+    result = run(RunConfig(bag=str(folder / 'short'), controller=name, t_end=SHORT_RUN_S,
+                           controller_cmd=command,
+                           params={'plant': {'startup_timeout': SHORT_RUN_STARTUP_S}}))
+    checks = [Check('short run', result.ok, f'{result.steps} steps' if result.ok else
+                    result.reason)]
+    if result.ok:
+        checks.append(direct_loop_check(name, result.bag))
+    if name == EXTERNAL:
+        return checks + [Check('switch', None, 'switching to or from the external controller '
+                               'is not supported yet')]
+    return checks + [switch_check(name, folder)]
+
+
+def switch_check(name: str, folder: Path) -> Check:
+    """A run of another controller that switches to this one at 0.5 s and back at 1 s."""
+    other = 'c' if name != 'c' else 'ff'
+    switched = run(RunConfig(bag=str(folder / 'switch'), controller=other, t_end=1.5,
+                             switch_at=((0.5, name), (1.0, other))))
+    if not switched.ok:
+        return Check('switch', False, switched.reason)
+    active = read_run(switched.bag).active
+    want = (CONTROLLERS[name].node_name, CONTROLLERS[other].node_name)
+    ok = (active[60], active[110]) == want
+    return Check('switch', ok, f'{other.upper()} to it at 0.5 s and back at 1 s' if ok else
+                 f'step 60 was answered by {active[60]!r}, 110 by {active[110]!r}')
+
+
+def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
+    """Every check of the controller `name` (or of the external node `command` starts),
+    and the folder of its logs and bags."""
+    one_of('controller', name, tuple(CONTROLLERS))
+    if name == EXTERNAL and not command:
+        raise ParameterError('controller_cmd: the external node is started by the check: '
+                             'give --controller-cmd "COMMAND"')
+    RunConfig(bag='check', controller=name, controller_cmd=command).check_external()
+    folder = Path(tempfile.mkdtemp(prefix=f'vdp-check-{name}-'))
+    checks = probe_checks(controller_argv(name, command), folder / 'controller.log')
+    return checks + loop_checks(name, command, folder), folder
