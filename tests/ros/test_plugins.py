@@ -3,7 +3,10 @@ temporary folder, built with colcon in an overlay on top of ros_ws/install, then
 swept beside built-ins, analysed and launched exactly like a built-in."""
 
 import csv
+import os
 import shlex
+import signal
+import socket
 import subprocess
 from pathlib import Path
 
@@ -18,12 +21,16 @@ ROOT = Path(__file__).resolve().parents[2]
 ENV = ROOT / 'scripts' / 'env.sh'
 
 
+def sourced(command, overlays=()):
+    """A bash command line: the project's environment and each overlay sourced, as a
+    user's shell has them, then `command`."""
+    return ' && '.join([f'source {shlex.quote(str(ENV))}'] + [
+        f'source {shlex.quote(str(o / "install" / "setup.bash"))}' for o in overlays]
+        + [command])
+
+
 def shell(command, overlays=(), timeout=300):
-    """`command` in bash with the project's environment and then each overlay sourced, as
-    a user's shell has them."""
-    sourced = ' && '.join([f'source {shlex.quote(str(ENV))}'] + [
-        f'source {shlex.quote(str(o / "install" / "setup.bash"))}' for o in overlays])
-    return subprocess.run(['bash', '-c', f'{sourced} && {command}'], capture_output=True,
+    return subprocess.run(['bash', '-c', sourced(command, overlays)], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -115,6 +122,38 @@ def test_a_run_switches_to_it_and_back(overlay, tmp_path):
     frames = read_run(bag).active
     assert [frames[0], frames[150], frames[250]] == ['c_controller', 'pd_controller',
                                                      'c_controller']
+
+
+def test_a_cluster_whose_workers_have_the_overlay_sweeps_it(overlay, tmp_path):
+    """A Dask scheduler and worker started in shells with the overlay sourced; the client's
+    sweep of C and pd gets both bags back."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    address = f'tcp://127.0.0.1:{port}'
+    processes = []
+    try:
+        for name, command in (('scheduler', f'dask scheduler --host 127.0.0.1 --port {port} '
+                               '--no-dashboard'),
+                              ('worker', f'dask worker {address} --nthreads 1 --no-dashboard')):
+            with open(tmp_path / f'{name}.log', 'w') as log:
+                processes.append(subprocess.Popen(
+                    ['bash', '-c', sourced(f'exec {command}', [overlay])], stdout=log,
+                    stderr=subprocess.STDOUT, start_new_session=True))
+        runs = tmp_path / 'runs'
+        done = shell(f'vdp sweep --mu 1 --lam 5 --controllers c,pd --t-end 2 --scheduler '
+                     f'{address} --out {runs} --quiet', [overlay])
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert read_run(runs / 'pd_mu1_lam5').run_info['controller']['controller'] == 'pd'
+        local = tmp_path / 'local'
+        assert shell(f'vdp run --controller pd --t-end 2 --composed --bag {local}',
+                     [overlay]).returncode == 0
+        assert np.array_equal(read_run(runs / 'pd_mu1_lam5').force, read_run(local).force)
+    finally:
+        for proc in processes:
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in processes:
+            proc.wait(30)
 
 
 def test_the_launch_file_and_composed_mode_take_it(overlay, tmp_path):

@@ -52,6 +52,7 @@ SILENT_EXTRA_S = 4.0  # beyond the node's plant_timeout, for it to end
 PLANT_TIMEOUT_S = 6.0
 STEP_NS = 10_000_000
 SHORT_RUN_S = 2.0
+HANDSHAKE = ('run info', 'state 0', 'desired trajectory')  # what the loop's step 0 needs
 SETTLE_S = 0.5  # for answers in flight, before a check counts new ones
 SHORT_RUN_STARTUP_S = 15.0  # a controller that never does the handshake fails sooner
 
@@ -343,4 +344,8 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
     RunConfig(bag='check', controller=name, controller_cmd=command).check_external()
     folder = Path(tempfile.mkdtemp(prefix=f'vdp-check-{name}-'))
     checks = probe_checks(controller_argv(name, command), folder / 'controller.log')
+    broken = [c.name for c in checks if c.name in HANDSHAKE and c.ok is False]
+    if broken:  # the loop would only wait out its startup and fail for the same reason
+        return checks + [Check(loop, None, f'the handshake cannot succeed ({broken[0]} failed)')
+                         for loop in ('short run', 'switch')], folder
     return checks + loop_checks(name, command, folder), folder
