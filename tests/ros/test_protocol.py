@@ -171,3 +171,15 @@ def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, ch
     assert done.returncode == 1, done.stdout + done.stderr
     assert says in done.stdout.splitlines(), done.stdout
     assert 'checks failed' in done.stdout.splitlines()[-1]
+
+
+def test_the_contract_check_skips_what_a_built_in_cannot_do():
+    """PIDOC cannot be switched to, and its law is a network: both checks are skipped,
+    with the reason, and the rest pass."""
+    done = subprocess.run([VDP, 'check-controller', 'pidoc'], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert 'skip: switch: switch_at: switching to or from pidoc is not supported yet' in lines
+    assert 'skip: direct loop: the law of pidoc is not known here' in lines
+    assert lines[-1] == 'check-controller: pidoc: every check passed (2 skipped)'

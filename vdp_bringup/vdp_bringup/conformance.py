@@ -7,7 +7,9 @@ whole loop with the launcher (a short run, compared with the loop computed direc
 the law is known here, and a switch to the controller and back)."""
 
 import json
+import os
 import shlex
+import signal
 import subprocess
 import tempfile
 import time
@@ -136,8 +138,8 @@ class Session:
             return None
 
     def close(self):
-        if self.proc.poll() is None:
-            self.proc.kill()
+        if self.proc.poll() is None:  # its whole group: `ros2 run` starts the node as a child
+            os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
         self.executor.shutdown()
         self.probe.destroy_node()
@@ -323,8 +325,11 @@ def loop_checks(name: str, command: str, folder: Path) -> list[Check]:
 def switch_check(name: str, folder: Path) -> Check:
     """A run of another controller that switches to this one at 0.5 s and back at 1 s."""
     other = 'c' if name != 'c' else 'ff'
-    switched = run(RunConfig(bag=str(folder / 'switch'), controller=other, t_end=1.5,
-                             switch_at=((0.5, name), (1.0, other))))
+    try:
+        switched = run(RunConfig(bag=str(folder / 'switch'), controller=other, t_end=1.5,
+                                 switch_at=((0.5, name), (1.0, other))))
+    except ParameterError as error:  # a controller that cannot be switched to (PIDOC)
+        return Check('switch', None, str(error))
     if not switched.ok:
         return Check('switch', False, switched.reason)
     active = read_run(switched.bag).active
