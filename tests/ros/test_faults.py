@@ -74,8 +74,11 @@ def test_controller_killed_mid_run(bag_path):
     record = read_run(config.bag)
     assert 0 < len(record.t) < 20001
     # Every step up to the kill: the states have no gap and each has its command, except
-    # the last: the controller's final command may reach the plant and never the recorder.
-    assert len(record.t) - 2 <= record.counts['/vdp/command'] <= len(record.t) - 1
+    # at the very end.  The controller's writer delivers each command to its two readers
+    # one after the other, and the kill can fall in between: its final command may reach
+    # the plant and never the recorder (one command fewer than states), or the recorder
+    # and never the plant (as many commands as states, the last one never applied).
+    assert len(record.t) - 2 <= record.counts['/vdp/command'] <= len(record.t)
     assert_no_gap(record)
     assert record.status['state'] == 'failed'
     assert result.returncodes['plant'] == 1
