@@ -31,7 +31,9 @@ from .protocol import (
 )
 from .topics import (
     CLOCK,
+    COMMAND,
     DEFAULT_RECORDED_TOPICS,
+    DESIRED,
     RECORDER_NODE,
     RECORDER_PROGRESS,
     RUN_INFO,
@@ -67,6 +69,10 @@ class RecorderNode(LoopNode):
         if unknown:
             raise ParameterError(f"topics: unknown topic {unknown[0]!r}; known: "
                                  f"{', '.join(TOPIC_TYPES)}")
+        self.require_controllers = self.parameter(
+            'require_controllers', 1, 'controllers whose /vdp/command and /vdp/desired '
+            'writers must be discovered before the run may start (its controllers side by '
+            'side: a writer found after a switch to it would lose what it sent before)')
         self.require_stats = list(self.parameter(
             'require_stats', ['plant', 'controller'],
             'roles whose timings to wait for (close_timeout at most) after a finished run'))
@@ -107,6 +113,8 @@ class RecorderNode(LoopNode):
             self.plant_active()  # a resent state too: the plant is alive in a long handshake
         ns = cdr_stamp_ns(raw)
         if ns <= self.last_stamp[topic]:
+            if not self.ready:  # the handshake's resent state 0: writers may be found since
+                self.check_ready()
             return  # resent (handshake or stalled step): already recorded
         self.last_stamp[topic] = ns
         try:
@@ -144,7 +152,9 @@ class RecorderNode(LoopNode):
         """Announce readiness once step 0 is held on every step topic, and the run info of
         every required role: then every data path into the bag has carried a message."""
         if all(self.counts[topic] for topic in self.step_topics) and \
-                all(role in self.infos for role in self.require_info):
+                all(role in self.infos for role in self.require_info) and \
+                all(self.count_publishers(topic) >= self.require_controllers
+                    for topic in (COMMAND, DESIRED)):
             self.ready = True
             self.announce(bag=str(self.writer.path))
 

@@ -154,6 +154,7 @@ class RunConfig:
             params['controller']['gains'] = self.gains
         if len(self.controllers()) > 1:
             params['plant']['active_controller'] = CONTROLLERS[self.controller].node_name
+            params['recorder']['require_controllers'] = len(self.controllers())
         if self.switch_at:
             params['plant']['switch_at'] = ';'.join(
                 f'{float(when):g}:{CONTROLLERS[c].node_name}' for when, c in self.switch_at)

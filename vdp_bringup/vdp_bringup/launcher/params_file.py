@@ -52,7 +52,8 @@ NODE_PARAMETERS = {
         'noise_seed': 'integer', 'wait_for_recorder': 'bool'},
     RECORDER_NODE: {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
                     'require_stats': 'string[]', 'close_timeout': 'double',
-                    'plant_timeout': 'double', 'compression': 'string'},
+                    'plant_timeout': 'double', 'compression': 'string',
+                    'require_controllers': 'integer'},
     **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
                         **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
                         **({'dt': 'double'} if spec.needs_dt else {})}
