@@ -92,7 +92,10 @@ def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None, on_
         note_peaks(processes, peaks)
         if interrupt is not None and interrupt.is_set():
             raise KeyboardInterrupt
-        failed = [role for role, proc in processes.items() if proc.poll() not in (None, 0)]
+        # The main process is left out: one that exits between the poll above and this one
+        # is followed below, its exit explained by the bag, not blamed as a peer's failure.
+        failed = [role for role, proc in processes.items()
+                  if role != main_role and proc.poll() not in (None, 0)]
         # A refused configuration, or a lost record: nothing worth waiting for.
         fatal = [role for role in failed
                  if role == 'recorder' or processes[role].returncode == 2]
