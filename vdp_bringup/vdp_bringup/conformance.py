@@ -45,7 +45,7 @@ from .analysis.records import RUN_INFO_KEYS, missing_key, read_run
 from .controllers import CONTROLLERS, EXTERNAL
 from .launcher import RunConfig, run
 from .launcher.domains import domain_lease
-from .launcher.executables import executable
+from .launcher.executables import controller_ros_args, executable
 from .launcher.start import run_environment
 
 START_S = 10.0  # for the controller's process to start and announce itself
@@ -150,7 +150,7 @@ class Session:
 
 def controller_argv(name: str, command: str) -> list[str]:
     """How the controller is started: its executable, or the external node's command."""
-    values = ['--ros-args', '-p', 'mu:=1.0', '-p', 'lam:=5.0', '-p', 'use_sim_time:=true']
+    values = controller_ros_args(1.0, 5.0)
     if name == EXTERNAL:
         return [*shlex.split(command), *values]
     spec = CONTROLLERS[name]

@@ -39,6 +39,13 @@ def executable(package, name):
     return str(path)
 
 
+def controller_ros_args(mu: float, lam: float) -> list[str]:
+    """The ROS arguments a controller started by its own command gets: its model and
+    amplitude, and simulated time."""
+    return ['--ros-args', '-p', f'mu:={float(mu)!r}', '-p', f'lam:={float(lam)!r}',
+            '-p', 'use_sim_time:=true']
+
+
 def commands(config, params_file):
     """{role: argv} of the processes of the run."""
     spec = CONTROLLERS[config.controller]
@@ -54,10 +61,8 @@ def commands(config, params_file):
                                *spec.arguments, *ros_args]
     elif config.controller_cmd:  # a node of the user's: its model and amplitude as -p
         values = config.node_parameters()['controller']
-        argvs['controller'] = [*shlex.split(config.controller_cmd), '--ros-args',
-                               *(arg for name in ('mu', 'lam') for arg in (
-                                   '-p', f'{name}:={values[name]!r}')),
-                               '-p', 'use_sim_time:=true']
+        argvs['controller'] = [*shlex.split(config.controller_cmd),
+                               *controller_ros_args(values['mu'], values['lam'])]
     for controller in config.controllers()[1:]:  # side by side, inactive until switched to
         other = CONTROLLERS[controller]
         argvs[f'controller_{controller}'] = [executable(other.executable_package, other.executable),
