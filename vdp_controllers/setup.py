@@ -22,6 +22,7 @@ setup(
             'fb = vdp_controllers.fb_node:main',
             'c = vdp_controllers.c_node:main',
             'mpc = vdp_controllers.mpc_node:main',
+            'ampc = vdp_controllers.ampc_node:main',
             'plugin = vdp_controllers.plugin_node:main',
         ],
     },

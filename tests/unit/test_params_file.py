@@ -13,7 +13,7 @@ PAPER = sorted((Path(get_package_share_directory('vdp_bringup')) / 'config').glo
 BAD = [
     ('/plant:\n  ros__parameters:\n    mu: 1.0\n   dt: [\n', 'at line 4: expected <block end>'),
     ('/plant:\n  ros__parameters:\n    mu: 1.0\n/plnt:\n  ros__parameters:\n    mu: 1.0\n',
-     "line 4: unknown node '/plnt'; the nodes are c_controller, dpc_controller"),
+     "line 4: unknown node '/plnt'; the nodes are ampc_controller, c_controller"),
     ('/plant:\n  ros__parameters:\n    mu: 1.0\n    step_timout: 2.0\n',
      "line 4: 'step_timout' is not a parameter of /plant"),
     ('/plant:\n  ros__parameters:\n    mu: 1\n',

@@ -25,6 +25,8 @@ ARGUMENTS = {
     'lam': ('5.0', 'amplitude L of the desired trajectory'),
     't_end': ('50.0', 'end of the run, s'),
     'dt': ('0.01', 'loop step, s'),
+    'delay_steps': ('0', 'steps a command waits before it acts'),
+    'force_limit': ('0.0', "the actuator's |F| at most (0: no limit)"),
     'bag': ('vdp_bag', 'rosbag2 directory the recorder creates'),
     'params_file': ('', 'optional parameter file applied to every node (e.g. a paper case)'),
     'compression': (DEFAULT_COMPRESSION, f"of the bag's chunks: {', '.join(COMPRESSIONS)}"),
@@ -40,6 +42,10 @@ def launch_setup(context):
     controller = {'mu': mu, 'lam': lam, 'use_sim_time': True}
     if spec.needs_dt:
         controller['dt'] = float(value['dt'])
+    actuator = {'delay_steps': int(value['delay_steps']),
+                'force_limit': float(value['force_limit'])}
+    if spec.knows_actuator:
+        controller.update(actuator)
     if spec.extra_topics:
         recorder['topics'] = DEFAULT_RECORDED_TOPICS + list(spec.extra_topics)
     # controller:=external: the user starts their own node (docs/protocol.md).
@@ -51,8 +57,8 @@ def launch_setup(context):
              parameters=[recorder, *extra]),
         *controllers,
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
-             parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt'])},
-                         *extra]),
+             parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt']),
+                          **actuator}, *extra]),
     ]
 
 

@@ -1,6 +1,6 @@
 """The controllers of the project, the one place that maps each name to the rest.
 
-A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'dpc'): the `--controller` choice, the
+A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'ampc', 'dpc'): the `--controller` choice, the
 executable (`ros2 run vdp_controllers c`), the node (`/c_controller`) and, in capitals,
 its label in tables ('C').  The launcher starts executables by (package, executable),
 exactly as `ros2 run` does; the composed mode imports the node classes instead.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from vdp_controllers.plugin import find_plugins, law_parameters
 from vdp_controllers.plugin_node import plugin_node_class
 from vdp_plant.errors import ParameterError
-from vdp_plant.topics import REFERENCE, controller_node
+from vdp_plant.topics import MU_ESTIMATE, REFERENCE, controller_node
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,7 @@ class ControllerSpec:
     uses_gains: bool
     extra_topics: tuple = ()  # step topics this controller adds, recorded too
     needs_dt: bool = False  # its model holds the force over the loop's step
+    knows_actuator: bool = False  # it is told the loop's delay_steps and force_limit
     checkpoints: str = ''  # the module that loads its trained checkpoints, if it has any
 
     @property
@@ -103,6 +104,8 @@ BUILTIN = {spec.name: spec for spec in (
                    (REFERENCE,), checkpoints='vdp_pidoc.checkpoint'),
     ControllerSpec('mpc', 'vdp_controllers', 'vdp_controllers.mpc_node:MpcController', False,
                    needs_dt=True),
+    ControllerSpec('ampc', 'vdp_controllers', 'vdp_controllers.ampc_node:AdaptiveMpcController',
+                   False, (MU_ESTIMATE,), needs_dt=True, knows_actuator=True),
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint'),
 )}

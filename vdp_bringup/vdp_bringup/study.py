@@ -9,25 +9,44 @@ is the ((axis, value), ...) a run changes from the paper's setting.
 from dataclasses import dataclass
 from typing import Any
 
+from vdp_controllers.laws import peak_feedforward_force
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import parse_disturbance
-from vdp_plant.validation import check
+from vdp_plant.validation import check, whole_number
 
 PAPER_LAMS = (1.0, 3.0, 5.0, 7.0, 9.0)
 PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
 
 # Axes a sweep can vary beside the case, and the controllers each one means something
 # for (None: every controller).
+# The ratio axes scale with the case: model_mu_ratio is model_mu / mu, force_limit_ratio
+# the force limit over the largest force the case's nominal feed-forward needs.
 VARY_FIELDS: dict[str, tuple | None] = {
-    'noise_std': None, 'noise_seed': None, 'model_mu': None, 'disturbance': None,
-    'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',)}
-# The axes with a size, for the robustness figure: the size of a run's variant on each.
+    'noise_std': None, 'noise_seed': None, 'model_mu': None, 'model_mu_ratio': None,
+    'disturbance': None, 'delay_steps': None, 'force_limit': None, 'force_limit_ratio': None,
+    'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',), 'policy': ('dpc',)}
+# The axes with a size, for the robustness figures: the size of a run's recorded variant
+# on each, relative to the case where the case sets the scale.
 NUMERIC_AXES = {'noise_std': lambda case, v: float(v.get('noise_std', 0.0)),
-                'model_mu': lambda case, v: float(v.get('model_mu', case.mu)),
+                'model_mu': lambda case, v: model_ratio(case, v),
+                'delay_steps': lambda case, v: float(v.get('delay_steps', 0)),
+                'force_limit': lambda case, v: limit_ratio(case, v),
                 'disturbance': lambda case, v: float(v['disturbance'].split(':')[1])
                 if 'disturbance' in v else 0.0}
-AXIS_TITLES = {'noise_std': 'sensor noise std', 'model_mu': "controller's model mu",
+AXIS_TITLES = {'noise_std': 'sensor noise std', 'model_mu': "controller's model mu / plant's mu",
+               'delay_steps': 'loop delay, steps',
+               'force_limit': 'force limit / peak feed-forward force (0: none)',
                'disturbance': 'disturbance amplitude'}
+
+
+def model_ratio(case: 'Case', variant: dict) -> float:
+    return float(variant.get('model_mu', case.mu)) / case.mu if case.mu else 1.0
+
+
+def limit_ratio(case: 'Case', variant: dict) -> float:
+    """The force limit over the case's peak feed-forward force; 0 for no limit."""
+    limit = float(variant.get('force_limit', 0.0))
+    return limit / peak_feedforward_force(case.mu, case.lam) if limit else 0.0
 
 Variant = tuple[tuple[str, Any], ...]
 
@@ -78,14 +97,22 @@ def run_name(controller: str, case: Case, variant: Variant = ()) -> str:
 def apply_variant(config: Any, variant: Variant) -> Any:
     """Set a RunConfig's fields for `variant`; returns the config."""
     for axis, value in variant:
-        if axis == 'mode':
-            config.params = {'controller': {'mode': str(value)}}
+        if axis in ('mode', 'policy'):  # a parameter of the controller node's own
+            config.params = {**config.params, 'controller': {
+                **config.params.get('controller', {}), axis: str(value)}}
         elif axis == 'disturbance':
             config.disturbance = parse_disturbance(value)
         elif axis == 'gains':
             config.gains = str(value)
         elif axis == 'noise_seed':
             config.noise_seed = int(value)
+        elif axis == 'delay_steps':
+            config.delay_steps = whole_number('delay_steps', value)
+        elif axis == 'model_mu_ratio':
+            config.model_mu = check('model_mu_ratio', value) * config.mu
+        elif axis == 'force_limit_ratio':
+            config.force_limit = check('force_limit_ratio', value) * \
+                peak_feedforward_force(config.mu, config.lam)
         else:
             setattr(config, axis, check(axis, value))
     return config
@@ -102,14 +129,38 @@ def recorded_variant(plant: dict, controller: dict) -> dict[str, Any]:
                                           for k in ('disturbance', 'disturbance_amplitude',
                                                     'disturbance_start',
                                                     'disturbance_frequency'))
+    for key, nominal in (('delay_steps', 0), ('force_limit', 0.0)):
+        if plant.get(key, nominal) != nominal:
+            variant[key] = plant[key]
     if controller.get('mu', plant['mu']) != plant['mu']:
         variant['model_mu'] = controller['mu']
     if controller.get('gains', 'cooper2017') != 'cooper2017':
         variant['gains'] = controller['gains']
     if controller.get('mode', 'feedforward') != 'feedforward':
         variant['mode'] = controller['mode']
+    if controller.get('policy', 'conditioned') != 'conditioned':
+        variant['policy'] = controller['policy']
     return variant
 
 
 def variant_label(variant: dict[str, Any]) -> str:
     return ' '.join(f'{k}={v}' for k, v in variant.items() if k != 'noise_seed') or 'nominal'
+
+
+# The loop's non-idealities, the axes of the robustness map (issue: the robustness frontier).
+ROBUSTNESS_AXES = ('model_mu', 'noise_std', 'delay_steps', 'force_limit')
+RELATIVE_NAMES = {'model_mu': 'model_mu/mu', 'force_limit': 'force_limit/F_ff'}
+
+
+def relative_label(case: Case, variant: dict[str, Any]) -> str:
+    """A variant's label with the sizes that scale with the case relative to it, so that
+    runs of different cases with the same perturbation share it: 'model_mu/mu=0.7
+    delay_steps=2'; 'nominal' for none."""
+    parts = []
+    for axis, value in variant.items():
+        if axis == 'noise_seed':
+            continue
+        if axis in RELATIVE_NAMES:
+            value = f'{NUMERIC_AXES[axis](case, variant):.3g}'
+        parts.append(f'{RELATIVE_NAMES.get(axis, axis)}={value}')
+    return ' '.join(parts) or 'nominal'

@@ -33,7 +33,7 @@ from .study import (
 
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
                 'steps', 'wall_s', 'bag', 'warnings')
-GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary')
+GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'variants')
 
 
 @dataclass
@@ -43,6 +43,9 @@ class SweepSpec:
     t_end: float = 50.0
     dt: float = 0.01
     vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run
+    # [{axis: value, ...}]: each run beside the nominal (with every combination of `vary`),
+    # e.g. each perturbation alone and all of them together
+    variants: list = field(default_factory=list)
     compression: str = DEFAULT_COMPRESSION  # of every bag's chunks
 
     def validated(self) -> 'SweepSpec':
@@ -57,6 +60,12 @@ class SweepSpec:
             one_of('vary', axis, tuple(VARY_FIELDS))
             if not isinstance(values, list) or not values:
                 raise ParameterError(f'vary: {axis} needs a list of values, got {values!r}')
+        for variant in self.variants:
+            if not isinstance(variant, dict) or not variant:
+                raise ParameterError(f'variants: each must map axes to one value each, got '
+                                     f'{variant!r}')
+            for axis in variant:
+                one_of('variants', axis, tuple(VARY_FIELDS))
         for _, controller, case, variant in self.runs():
             config_for(controller, case, variant, self, 'check').validated()
         return self
@@ -65,8 +74,10 @@ class SweepSpec:
         """(name, controller, case, variant) of every run: cases outermost, then variants,
         then controllers.  A variant is the ((axis, value), ...) that means something for
         that controller, so each distinct run appears once."""
-        combos = list(itertools.product(*([(axis, value) for value in values]
-                                          for axis, values in self.vary.items())))
+        product = list(itertools.product(*([(axis, value) for value in values]
+                                           for axis, values in self.vary.items())))
+        combos = product + [combo + tuple(variant.items()) for variant in self.variants
+                            for combo in product]
         runs = {}
         for case in self.cases:
             for combo in combos:
@@ -115,6 +126,9 @@ def grid_from_mapping(mapping: Any, source: str) -> 'SweepSpec':
             raise ParameterError(f'vary: must map axes to lists of values in {source}')
         spec.vary = {axis: axis_values(axis, values if isinstance(values, list) else [values])
                      for axis, values in mapping['vary'].items()}
+    if 'variants' in mapping:
+        spec.variants = mapping['variants'] if isinstance(mapping['variants'], list) \
+            else [mapping['variants']]
     if 'controllers' in mapping:
         spec.controllers = [str(c) for c in mapping['controllers']]
     spec.t_end = check('t_end', mapping.get('t_end', spec.t_end))

@@ -24,6 +24,15 @@ def inverse_dynamics_force(xr: float, vr: float, ar: float, mu: float) -> float:
     return ar - mu * (1.0 - xr * xr) * vr + xr
 
 
+def peak_feedforward_force(mu: float, lam: float) -> float:
+    """The largest |F| the nominal feed-forward needs over a period of x_d = L sin t (from
+    x_d alone): the scale of a force limit that the trajectory itself cannot do without."""
+    import numpy as np  # lazy: the laws themselves are plain floats
+    phase = np.linspace(0.0, 2.0 * math.pi, 2001)
+    xd, vd = lam * np.sin(phase), lam * np.cos(phase)
+    return float(np.max(np.abs(inverse_dynamics_force(xd, vd, -xd, mu))))
+
+
 def pd_force(xr: float, vr: float, x: float, v: float, kp: float, kd: float) -> float:
     """Linearized PD feedback toward the reference, in the paper's sign convention."""
     return -kd * (vr - v) - kp * (xr - x)

@@ -13,8 +13,11 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from vdp_plant.actuator import Actuator
 from vdp_plant.dynamics import rk4_step
 from vdp_plant.validation import one_of
+
+from .mu_estimation import MuEstimator
 
 
 @dataclass(frozen=True)
@@ -81,34 +84,52 @@ def solver_options(solver: str, settings: MpcSettings) -> dict:
 
 @dataclass
 class MpcLaw:
-    """force(t, x, v) by MPC; stateful (the warm start), so one law serves one run."""
+    """force(t, x, v) by MPC; stateful (the warm start), so one law serves one run.
+
+    With `delay_steps` and `force_limit` it plans for the loop's actuator
+    (vdp_plant.actuator): the forces it has sent and that have yet to act are known, so it
+    predicts the state at which its new command will act and plans from there, within the
+    limit.  With an `estimator` (adaptive MPC) it predicts with the estimate of mu from the
+    measured states instead of its fixed model.
+    """
 
     lam: float
     mu: float
     dt: float
     settings: MpcSettings = field(default_factory=MpcSettings)
     stats: MpcStats = field(default_factory=MpcStats)
+    delay_steps: int = 0
+    force_limit: float = 0.0  # 0: none
+    estimator: MuEstimator | None = None
 
     def __post_init__(self):
         import casadi  # lazy: only the MPC needs it
-        n = self.settings.horizon
-        forces, params = casadi.SX.sym('F', n), casadi.SX.sym('p', 3)  # p: x, v, t
-        cost = tracking_cost([forces[j] for j in range(n)], params[0], params[1], params[2],
-                             self.lam, self.mu, self.dt, self.settings, casadi.sin, casadi.cos)
+        n, d = self.settings.horizon, self.delay_steps
+        # p: x, v, t, mu, then the d forces sent that act before the new one does
+        forces, params = casadi.SX.sym('F', n), casadi.SX.sym('p', 4 + d)
+        x, v, mu = params[0], params[1], params[3]
+        for j in range(d):
+            x, v = rk4_step(x, v, params[4 + j], mu, self.dt)
+        cost = tracking_cost([forces[j] for j in range(n)], x, v, params[2] + d * self.dt,
+                             self.lam, mu, self.dt, self.settings, casadi.sin, casadi.cos)
         names = ['sqp', 'ipopt'] if one_of('solver', self.settings.solver, SOLVERS) == 'sqp' \
             else ['ipopt']
         problem = {'x': forces, 'p': params, 'f': cost}
         self.solvers = [casadi.nlpsol(f'mpc_{name}', name.replace('sqp', 'sqpmethod'), problem,
                                       solver_options(name, self.settings)) for name in names]
         self.plan = [0.0] * n
+        self.actuator = Actuator(d, self.force_limit)  # the loop's, mirrored
+        self.bound = min(self.settings.force_bound, self.force_limit or math.inf)
+        self.mu_estimate = self.mu
+        self._applied = None  # the force acting over the step to the state now measured
 
     def solve(self, t, x, v):
         """The optimal forces over the horizon from (x, v) at t, and whether a solver
         succeeded (SQP, else IPOPT)."""
-        bound = self.settings.force_bound
         guess = self.plan[1:] + self.plan[-1:]  # the last plan, one step on
+        params = [x, v, t, self.mu_estimate, *self.actuator.pending()]
         for rank, solver in enumerate(self.solvers):
-            solution = solver(x0=guess, p=[x, v, t], lbx=-bound, ubx=bound)
+            solution = solver(x0=guess, p=params, lbx=-self.bound, ubx=self.bound)
             forces = [float(f) for f in solution['x'].full().ravel()]
             if solver.stats()['success'] and all(math.isfinite(f) for f in forces):
                 self.stats.ipopt_rescues += rank
@@ -117,6 +138,8 @@ class MpcLaw:
 
     def __call__(self, t, x, v):
         started = time.perf_counter()
+        if self.estimator is not None:
+            self.mu_estimate = self.estimator.update(x, v, self._applied)
         forces, ok = self.solve(t, x, v)
         elapsed = time.perf_counter() - started
         stats = self.stats
@@ -128,4 +151,5 @@ class MpcLaw:
         else:
             stats.fallbacks += 1
             self.plan = self.plan[1:] + self.plan[-1:]
+        self._applied = self.actuator.apply(self.plan[0])
         return self.plan[0]

@@ -32,8 +32,11 @@ class MpcController(ControllerNode):
             solver=one_of('solver', self.parameter(
                 'solver', defaults.solver, "'sqp' (CasADi's sqpmethod with qrqp) or 'ipopt'"),
                 SOLVERS))
-        self.law = MpcLaw(self.lam, self.mu, dt, settings)
+        self.law = self.make_law(dt, settings)
         return self.law
+
+    def make_law(self, dt, settings, **loop):
+        return MpcLaw(self.lam, self.mu, dt, settings, **loop)
 
     def run_stats(self):
         return self.law.stats.as_dict()

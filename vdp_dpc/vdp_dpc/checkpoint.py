@@ -11,11 +11,13 @@ from vdp_controllers.learned_checkpoint import (
     write_checkpoint,
 )
 
+from .conditioned import FORMAT_KIND, N_CONDITIONED, ConditionedPolicy
 from .policy import N_FEATURES, DpcPolicy
 
 FORMAT = 'vdp-dpc/1'
-__all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'load', 'save',
-           'shipped_checkpoint']
+CONDITIONED_NAME = 'dpc_conditioned.pt'  # the one policy for every case
+__all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'is_conditioned', 'load', 'save',
+           'shipped_checkpoint', 'shipped_conditioned']
 
 
 def checkpoint_name(mu: float, lam: float) -> str:
@@ -27,19 +29,33 @@ def shipped_checkpoint(mu: float, lam: float) -> Path:
     return shipped_folder('vdp_dpc') / checkpoint_name(mu, lam)
 
 
+def shipped_conditioned() -> Path:
+    """Path of the conditioned policy installed with the package."""
+    return shipped_folder('vdp_dpc') / CONDITIONED_NAME
+
+
+def is_conditioned(metadata: dict) -> bool:
+    return metadata.get('kind') == FORMAT_KIND
+
+
 def save(path: str | Path, policy: DpcPolicy, metadata: dict) -> None:
     write_checkpoint(path, FORMAT, policy, metadata)
 
 
-def load(path: str | Path) -> tuple[DpcPolicy, dict]:
-    """(DpcPolicy, metadata) from `path`; CheckpointError with a one-line reason otherwise."""
+def load(path: str | Path) -> tuple[DpcPolicy | ConditionedPolicy, dict]:
+    """(the policy, metadata) from `path`, per-case or conditioned; CheckpointError with a
+    one-line reason otherwise."""
     state, metadata = read_checkpoint(path, FORMAT, 'DPC')
     layers = metadata.get('architecture', [])
-    if len(layers) < 3 or layers[0] != N_FEATURES or layers[-1] != 1 or \
+    inputs = N_CONDITIONED if is_conditioned(metadata) else N_FEATURES
+    if len(layers) < 3 or layers[0] != inputs or layers[-1] != 1 or \
             len(set(layers[1:-1])) != 1:
         raise CheckpointError(f'checkpoint: {path} has an unknown architecture {layers}')
-    policy = DpcPolicy(metadata['case']['lam'], metadata['force_scale'], len(layers) - 2,
-                       layers[1])
+    if is_conditioned(metadata):
+        policy = ConditionedPolicy(len(layers) - 2, layers[1])
+    else:
+        policy = DpcPolicy(metadata['case']['lam'], metadata['force_scale'], len(layers) - 2,
+                           layers[1])
     load_state(path, policy, state)
     return policy, metadata
 
@@ -47,7 +63,10 @@ def load(path: str | Path) -> tuple[DpcPolicy, dict]:
 def describe(metadata: dict) -> str:
     """One line on how a policy was trained, for `vdp dpc-info`."""
     case, config = metadata['case'], metadata['config']
-    return (f"mu={case['mu']:g} L={case['lam']:g} dt={case['dt']:g}: "
+    where = (f"conditioned, mu in {case['mu_range']} x L in {case['lam_range']} "
+             f"dt={case['dt']:g}" if is_conditioned(metadata)
+             else f"mu={case['mu']:g} L={case['lam']:g} dt={case['dt']:g}")
+    return (f"{where}: "
             f"{metadata['iterations']} iterations of {config['batch']} rollouts x "
             f"{config['horizon']} steps, {metadata['wall_s']:.0f} s wall, "
             f"{metadata['cpu_s']:.0f} s CPU; validation loss {metadata['validation_loss']:.4g} "

@@ -1,32 +1,61 @@
 """DPC inference: a controller node that answers each state with a trained policy's force,
-F = pi(x, x', x_d, x_d', x_d''), evaluated in numpy."""
+evaluated in numpy.  By default the one conditioned policy (conditioned.py) for the node's
+(mu, lam); `policy: per-case` takes the shipped policy trained for that case alone."""
 
 from vdp_controllers.controller_node import ControllerNode
 from vdp_controllers.laws import desired_trajectory
 from vdp_plant.protocol import main_for
-from vdp_plant.validation import check
+from vdp_plant.validation import check, one_of
 
-from .checkpoint import CheckpointError, load, shipped_checkpoint
+from .checkpoint import CheckpointError, is_conditioned, load, shipped_checkpoint, \
+    shipped_conditioned
+from .conditioned import NumpyConditionedPolicy
 from .policy import NumpyPolicy
+
+POLICIES = ('conditioned', 'per-case')
 
 
 class DpcController(ControllerNode):
     controller = 'dpc'
 
     def make_force_law(self):
-        path = self.parameter('checkpoint', '', "DPC checkpoint; '' takes the shipped policy "
-                              'for (mu, lam)') or shipped_checkpoint(self.mu, self.lam)
+        kind = one_of('policy', self.parameter(
+            'policy', 'conditioned', "'conditioned': the one shipped policy for every (mu, "
+            "lam); 'per-case': the shipped policy trained for this (mu, lam)"), POLICIES)
+        shipped = shipped_conditioned() if kind == 'conditioned' else \
+            shipped_checkpoint(self.mu, self.lam)
+        path = self.parameter('checkpoint', '', "DPC checkpoint; '' takes the shipped "
+                              'policy the policy parameter names') or shipped
         dt = check('dt', self.parameter('dt', 0.01, "the loop's step, s: the policy was "
                                         'trained with the force held over it'))
         policy, meta = load(path)
-        case = meta['case']
-        if (case['mu'], case['lam'], case['dt']) != (self.mu, self.lam, dt):
+        self.checkpoint = str(path)
+        if meta['case']['dt'] != dt:
+            raise CheckpointError(f"checkpoint: {path} was trained for dt={meta['case']['dt']:g}"
+                                  f', not dt={dt:g}')
+        if is_conditioned(meta):
+            self.warn_outside(meta['case'])
+            self.policy = NumpyConditionedPolicy(policy, self.mu, self.lam)
+        else:
+            self.check_case(path, meta['case'])
+            self.policy = NumpyPolicy(policy)
+        lam = self.lam
+        return lambda t, x, v: self.policy(x, v, *desired_trajectory(t, lam))
+
+    def check_case(self, path, case):
+        if (case['mu'], case['lam']) != (self.mu, self.lam):
             raise CheckpointError(
                 f"checkpoint: {path} was trained for mu={case['mu']:g}, L={case['lam']:g}, "
-                f"dt={case['dt']:g}, not mu={self.mu:g}, L={self.lam:g}, dt={dt:g}")
-        self.checkpoint = str(path)
-        self.policy, lam = NumpyPolicy(policy), self.lam
-        return lambda t, x, v: self.policy(x, v, *desired_trajectory(t, lam))
+                f'not mu={self.mu:g}, L={self.lam:g}')
+
+    def warn_outside(self, case):
+        (mu_low, mu_high), (lam_low, lam_high) = case['mu_range'], case['lam_range']
+        if not (mu_low <= self.mu <= mu_high and lam_low <= self.lam <= lam_high) or \
+                self.mu * (self.lam ** 2 - 1.0) > case['stiffness']:
+            self.get_logger().warning(
+                f'mu={self.mu:g}, L={self.lam:g} is outside the region the conditioned '
+                f'policy was trained on (mu in {mu_low:g}..{mu_high:g}, L in '
+                f"{lam_low:g}..{lam_high:g}, mu (L^2 - 1) <= {case['stiffness']:g})")
 
     def announce(self, **extra):
         super().announce(checkpoint=self.checkpoint, **extra)

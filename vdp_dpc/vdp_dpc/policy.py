@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from vdp_controllers.laws import inverse_dynamics_force
+from vdp_controllers.laws import peak_feedforward_force
 
 N_FEATURES = 7
 
@@ -25,9 +25,7 @@ def features(x, v, xd, vd, ad, lam):
 
 def force_scale(mu: float, lam: float) -> float:
     """1 + the largest |x_d'' - mu (1 - x_d^2) x_d' + x_d| over a period of x_d = L sin t."""
-    phase = np.linspace(0.0, 2.0 * math.pi, 2001)
-    xd, vd = lam * np.sin(phase), lam * np.cos(phase)
-    return 1.0 + float(np.max(np.abs(inverse_dynamics_force(xd, vd, -xd, mu))))
+    return 1.0 + peak_feedforward_force(mu, lam)
 
 
 def mlp(weights, h, tanh):

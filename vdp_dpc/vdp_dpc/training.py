@@ -94,6 +94,23 @@ def train(config: DpcConfig,
         config.seed + 1_000_003))
     policy = DpcPolicy(config.lam, force_scale(config.mu, config.lam), config.depth,
                        config.width)
+    run = optimise(policy, lambda: initial_states(config, config.batch, sampler),
+                   validation, lambda p, batch: rollout_loss(p, *batch, config), config,
+                   progress)
+    return TrainResult(policy, {
+        'case': {'mu': config.mu, 'lam': config.lam, 'dt': config.dt, 'x0': config.x0,
+                 'v0': config.v0},
+        'architecture': policy.architecture,
+        'force_scale': policy.scale,
+        'config': asdict(config),
+        **run})
+
+
+def optimise(policy, sample, validation, loss_of, config, progress) -> dict:
+    """Adam on `loss_of(policy, batch)` over batches from `sample()`, its learning rate
+    decayed on a cosine, the gradient's norm clipped; the policy keeps the weights with the
+    lowest loss on the `validation` batch, checked every `validate_every` iterations.
+    Returns the run's metadata: iterations, stop reason, losses, times, versions."""
     adam = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(adam, config.iterations,
                                                           eta_min=1e-5)
@@ -103,7 +120,7 @@ def train(config: DpcConfig,
 
     def validate():
         with torch.no_grad():
-            value = rollout_loss(policy, *validation, config).item()
+            value = loss_of(policy, validation).item()
         history.append([iteration, loss, value, round(time.perf_counter() - started, 2)])
         if value < best['loss']:
             best.update(loss=value, iteration=iteration,
@@ -113,7 +130,7 @@ def train(config: DpcConfig,
         validate()
         while iteration < config.iterations:
             adam.zero_grad()
-            value = rollout_loss(policy, *initial_states(config, config.batch, sampler), config)
+            value = loss_of(policy, sample())
             value.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), config.clip)
             adam.step()
@@ -129,12 +146,7 @@ def train(config: DpcConfig,
     except KeyboardInterrupt:
         stop = 'interrupted'
     policy.load_state_dict(best['state'])
-    return TrainResult(policy, {
-        'case': {'mu': config.mu, 'lam': config.lam, 'dt': config.dt, 'x0': config.x0,
-                 'v0': config.v0},
-        'architecture': policy.architecture,
-        'force_scale': policy.scale,
-        'config': asdict(config),
+    return {
         'seed': config.seed,
         'iterations': iteration,
         'stop': stop,
@@ -145,4 +157,4 @@ def train(config: DpcConfig,
         'history': history,  # [iteration, training loss, validation loss, wall s]
         'torch': torch.__version__,
         'threads': torch.get_num_threads(),
-    })
+    }

@@ -112,7 +112,9 @@ def decode_columns(data: list, msgtype: str, wanted: set[str]) -> dict[str, np.n
                 columns.setdefault(path, np.empty(len(data), dtype=values.dtype))
                 columns[path][rows[group]] = values
                 filled[path] += len(group)
-    missing = sorted(path for path, count in filled.items() if count < len(data))
+    # A field no message has (an element of an empty sequence, e.g. a state's effort in a
+    # bag from before it was recorded) is left out; one that only some have is a mismatch.
+    missing = sorted(path for path, count in filled.items() if 0 < count < len(data))
     if missing:
         raise LayoutMismatch(f'{msgtype} has no field {missing[0]} in some messages')
     return columns
@@ -263,11 +265,30 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
 
 def _read_columns_slowly(bag, fields, whole, why='rosbags'):
     topics, _ = read_messages(bag)
-    columns = {topic: {path: _column([_attribute(m, path) for m in topics[topic].messages])
-                       for path in wanted}
+    columns = {topic: _columns_of(topics[topic].messages, wanted)
                for topic, wanted in fields.items() if topic in topics}
     return BagColumns(columns, {t: topics[t].messages for t in whole if t in topics},
                       {t: len(entry.messages) for t, entry in topics.items()}, why)
+
+
+def _columns_of(messages, wanted):
+    """{path: column} of the `wanted` fields that the messages have, as decode_columns."""
+    columns = {}
+    for path in wanted:
+        try:
+            columns[path] = _column([_attribute(m, path) for m in messages])
+        except IndexError:  # an element of a sequence some message lacks
+            if any(_has(m, path) for m in messages):
+                raise LayoutMismatch(f'some messages have no field {path}') from None
+    return columns
+
+
+def _has(message, path):
+    try:
+        _attribute(message, path)
+        return True
+    except IndexError:
+        return False
 
 
 def _column(values):

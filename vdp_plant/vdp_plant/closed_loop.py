@@ -7,6 +7,7 @@ this order, so a recorded run must equal `simulate()` to the last bit.
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .actuator import Actuator
 from .dynamics import make_integrator
 from .perturbations import Disturbance, SensorNoise
 from .timebase import TimeGrid
@@ -19,19 +20,23 @@ class Trajectory:
     t: list
     x: list
     v: list
-    force: list
+    force: list  # commanded at each state
+    applied: list  # what the actuator applied over the step from each state (not the last)
 
 
 def simulate(force_law: ForceLaw, grid: TimeGrid, mu: float, x0: float = 1.0, v0: float = 0.0,
              integrator: str = 'rk4', rtol: float = 1e-6, atol: float = 1e-10,
              noise: SensorNoise | None = None,
-             disturbance: Disturbance | None = None) -> Trajectory:
+             disturbance: Disturbance | None = None,
+             actuator: Actuator | None = None) -> Trajectory:
     """True states and commanded forces at every step of `grid` under `force_law(t, x, v)`,
-    which sees the state through `noise` (a SensorNoise); `disturbance` adds to the force."""
+    which sees the state through `noise` (a SensorNoise); the `actuator` delays and limits
+    the commands, and `disturbance` adds to what it applies."""
     step = make_integrator(integrator, mu, rtol, atol).step
     measure = noise.measure if noise else lambda x, v: (x, v)
     dt = grid.dt
-    traj = Trajectory([], [], [], [])
+    actuator = actuator or Actuator()
+    traj = Trajectory([], [], [], [], [])
     x, v = x0, v0
     for k in range(grid.n_steps + 1):
         t = grid.t(k)
@@ -41,6 +46,9 @@ def simulate(force_law: ForceLaw, grid: TimeGrid, mu: float, x0: float = 1.0, v0
         traj.v.append(v)
         traj.force.append(force)
         if k < grid.n_steps:
-            applied = force + disturbance.force(t, dt) if disturbance else force
+            applied = actuator.apply(force)
+            traj.applied.append(applied)
+            if disturbance:
+                applied = applied + disturbance.force(t, dt)
             x, v = step(x, v, applied, dt)
     return traj

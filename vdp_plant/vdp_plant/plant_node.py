@@ -12,6 +12,7 @@ import time
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
+from .actuator import Actuator
 from .dynamics import INTEGRATORS, make_integrator
 from .handover import Handover, parse_switches
 from .perturbations import DISTURBANCES, Disturbance, SensorNoise
@@ -125,6 +126,11 @@ class PlantNode(LoopNode):
                            'for an impulse)'),
             self.parameter('disturbance_start', 0.0, 'time the disturbance starts, s'),
             self.parameter('disturbance_frequency', 1.0, 'angular frequency of a sine, rad/s'))
+        self.actuator = Actuator(
+            self.parameter('delay_steps', 0, 'steps the command waits before it acts: the '
+                           'command for t_k acts over [t_k+d, t_k+d+1), zero force before'),
+            self.parameter('force_limit', 0.0, 'the actuator clips the force to |F| <= this '
+                           '(0: no limit)'))
 
     def create_interfaces(self):
         """Publishers, subscriptions and the messages written in place each step."""
@@ -143,7 +149,10 @@ class PlantNode(LoopNode):
                                  self.on_recorder_progress, PROGRESS_QOS)
         self.clock_msg = message_type(CLOCK)()
         # One-element arrays written in place each step (no setter validating a new list).
-        self.state_msg = message_type(STATE)(name=['x'], position=[0.0], velocity=[0.0])
+        # The state's effort is the force the actuator applied over the step that led to
+        # it (0 at t_0): the bag holds the commanded and the applied force side by side.
+        self.state_msg = message_type(STATE)(name=['x'], position=[0.0], velocity=[0.0],
+                                             effort=[0.0])
         self.true_state_msg = message_type(TRUE_STATE)(name=['x'], position=[0.0],
                                                        velocity=[0.0])
 
@@ -237,8 +246,10 @@ class PlantNode(LoopNode):
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
-        applied = force + self.disturbance.force(self.grid.t(self.k), self.dt)
+        actuated = self.actuator.apply(force)
+        applied = actuated + self.disturbance.force(self.grid.t(self.k), self.dt)
         x, v = self.step(self.x, self.v, applied, self.dt)
+        self.state_msg.effort[0] = actuated
         if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '

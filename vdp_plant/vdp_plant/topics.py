@@ -13,6 +13,7 @@ COMMAND = '/vdp/command'
 DESIRED = '/vdp/desired'
 REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
 TRUE_STATE = '/vdp/true_state'  # the plant's state before sensor noise, when there is noise
+MU_ESTIMATE = '/vdp/mu_estimate'  # the adaptive MPC's estimate of mu at each step
 RUN_INFO = '/vdp/run_info'
 RUN_STATUS = '/vdp/run_status'
 # Wall-clock timings of a run: kept out of the recorded messages (they would make two
@@ -30,6 +31,7 @@ STEP_TOPIC_TYPES: dict[str, str] = {
     DESIRED: 'trajectory_msgs/msg/JointTrajectory',
     REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
     TRUE_STATE: 'sensor_msgs/msg/JointState',
+    MU_ESTIMATE: 'sensor_msgs/msg/JointState',  # name ['mu'], position [the estimate]
 }
 LATCHED_TOPIC_TYPES: dict[str, str] = {RUN_INFO: 'std_msgs/msg/String',
                                        RUN_STATUS: 'std_msgs/msg/String'}

@@ -23,6 +23,9 @@ RULES: dict[str, dict[str, bool]] = {
     'x0': {},
     'v0': {},
     'noise_std': {'nonnegative': True},
+    'force_limit': {'nonnegative': True},  # 0: no limit
+    'model_mu_ratio': {'positive': True},
+    'force_limit_ratio': {'positive': True},
 }
 
 
@@ -42,6 +45,15 @@ def finite_number(name: str, value: Any, *, positive: bool = False,
     if nonnegative and number < 0.0:
         raise ParameterError(f'{name}: must be >= 0, got {value!r}')
     return number
+
+
+def whole_number(name: str, value: Any, minimum: int = 0) -> int:
+    """`value` as an int, refusing fractions (2.0 is 2, 1.5 is refused), non-numbers and
+    values below `minimum`."""
+    number = finite_number(name, value)
+    if number != int(number) or number < minimum:
+        raise ParameterError(f'{name}: must be a whole number >= {minimum}, got {value!r}')
+    return int(number)
 
 
 def check(name: str, value: Any) -> float:

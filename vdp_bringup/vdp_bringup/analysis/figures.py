@@ -8,8 +8,9 @@ from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.timebase import time_grid
 
 from ..controllers import label
-from ..study import AXIS_TITLES, NUMERIC_AXES, VARY_FIELDS
-from .tables import controllers_in
+from ..study import AXIS_TITLES, NUMERIC_AXES, ROBUSTNESS_AXES, VARY_FIELDS
+from .metrics import CONVERGED_RMS
+from .tables import controllers_in, robustness_runs
 
 _CYCLES = {}
 
@@ -107,6 +108,49 @@ def robustness_figure(path, runs):
         ax.set_ylabel('RMS error / L, last 20 s')
         ax.set_yscale('log')
         ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def robustness_map_axes(runs):
+    """The axes of the loop's non-idealities that a study varied, one at a time."""
+    return [a for a in ROBUSTNESS_AXES
+            if any(set(r.variant) - {'noise_seed'} == {a} for r in robustness_runs(runs))]
+
+
+def robustness_map_figure(path, runs, axis):
+    """One panel per controller: the RMS error / L of each case against the size of one
+    non-ideality (the others nominal); a filled marker converged, a cross did not."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    runs = [r for r in robustness_runs(runs) if set(r.variant) - {'noise_seed'} <= {axis}
+            and not (axis == 'force_limit' and not r.variant)]  # no limit: another axis
+    controllers = controllers_in(runs)
+    fig, axes = plt.subplots(1, len(controllers), squeeze=False, sharey=True,
+                             figsize=(3.2 * len(controllers) + 1.0, 3.6))
+    for ax, controller in zip(axes[0], controllers):
+        by_case = {}
+        for r in runs:
+            if r.controller == controller:
+                by_case.setdefault(r.case, []).append(
+                    (NUMERIC_AXES[axis](r.case, r.variant), r.metrics['rms_last20'],
+                     bool(r.metrics['converged'])))
+        for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
+            points.sort()
+            size, rms, ok = (np.array(column) for column in zip(*points))
+            line, = ax.plot(size, np.clip(rms, 1e-9, None), lw=0.8,
+                            label=f'mu={case.mu:g} L={case.lam:g}')
+            ax.scatter(size[ok], np.clip(rms[ok], 1e-9, None), color=line.get_color(), s=12)
+            ax.scatter(size[~ok], np.clip(rms[~ok], 1e-9, None), color=line.get_color(),
+                       marker='x', s=20)
+        ax.axhline(CONVERGED_RMS, color='gray', ls=':', lw=0.8)
+        ax.set_title(label(controller), fontsize=9)
+        ax.set_xlabel(AXIS_TITLES[axis], fontsize=8)
+        ax.set_yscale('log')
+    axes[0][0].set_ylabel('RMS error / L, last 20 s')
+    axes[0][-1].legend(fontsize=5, loc='center left', bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -6,12 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from vdp_plant.actuator import applied_forces
 from vdp_plant.bag import custom_data
 from vdp_plant.bag_columns import read_columns
 from vdp_plant.timebase import NS_PER_S
 from vdp_plant.topics import (
     COMMAND,
     DESIRED,
+    MU_ESTIMATE,
     REFERENCE,
     RUN_INFO,
     RUN_STATUS,
@@ -27,13 +29,15 @@ class RunRecord:
     t: np.ndarray
     x: np.ndarray
     v: np.ndarray
-    force: np.ndarray
+    force: np.ndarray  # commanded
+    applied: np.ndarray  # what the actuator applied over the step from each state
     xd: np.ndarray
     vd: np.ndarray
     ad: np.ndarray
     xp: np.ndarray  # the PIDOC network's trajectory (/vdp/reference); NaN for other controllers
     vp: np.ndarray
     ap: np.ndarray
+    mu_estimate: np.ndarray  # the adaptive MPC's estimate of mu at each step; NaN for others
     x_measured: np.ndarray  # what the controller saw: x and v plus sensor noise, if any
     v_measured: np.ndarray
     active: list  # the controller node that was to answer each state ('' = any)
@@ -45,10 +49,11 @@ class RunRecord:
 
 STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 POINT = ('points.0.positions.0', 'points.0.velocities.0', 'points.0.accelerations.0')
-FIELDS = {STATE: {*STAMP, 'position.0', 'velocity.0', 'header.frame_id'},
+FIELDS = {STATE: {*STAMP, 'position.0', 'velocity.0', 'effort.0', 'header.frame_id'},
           TRUE_STATE: {*STAMP, 'position.0', 'velocity.0'},
           COMMAND: {*STAMP, 'wrench.force.x'},
-          DESIRED: {*STAMP, *POINT}, REFERENCE: {*STAMP, *POINT}}
+          DESIRED: {*STAMP, *POINT}, REFERENCE: {*STAMP, *POINT},
+          MU_ESTIMATE: {*STAMP, 'position.0'}}
 
 
 def stamps_of(columns: dict) -> np.ndarray:
@@ -111,13 +116,15 @@ def read_run(path: str | Path) -> RunRecord:
         info = json.loads(msg.data)
         infos[info.get('role', '?')] = info
     statuses = bag.messages.get(RUN_STATUS, [])
+    force = aligned(COMMAND, 'wrench.force.x')
     desired = {f'{key}d': aligned(DESIRED, name) for key, name in zip('xva', POINT)}
     reference = {f'{key}p': aligned(REFERENCE, name) for key, name in zip('xva', POINT)}
     return RunRecord(
         t=stamps.astype(float) / 1e9,
         x=np.asarray(states['position.0'], dtype=float),
         v=np.asarray(states['velocity.0'], dtype=float),
-        force=aligned(COMMAND, 'wrench.force.x'), **desired, **reference,
+        force=force, applied=applied_over_steps(force, measured, infos), **desired, **reference,
+        mu_estimate=aligned(MU_ESTIMATE, 'position.0'),
         x_measured=np.asarray(measured['position.0'], dtype=float),
         v_measured=np.asarray(measured['velocity.0'], dtype=float),
         active=list(measured.get('header.frame_id', [])),
@@ -125,3 +132,15 @@ def read_run(path: str | Path) -> RunRecord:
         status=json.loads(statuses[-1].data) if statuses else {},
         counts=bag.counts,
         custom=custom_data(path))
+
+
+def applied_over_steps(force: np.ndarray, states: dict, infos: dict) -> np.ndarray:
+    """The actuator's force over the step from each state: as the plant recorded it (each
+    state's effort is the force over the step before it), and for the last state, which no
+    step follows, by the actuator's rule from the commands and the plant's run info (the
+    rule alone for a bag from before the effort was recorded)."""
+    plant = (infos.get('plant') or {}).get('parameters') or {}
+    applied = applied_forces(force, plant.get('delay_steps', 0), plant.get('force_limit', 0.0))
+    if 'effort.0' in states and len(applied):
+        applied[:-1] = np.asarray(states['effort.0'], dtype=float)[1:]
+    return applied

@@ -8,6 +8,8 @@ from .figures import (
     distribution_figure,
     portrait_figure,
     robustness_figure,
+    robustness_map_axes,
+    robustness_map_figure,
     series_cases,
     time_history_figure,
 )
@@ -18,6 +20,7 @@ from .tables import (
     comparison_table,
     computation_table,
     controllers_in,
+    converged_share_table,
     distribution_table,
     error_table,
     markdown_table,
@@ -57,6 +60,9 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     single = [r for r in every_run if id(r) not in grouped]  # the nominal ones too
     if any(r.variant for r in single):
         tables['robustness'] = robustness_table(single)
+    map_axes = robustness_map_axes(every_run)
+    if map_axes:
+        tables['converged_share'] = converged_share_table(every_run)
     for name, (header, lines) in tables.items():
         write_csv(out / f'{name}.csv', header, lines)
         files.append(f'{name}.csv')
@@ -74,6 +80,9 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     if varied and any(a in r.variant for r in every_run for a in NUMERIC_AXES):
         robustness_figure(out / 'robustness.png', every_run)
         figures.append('robustness.png')
+    for axis in map_axes:
+        robustness_map_figure(out / f'robustness_map_{axis}.png', every_run, axis)
+        figures.append(f'robustness_map_{axis}.png')
     if repeated:
         distribution_figure(out / 'distribution.png', repeated)
         figures.append('distribution.png')
@@ -124,6 +133,18 @@ def report_markdown(run_dirs, runs, problems, tables, figures):
             '(FB and C with \'lqr\' against \'cooper2017\'), PIDOC with feedback. The tables '
             'above hold the nominal runs only. robustness.png plots the error against each '
             'perturbation\'s size, one axis at a time.']
+    if 'converged_share' in tables:
+        parts += [
+            '## The robustness map: loops that are not ideal',
+            table('converged_share'),
+            'Each perturbation of the loop, relative to the case where the case sets its '
+            'scale: the controller\'s model of mu over the plant\'s (model_mu/mu), sensor '
+            'noise std, the delay in steps before a command acts, and the actuator\'s force '
+            'limit over the largest force the case\'s nominal feed-forward needs '
+            '(force_limit/F_ff, from x_d alone). A cell is the share of the cases that '
+            f'converged (RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L) and the '
+            'worst RMS error / L among them; effort counts the force the actuator applied. '
+            'robustness_map_<axis>.png plots each case against one perturbation\'s size.']
     if 'distribution' in tables:
         parts += [
             '## Distributions over repeated runs',

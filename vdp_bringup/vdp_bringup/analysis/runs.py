@@ -41,7 +41,8 @@ class AnalyzedRun:
 
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
                    status='finished', timing=None, variant=None):
-    """The metrics of one run from its arrays (what analyze_bag reads from a bag)."""
+    """The metrics of one run from its arrays (what analyze_bag reads from a bag); `force`
+    is what the actuator applied over the step from each state, which the effort counts."""
     # x'' of the plant at each state under the force applied from it
     arrays = {'t': t, 'x': x, 'v': v, 'a': vdp_acceleration(x, v, force, mu), 'force': force,
               'xd': xd}
@@ -94,7 +95,7 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
         return analyze_arrays(
             path.name, controller_info['controller'],
             record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
-            record.t, record.x, record.v, record.force, record.xd, record.xp, record.vp,
+            record.t, record.x, record.v, record.applied, record.xd, record.xp, record.vp,
             status, timing, recorded_variant(record.run_info['plant']['parameters'],
                                         controller_info['parameters']))
     except ParameterError as error:

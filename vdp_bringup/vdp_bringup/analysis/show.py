@@ -42,7 +42,7 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
     state = record.status.get('state') or 'interrupted'
     try:
         metrics = run_metrics(record.t[:n], record.x[:n], record.v[:n], record.xd[:n],
-                              record.force[:n], lam)
+                              record.applied[:n], lam)
         verdict = f"RMS error / L (last 20 s) {metrics['rms_last20']:.4f}, " + \
             ('converged' if metrics['converged'] else 'not converged')
     except ParameterError as error:
@@ -66,7 +66,10 @@ def show_figure(path: str | Path, record: RunRecord, title: str) -> None:
     history[0].plot(record.t, record.x, lw=0.8, label='x')
     history[0].legend(fontsize=7, loc='upper right')
     history[1].plot(record.t, record.v, lw=0.8)
-    history[2].plot(record.t, record.force, lw=0.8, color='tab:red')
+    history[2].plot(record.t, record.force, lw=0.8, color='tab:red', label='commanded')
+    if not np.array_equal(record.force, record.applied, equal_nan=True):
+        history[2].plot(record.t, record.applied, lw=0.8, color='tab:purple', label='applied')
+        history[2].legend(fontsize=7, loc='upper right')
     for ax, name in zip(history, ('x', "x'", 'F')):
         ax.set_ylabel(name)
     history[2].set_xlabel('t (s)')

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..controllers import label
-from ..study import PAPER_LAMS, PAPER_MUS, variant_label
+from ..study import PAPER_LAMS, PAPER_MUS, ROBUSTNESS_AXES, relative_label, variant_label
 
 ORDER = ('pidoc', 'ff', 'fb', 'c')  # the paper's column order
 
@@ -187,4 +187,34 @@ def distribution_table(groups):
                       str(len(group)), fmt(float(errors.mean())), fmt(float(errors.std())),
                       fmt(float(p5)), fmt(float(median)), fmt(float(p95)),
                       fmt(float(converged), 3)])
+    return header, lines
+
+
+def robustness_runs(runs):
+    """The runs of a robustness study: nominal, or varied on the loop's non-idealities
+    alone (ROBUSTNESS_AXES), with their seeds."""
+    return [r for r in runs
+            if set(r.variant) <= {*ROBUSTNESS_AXES, 'noise_seed'}]
+
+
+def converged_share_table(runs):
+    """For each perturbation (relative to the case: model_mu/mu, force_limit/F_ff) and each
+    controller, how many of its cases converged, and the worst RMS error / L."""
+    runs = robustness_runs(runs)
+    controllers = controllers_in(runs)
+    cells = {}
+    for r in runs:
+        cells.setdefault(relative_label(r.case, r.variant), {}).setdefault(
+            r.controller, []).append(r)
+    header = ['perturbation'] + [label(c) for c in controllers]
+    order = sorted(cells, key=lambda name: (name != 'nominal', name.count('='), name))
+    lines = []
+    for name in order:
+        row = [name]
+        for c in controllers:
+            group = cells[name].get(c, [])
+            done = sum(bool(r.metrics['converged']) for r in group)
+            worst = max((r.metrics['rms_last20'] for r in group), default=float('nan'))
+            row.append(f'{done}/{len(group)} (worst {fmt(worst)})' if group else '-')
+        lines.append(row)
     return header, lines

@@ -10,6 +10,7 @@ from vdp_plant.arguments import argument_type, number, run_parameter
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.perturbations import parse_disturbance
+from vdp_plant.validation import whole_number
 
 from ..controllers import CONTROLLERS
 from ..launcher import ROLES, RunConfig, run
@@ -73,6 +74,12 @@ def add_perturbation_arguments(parser):
                         default=('none', 0.0, 0.0, 1.0),
                         metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
                         help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
+    parser.add_argument('--delay-steps', type=argument_type(
+        'delay_steps', lambda text: whole_number('delay_steps', text)), default=0,
+        help='steps the command waits before it acts: the command for t_k acts over '
+        '[t_k+d, t_k+d+1), zero force before (default 0)')
+    parser.add_argument('--force-limit', type=run_parameter('force_limit'), default=0.0,
+                        help='the actuator clips the force to |F| <= this (default 0: no limit)')
 
 
 def add_graph_arguments(parser):
@@ -123,6 +130,7 @@ def config_from(args) -> RunConfig:
                      integrator=args.integrator, gains=args.gains, params=params,
                      model_mu=args.model_mu, noise_std=args.noise_std,
                      noise_seed=args.noise_seed, disturbance=args.disturbance,
+                     delay_steps=args.delay_steps, force_limit=args.force_limit,
                      switch_at=tuple(args.switch_at), domain_id=args.domain_id,
                      standby=tuple(filter(None, args.standby.split(','))),
                      composed=args.composed, overwrite=args.overwrite,

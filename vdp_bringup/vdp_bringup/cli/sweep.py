@@ -27,18 +27,33 @@ def vary_axis(text):
     return axis, values.split(',')
 
 
+def variant(text):
+    """'model_mu_ratio=0.7,delay_steps=2' -> {'model_mu_ratio': '0.7', 'delay_steps': '2'}."""
+    pairs = [item.partition('=') for item in text.split(',')]
+    if not all(sep and axis in VARY_FIELDS and value for axis, sep, value in pairs):
+        raise argparse.ArgumentTypeError(
+            f"must be AXIS=V[,AXIS=V...] with each AXIS one of {', '.join(VARY_FIELDS)}, "
+            f"got {text!r}")
+    return {axis: value for axis, _, value in pairs}
+
+
 def add_arguments(parser):
     parser.add_argument('--grid', default='paper',
                         help="'paper' (the paper's 10 cases) or a YAML grid file")
-    parser.add_argument('--controllers', help='comma-separated, of ff,fb,c,pidoc,mpc,dpc; '
+    parser.add_argument('--controllers', help='comma-separated, of ff,fb,c,pidoc,mpc,ampc,dpc; '
                         'default ff,fb,c,pidoc')
     parser.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
     parser.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
     parser.add_argument('--t-end', type=run_parameter('t_end'))
     parser.add_argument('--vary', type=vary_axis, action='append', default=[],
                         metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
-                        'disturbance, gains or mode (repeatable; every combination runs); '
+                        'model_mu_ratio, disturbance, delay_steps, force_limit, '
+                        'force_limit_ratio, gains or mode (repeatable; every combination runs); '
                         'noise_seed=0:100 is the seeds 0 to 99, a Monte Carlo study')
+    parser.add_argument('--variant', type=variant, action='append', default=[],
+                        metavar='AXIS=V[,AXIS=V]', help='one more run of each case beside the '
+                        'nominal with these values together, e.g. delay_steps=2,'
+                        'force_limit_ratio=1.5 (repeatable: each alone, then all together)')
     parser.add_argument('--jobs', type=whole_number('jobs'), help='parallel runs (default: cores)')
     parser.add_argument('--fresh-processes', action='store_true',
                         help='start the processes of every run anew (default: each job runs '
@@ -62,6 +77,7 @@ def spec_from(args) -> SweepSpec:
     spec.compression = args.compression
     for axis, values in args.vary:
         spec.vary[axis] = axis_values(axis, values)
+    spec.variants += args.variant
     return spec
 
 

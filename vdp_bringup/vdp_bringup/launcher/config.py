@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vdp_controllers.laws import GAIN_SETS
+from vdp_plant.actuator import Actuator
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.errors import ParameterError
@@ -41,6 +42,8 @@ class RunConfig:
     noise_std: float = 0.0  # sensor noise on the published state
     noise_seed: int = 0
     disturbance: tuple = ('none', 0.0, 0.0, 1.0)  # kind, amplitude, start, frequency
+    delay_steps: int = 0  # steps a command waits before it acts (vdp_plant.actuator)
+    force_limit: float = 0.0  # the actuator's |F| at most; 0: no limit
     params: dict = field(default_factory=dict)
     composed: bool = False
     overwrite: bool = False
@@ -74,6 +77,7 @@ class RunConfig:
             check('model_mu', self.model_mu)
         SensorNoise(self.noise_std, self.noise_seed)
         Disturbance(*self.disturbance)
+        Actuator(self.delay_steps, self.force_limit)
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -139,7 +143,9 @@ class RunConfig:
                       'noise_seed': int(self.noise_seed), 'disturbance': kind,
                       'disturbance_amplitude': float(amplitude),
                       'disturbance_start': float(start),
-                      'disturbance_frequency': float(frequency)},
+                      'disturbance_frequency': float(frequency),
+                      'delay_steps': int(self.delay_steps),
+                      'force_limit': float(self.force_limit)},
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
                            'lam': float(self.lam), 'use_sim_time': True},
             'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,

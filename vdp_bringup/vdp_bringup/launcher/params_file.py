@@ -24,6 +24,9 @@ def write_params_file(folder, config):
             values['gains'] = config.gains
         if spec.needs_dt:
             values.setdefault('dt', float(config.dt))
+        if spec.knows_actuator:
+            values.setdefault('delay_steps', int(config.delay_steps))
+            values.setdefault('force_limit', float(config.force_limit))
         document[f'/{spec.node_name}'] = {'ros__parameters': values}
     path = Path(folder, 'params.yaml')
     path.write_text(yaml.safe_dump(document, sort_keys=True))
@@ -36,20 +39,23 @@ def write_params_file(folder, config):
 _CONTROLLER = {'lam': 'double', 'mu': 'double', 'plant_timeout': 'double',
                'step_delay': 'double'}
 _GAINS = {'gains': 'string', 'kp': 'double', 'kd': 'double', 'q': 'double[]', 'r': 'double'}
+_MPC = {'dt': 'double', 'horizon': 'integer', 'weight_x': 'double', 'weight_v': 'double',
+        'weight_force': 'double', 'force_bound': 'double', 'solver': 'string'}
 _OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
-        'mpc': {'dt': 'double', 'horizon': 'integer', 'weight_x': 'double',
-                'weight_v': 'double', 'weight_force': 'double', 'force_bound': 'double',
-                'solver': 'string'},
-        'dpc': {'checkpoint': 'string', 'dt': 'double'}}
+        'mpc': _MPC,
+        'ampc': {**_MPC, 'delay_steps': 'integer', 'force_limit': 'double',
+                 'estimator_window': 'integer', 'estimator_forgetting': 'double',
+                 'estimator_prior_weight': 'double'},
+        'dpc': {'checkpoint': 'string', 'dt': 'double', 'policy': 'string'}}
 NODE_PARAMETERS = {
     PLANT_NODE: {
         **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
                          'startup_timeout', 'resend_period', 'recorder_timeout', 'state_bound',
                          'noise_std', 'disturbance_amplitude', 'disturbance_start',
-                         'disturbance_frequency'), 'double'),
+                         'disturbance_frequency', 'force_limit'), 'double'),
         **dict.fromkeys(('integrator', 'active_controller', 'switch_at', 'disturbance'),
                         'string'),
-        'noise_seed': 'integer', 'wait_for_recorder': 'bool'},
+        'noise_seed': 'integer', 'delay_steps': 'integer', 'wait_for_recorder': 'bool'},
     RECORDER_NODE: {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
                     'require_stats': 'string[]', 'close_timeout': 'double',
                     'plant_timeout': 'double', 'compression': 'string',

@@ -1,0 +1,53 @@
+"""AMPC: the MPC made for a loop that is not ideal.  It estimates mu online from the measured
+states (mu_estimation.py), starting from its model `mu`, predicts with the estimate, and
+plans for the loop's actuator: the `delay_steps` its commands wait and the `force_limit`
+they are clipped to.  Its estimate of each step goes out on /vdp/mu_estimate."""
+
+from vdp_plant.protocol import STEP_QOS, main_for, message_type
+from vdp_plant.topics import MU_ESTIMATE
+from vdp_plant.validation import check, finite_number, whole_number
+
+from .mpc_node import MpcController
+from .mu_estimation import MuEstimator
+
+
+class AdaptiveMpcController(MpcController):
+    controller = 'ampc'
+
+    def make_force_law(self):
+        defaults = MuEstimator(self.mu, 0.01)
+        self.loop_knowledge = {
+            'delay_steps': whole_number('delay_steps', self.parameter(
+                'delay_steps', 0, "the loop's delay in steps (the plant's delay_steps)")),
+            'force_limit': check('force_limit', self.parameter(
+                'force_limit', 0.0, "the actuator's force limit (the plant's; 0: none)"))}
+        self.estimator_settings = {
+            'window': self.parameter('estimator_window', defaults.window,
+                                     'steps of each regression of the mu estimator'),
+            'forgetting': finite_number('estimator_forgetting', self.parameter(
+                'estimator_forgetting', defaults.forgetting, 'weight a step keeps of the '
+                "estimator's past regressions, in (0, 1]")),
+            'prior_weight': self.parameter('estimator_prior_weight', defaults.prior_weight,
+                                           'weight of the model mu before any data')}
+        return super().make_force_law()
+
+    def make_law(self, dt, settings):
+        estimator = MuEstimator(self.mu, dt, **self.estimator_settings)
+        return super().make_law(dt, settings, estimator=estimator, **self.loop_knowledge)
+
+    def extra_outgoing(self):
+        self.estimate_pub = self.create_publisher(message_type(MU_ESTIMATE), MU_ESTIMATE,
+                                                  STEP_QOS)
+        self.estimate_msg = message_type(MU_ESTIMATE)(name=['mu'], position=[0.0])
+        return [(self.estimate_pub, self.estimate_msg)]
+
+    def fill_messages(self, stamp, t, force):
+        super().fill_messages(stamp, t, force)
+        self.estimate_msg.header.stamp = stamp
+        self.estimate_msg.position[0] = self.law.mu_estimate
+
+    def run_stats(self):
+        return {**super().run_stats(), 'final_mu_estimate': self.law.mu_estimate}
+
+
+main = main_for(AdaptiveMpcController)
