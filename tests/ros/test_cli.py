@@ -45,6 +45,8 @@ def test_vdp_runs_from_a_plain_shell_and_prints_one_summary_line(tmp_path):
     (['--controller', 'pid'], "argument --controller: invalid choice: 'pid'"),
     (['--param', 'planet.mu=1.0'], 'must be NODE.NAME=VALUE with NODE one of plant'),
     (['--compression', 'gzip'], "argument --compression: invalid choice: 'gzip'"),
+    (['--delay-steps', '1.5'], "argument --delay-steps: must be a whole number >= 0, got '1.5'"),
+    (['--force-limit', '-2'], "argument --force-limit: must be >= 0, got '-2'"),
 ])
 def test_bad_input_is_one_line_naming_the_parameter_and_exit_2(tmp_path, args, message):
     result = vdp('run', *args, '--bag', str(tmp_path / 'b'))

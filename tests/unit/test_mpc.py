@@ -17,16 +17,9 @@ def horizon_cost(forces, x, v, t, lam, mu, dt, wx=1000.0, wv=1.0):
     """The MPC's problem written again from its definition, not from the law's code: 10
     steps of RK4 of x'' = mu (1 - x^2) x' - x + F with F held over each step, and the
     weighted squared error of x and x' against L sin t and L cos t at each step's end."""
-    def acceleration(x, v, force):
-        return mu * (1 - x * x) * v - x + force
     cost = 0.0
     for j, force in enumerate(forces):
-        k1 = (v, acceleration(x, v, force))
-        k2 = (v + dt / 2 * k1[1], acceleration(x + dt / 2 * k1[0], v + dt / 2 * k1[1], force))
-        k3 = (v + dt / 2 * k2[1], acceleration(x + dt / 2 * k2[0], v + dt / 2 * k2[1], force))
-        k4 = (v + dt * k3[1], acceleration(x + dt * k3[0], v + dt * k3[1], force))
-        x += dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        v += dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        x, v = horizon_step(x, v, force, mu, dt)
         tj = t + (j + 1) * dt
         cost += wx * (x - lam * math.sin(tj)) ** 2 + wv * (v - lam * math.cos(tj)) ** 2
     return cost
@@ -104,3 +97,55 @@ def test_a_solve_sqp_does_not_converge_is_rescued_by_ipopt_and_counted():
     assert horizon_cost(forces, -8.0, 0.0, 0.3, 5.0, 1.0, 0.01) <= best * (1 + 1e-6) + 1e-9
     # At the bound, within IPOPT's bound relaxation (bound_relax_factor, 1e-8 by default).
     assert all(1.0 - 1e-6 < f <= 1.0 + 2e-8 for f in forces)
+
+
+def horizon_step(x, v, force, mu, dt):
+    """One RK4 step of x'' = mu (1 - x^2) x' - x + F with F held, from its definition."""
+    def acceleration(x, v):
+        return mu * (1 - x * x) * v - x + force
+    k1 = (v, acceleration(x, v))
+    k2 = (v + dt / 2 * k1[1], acceleration(x + dt / 2 * k1[0], v + dt / 2 * k1[1]))
+    k3 = (v + dt / 2 * k2[1], acceleration(x + dt / 2 * k2[0], v + dt / 2 * k2[1]))
+    k4 = (v + dt * k3[1], acceleration(x + dt * k3[0], v + dt * k3[1]))
+    return (x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+            v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
+
+
+@pytest.mark.parametrize('t, x, v, mu_estimate, limit', [
+    (0.0, 1.0, 0.0, 1.3, 60.0), (7.3, -2.0, 4.0, 8.0, 500.0), (31.0, 4.9, 0.5, 5.0, 30.0)])
+def test_the_adaptive_law_plans_from_where_its_command_will_act(t, x, v, mu_estimate, limit):
+    """With 2 steps of delay the forces already sent act first: the problem is the ideal
+    one from the state they lead to, 2 steps on, within the force limit, at the estimate."""
+    law = MpcLaw(5.0, 1.0, 0.01, delay_steps=2, force_limit=limit)
+    for sent in (-1e4, 12.5):  # the first is clipped to the limit before it acts
+        law.actuator.apply(sent)
+    law.mu_estimate = mu_estimate
+    forces, ok = law.solve(t, x, v)
+    x2, v2 = x, v
+    for pending in (-limit, 12.5):
+        x2, v2 = horizon_step(x2, v2, pending, mu_estimate, 0.01)
+    settings = MpcSettings(force_bound=limit)
+    want, best = direct_solve(t + 0.02, x2, v2, 5.0, mu_estimate, 0.01, settings)
+    cost = horizon_cost(forces, x2, v2, t + 0.02, 5.0, mu_estimate, 0.01)
+    assert ok and cost <= best * (1 + 1e-6) + 1e-12
+    assert max(map(abs, forces)) <= limit
+    assert forces[0] == pytest.approx(want[0], rel=1e-3, abs=1e-3)
+
+
+def test_the_adaptive_closed_loop_holds_a_wrong_model_a_delay_and_a_limit():
+    """mu = 10 modelled as 7, 2 steps of delay, the force limited to 1.5 times the peak
+    feed-forward force, noise 0.05: measured RMS error 0.3% of L over the last 10 s."""
+    from vdp_controllers.laws import peak_feedforward_force
+    from vdp_controllers.mu_estimation import MuEstimator
+    from vdp_plant.actuator import Actuator
+    from vdp_plant.perturbations import SensorNoise
+    limit = 1.5 * peak_feedforward_force(10.0, 5.0)
+    law = MpcLaw(5.0, 7.0, 0.01, delay_steps=2, force_limit=limit,
+                 estimator=MuEstimator(7.0, 0.01))
+    traj = simulate(law, time_grid(0.01, 20.0), 10.0, noise=SensorNoise(0.05, 1),
+                    actuator=Actuator(2, limit))
+    t, x = np.array(traj.t), np.array(traj.x)
+    last = t >= 10.0
+    assert np.sqrt(np.mean((x[last] - 5.0 * np.sin(t[last])) ** 2)) / 5.0 < 0.01
+    assert law.mu_estimate == pytest.approx(10.0, rel=0.02)
+    assert max(map(abs, traj.applied)) <= limit

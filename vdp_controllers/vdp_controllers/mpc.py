@@ -130,7 +130,10 @@ class MpcLaw:
         params = [x, v, t, self.mu_estimate, *self.actuator.pending()]
         for rank, solver in enumerate(self.solvers):
             solution = solver(x0=guess, p=params, lbx=-self.bound, ubx=self.bound)
-            forces = [float(f) for f in solution['x'].full().ravel()]
+            # The solvers meet the bounds to their tolerance only (500.000005 for 500):
+            # clipped, what is sent is what the loop's actuator lets act.
+            forces = [min(max(float(f), -self.bound), self.bound)
+                      for f in solution['x'].full().ravel()]
             if solver.stats()['success'] and all(math.isfinite(f) for f in forces):
                 self.stats.ipopt_rescues += rank
                 return forces, True

@@ -1,0 +1,103 @@
+"""Loops that are not ideal over DDS: a delayed, saturated actuator and the adaptive MPC,
+each bag equal to the same loop computed directly, bit for bit; the analysis counts the
+force the actuator applied; bad values of the new axes are refused before anything runs."""
+
+import subprocess
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from vdp_bringup.analysis.records import read_run
+from vdp_bringup.analysis.runs import analyze_bag
+from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.sweep import SweepSpec
+from vdp_bringup.study import Case
+from vdp_controllers.laws import make_control_law, resolve_gains
+from vdp_controllers.mpc import MpcLaw
+from vdp_controllers.mu_estimation import MuEstimator
+from vdp_plant.actuator import Actuator, applied_forces
+from vdp_plant.closed_loop import simulate
+from vdp_plant.errors import ParameterError
+from vdp_plant.perturbations import SensorNoise
+from vdp_plant.timebase import time_grid
+
+
+def assert_bag_is_the_direct_loop(record, want):
+    for name in ('x', 'v', 'force'):
+        assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
+    assert_array_equal(record.applied[:-1], want.applied)  # the states' recorded effort
+
+
+@pytest.mark.parametrize('controller, composed', [('c', False), ('ff', True)])
+def test_a_delayed_saturated_loop_equals_the_direct_loop_bit_for_bit(bag_path, controller,
+                                                                      composed):
+    config = RunConfig(bag=bag_path(), controller=controller, t_end=3.0, delay_steps=2,
+                       force_limit=20.0, composed=composed)
+    assert run(config).ok
+    record = read_run(config.bag)
+    gains = resolve_gains('cooper2017', 1.0) if controller == 'c' else None
+    want = simulate(make_control_law(controller, 5.0, 1.0, gains), time_grid(0.01, 3.0), 1.0,
+                    actuator=Actuator(2, 20.0))
+    assert_bag_is_the_direct_loop(record, want)
+    assert record.applied[:2].tolist() == [0.0, 0.0] and np.max(np.abs(record.applied)) == 20.0
+    assert np.max(np.abs(record.force)) > 20.0  # it was commanded more than it got
+    # the last state's applied force, which no state records, by the actuator's rule
+    assert record.applied[-1] == applied_forces(record.force, 2, 20.0)[-1]
+    parameters = record.run_info['plant']['parameters']
+    assert (parameters['delay_steps'], parameters['force_limit']) == (2, 20.0)
+
+
+def test_the_analysis_counts_the_effort_the_actuator_applied(bag_path):
+    config = RunConfig(bag=bag_path(), controller='c', t_end=3.0, force_limit=10.0)
+    assert run(config).ok
+    analyzed, record = analyze_bag(config.bag), read_run(config.bag)
+    clipped = np.clip(record.force, -10.0, 10.0)  # computed here from the commands alone
+    assert analyzed.metrics['effort'] == pytest.approx(np.sum(clipped[:-1] ** 2) * 0.01,
+                                                       rel=1e-12)
+    assert analyzed.metrics['effort'] < np.sum(record.force[:-1] ** 2) * 0.01
+    assert analyzed.variant == {'force_limit': 10.0}
+
+
+def test_the_adaptive_mpc_over_dds_equals_its_direct_loop_and_records_its_estimate(bag_path):
+    config = RunConfig(bag=bag_path(), controller='ampc', mu=5.0, model_mu=3.5, t_end=2.0,
+                       delay_steps=2, force_limit=400.0, noise_std=0.05, noise_seed=4)
+    result = run(config)
+    assert result.ok, result.summary()
+    record = read_run(config.bag)
+    law = MpcLaw(5.0, 3.5, 0.01, delay_steps=2, force_limit=400.0,
+                 estimator=MuEstimator(3.5, 0.01))
+    estimates = []
+
+    def force(t, x, v):
+        value = law(t, x, v)
+        estimates.append(law.mu_estimate)
+        return value
+    want = simulate(force, time_grid(0.01, 2.0), 5.0, noise=SensorNoise(0.05, 4),
+                    actuator=Actuator(2, 400.0))
+    assert_bag_is_the_direct_loop(record, want)
+    assert_array_equal(record.mu_estimate, estimates)
+    assert record.mu_estimate[0] == 3.5 and abs(record.mu_estimate[-1] - 5.0) < 0.1
+    stats = record.custom['vdp.stats.controller']
+    assert stats['final_mu_estimate'] == estimates[-1] and stats['fallbacks'] == 0
+    assert record.run_info['controller']['parameters']['delay_steps'] == 2
+
+
+@pytest.mark.parametrize('vary, message', [
+    ({'model_mu_ratio': [0]}, 'model_mu_ratio: must be > 0, got 0'),
+    ({'force_limit_ratio': [-1.5]}, 'force_limit_ratio: must be > 0, got -1.5'),
+    ({'delay_steps': [0.5]}, 'delay_steps: must be a whole number >= 0, got 0.5'),
+    ({'force_limit': [-1]}, 'force_limit: must be >= 0, got -1')])
+def test_bad_values_of_the_new_axes_are_refused_before_any_run(vary, message):
+    with pytest.raises(ParameterError, match=f'^{message}$'):
+        SweepSpec(cases=[Case(1.0, 5.0)], controllers=['c'], vary=vary).validated()
+
+
+def test_the_sweep_command_refuses_a_model_ratio_of_zero_in_one_line(tmp_path):
+    result = subprocess.run(['vdp', 'sweep', '--mu', '1', '--controllers', 'c',
+                             '--variant', 'model_mu_ratio=0', '--out', str(tmp_path / 'o')],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].endswith(
+        "model_mu_ratio: must be > 0, got '0'")
+    assert not (tmp_path / 'o').exists()
