@@ -118,7 +118,7 @@ def test_dpc_info_and_bad_training_arguments(tmp_path, capsys):
                            'rollouts x 10 steps')
     assert line.endswith('stop: iteration cap')
     assert main(['dpc-info']) == 0  # the shipped policies: one line each
-    assert len(capsys.readouterr().out.splitlines()) == 10
+    assert len(capsys.readouterr().out.splitlines()) == 11  # ten cases, one conditioned
     with pytest.raises(SystemExit) as refused:
         main(['train-dpc', '--mu', '1', '--lam', '5', '--horizon', '0'])
     assert refused.value.code == 2

@@ -22,7 +22,12 @@ from .mu_estimation import MuEstimator
 
 @dataclass(frozen=True)
 class MpcSettings:
-    horizon: int = 10  # steps
+    horizon: int = 10  # steps, or blocks of hold_steps steps
+    # Move blocking: each planned force is held over this many steps, so the plan looks
+    # horizon * hold_steps steps ahead with `horizon` unknowns.  A force limit needs the
+    # longer look: at L = 1 limited to 1.5 N, 10 steps (0.1 s) chase the phase into the
+    # limit cycle and stay there (RMS error 110% of L), 10 blocks of 5 steps converge.
+    hold_steps: int = 1
     # x weighted 1,000 times x': with equal weights the 10-step horizon (0.1 s) barely
     # sees a position error, which then decays over tens of seconds (RMS 3.8% of L over
     # 10-30 s at the benchmark, 0.001% with these).  No force penalty by default: 1e-6 F^2
@@ -71,7 +76,9 @@ SOLVERS = ('sqp', 'ipopt')
 
 def solver_options(solver: str, settings: MpcSettings) -> dict:
     """CasADi nlpsol options of `solver`, quiet, never raising on a failure."""
-    quiet = {'print_time': False, 'error_on_fail': False}
+    # show_eval_warnings: a trial step of the line search can make the prediction blow
+    # up (NaN); the solver rejects it, and a run's log need not say so each time.
+    quiet = {'print_time': False, 'error_on_fail': False, 'show_eval_warnings': False}
     if solver == 'ipopt':
         return {**quiet, 'ipopt.print_level': 0, 'ipopt.sb': 'yes',
                 'ipopt.tol': settings.tolerance, 'ipopt.max_iter': settings.max_iter}
@@ -110,7 +117,8 @@ class MpcLaw:
         x, v, mu = params[0], params[1], params[3]
         for j in range(d):
             x, v = rk4_step(x, v, params[4 + j], mu, self.dt)
-        cost = tracking_cost([forces[j] for j in range(n)], x, v, params[2] + d * self.dt,
+        held = [forces[j] for j in range(n) for _ in range(self.settings.hold_steps)]
+        cost = tracking_cost(held, x, v, params[2] + d * self.dt,
                              self.lam, mu, self.dt, self.settings, casadi.sin, casadi.cos)
         names = ['sqp', 'ipopt'] if one_of('solver', self.settings.solver, SOLVERS) == 'sqp' \
             else ['ipopt']
@@ -126,7 +134,8 @@ class MpcLaw:
     def solve(self, t, x, v):
         """The optimal forces over the horizon from (x, v) at t, and whether a solver
         succeeded (SQP, else IPOPT)."""
-        guess = self.plan[1:] + self.plan[-1:]  # the last plan, one step on
+        # the last plan, one step on (with blocks of several steps: the last plan)
+        guess = self.plan[1:] + self.plan[-1:] if self.settings.hold_steps == 1 else self.plan
         params = [x, v, t, self.mu_estimate, *self.actuator.pending()]
         for rank, solver in enumerate(self.solvers):
             solution = solver(x0=guess, p=params, lbx=-self.bound, ubx=self.bound)

@@ -2,10 +2,14 @@
 over mu in [1, 10] and L in [1, 9] on loops that are not ideal.
 
 The policy is residual on the model's own feed-forward: F = F_ff(x_d; mu) + s(mu, L)
-pi(features), with s the case's force scale (policy.force_scale).  The feed-forward term
-carries the forces from a few N to ~1,250 N that one network would otherwise have to
-span; the network learns the feedback that holds the trajectory, from the per-case
-features (divided by L) and the case itself (mu / 10, L / 10).
+(pi(state, x_d) - pi(x_d, x_d)), with s the case's force scale (policy.force_scale).  The
+feed-forward term carries the forces from a few N to ~1,250 N that one network would
+otherwise have to span; the network learns the feedback that holds the trajectory, from
+the per-case features (divided by L) and the case itself (mu / 10, L / 10).  Its value on
+the trajectory is subtracted, so that the residual vanishes there: trained on loops with
+delays and wrong models, a network alone learns a bias that suits their average and
+costs the ideal loop its accuracy (measured: 1.3-19% of L where the feed-forward alone
+has 0.35%).
 
 Every rollout of a batch draws its own loop: a case, a plant whose mu differs from the
 model's by up to `model_error`, sensor noise up to `noise` on what the policy sees, a
@@ -39,8 +43,11 @@ def case_scale(mu, lam):
 
 def conditioned_force(weights, x, v, xd, vd, ad, mu, lam, scale, tanh, stack):
     """The force of the conditioned policy, on torch batches and numpy scalars alike."""
-    h = stack(features(x, v, xd, vd, ad, lam) + [mu / 10.0, lam / 10.0])
-    return inverse_dynamics_force(xd, vd, ad, mu) + scale * mlp(weights, h, tanh)[..., 0]
+    case = [mu / 10.0, lam / 10.0]
+    h = stack(features(x, v, xd, vd, ad, lam) + case)
+    on_trajectory = stack(features(xd, vd, xd, vd, ad, lam) + case)
+    residual = mlp(weights, h, tanh)[..., 0] - mlp(weights, on_trajectory, tanh)[..., 0]
+    return inverse_dynamics_force(xd, vd, ad, mu) + scale * residual
 
 
 class ConditionedPolicy(nn.Module):
@@ -95,7 +102,9 @@ class ConditionedConfig:
     depth: int = 3
     width: int = 64
     spread: float = 0.05  # std of the initial tracking error, as a fraction of L
-    start_share: float = 0.125  # rollouts from (1, 0) at t = 0, the runs' start
+    # Rollouts from (1, 0) at t = 0, the runs' start: their errors of order L would
+    # outweigh the rest of the loss at a share of 1/8, as for one case (training.py).
+    start_share: float = 0.03
     clip: float = 1.0
     validate_every: int = 50
     seed: int = 0
