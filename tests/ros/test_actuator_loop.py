@@ -11,8 +11,8 @@ from numpy.testing import assert_array_equal
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
 from vdp_bringup.launcher import RunConfig, run
-from vdp_bringup.sweep import SweepSpec
 from vdp_bringup.study import Case
+from vdp_bringup.sweep import SweepSpec
 from vdp_controllers.laws import make_control_law, resolve_gains
 from vdp_controllers.mpc import MpcLaw
 from vdp_controllers.mu_estimation import MuEstimator
@@ -101,3 +101,29 @@ def test_the_sweep_command_refuses_a_model_ratio_of_zero_in_one_line(tmp_path):
     assert result.stderr.strip().splitlines()[-1].endswith(
         "model_mu_ratio: must be > 0, got '0'")
     assert not (tmp_path / 'o').exists()
+
+
+def test_a_robustness_study_gives_the_converged_share_and_a_map_per_axis(tmp_path):
+    import csv
+
+    from vdp_bringup.analysis.report import write_report
+    from vdp_bringup.sweep import sweep
+    spec = SweepSpec(cases=[Case(10.0, 5.0)], controllers=['ff', 'ampc'], t_end=5.0,
+                     variants=[{'delay_steps': 2}, {'model_mu_ratio': 1.3}])
+    assert [name for name, *_ in spec.runs()] == [
+        'ff_mu10_lam5', 'ampc_mu10_lam5', 'ff_mu10_lam5_delay_steps2',
+        'ampc_mu10_lam5_delay_steps2', 'ff_mu10_lam5_model_mu_ratio1.3',
+        'ampc_mu10_lam5_model_mu_ratio1.3']
+    rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
+    # FF on a model 30% off at mu = 10 diverges near t = 4.9 s; the plant ends the run
+    assert [r['status'] for r in rows] == ['finished'] * 4 + ['diverged', 'finished'], rows
+    count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report')
+    assert count == 6 and not problems  # the diverged run is counted, not skipped
+    assert {'converged_share.csv', 'robustness_map_delay_steps.png',
+            'robustness_map_model_mu.png'} <= set(files)
+    with open(tmp_path / 'report' / 'converged_share.csv', newline='') as stream:
+        table = {row['perturbation']: row for row in csv.DictReader(stream)}
+    assert list(table) == ['nominal', 'delay_steps=2', 'model_mu/mu=1.3']
+    assert table['model_mu/mu=1.3']['FF'] == '0/1 (worst -, 1 diverged)'
+    assert all(table[name]['AMPC'].startswith('1/1 (worst 0.0') for name in table)
+    assert '## The robustness map' in (tmp_path / 'report' / 'report.md').read_text()

@@ -93,7 +93,7 @@ def test_the_loops_drawn_cover_the_region_and_leave_out_the_stiff_corner():
     assert set(loops['delay'].tolist()) == {0, 1, 2}
     limited = np.isfinite(loops['limit'].numpy())
     assert np.mean(limited) == pytest.approx(0.3, abs=0.04)
-    peak = np.array([peak_feedforward_force(m, l) for m, l in zip(mu[limited], lam[limited])])
+    peak = np.array([peak_feedforward_force(m, lam_) for m, lam_ in zip(mu[limited], lam[limited])])
     assert (loops['limit'].numpy()[limited] >= 1.5 * peak - 1e-9).all()
 
 
@@ -115,3 +115,21 @@ def test_a_conditioned_checkpoint_round_trips(tmp_path):
     assert is_conditioned(meta) and meta['architecture'] == [9, 8, 8, 1]
     a, b = (NumpyConditionedPolicy(p, 4.0, 6.0) for p in (policy, result.policy))
     assert a(1.0, 2.0, 0.5, 6.0, -0.5) == b(1.0, 2.0, 0.5, 6.0, -0.5)
+
+
+def test_train_dpc_conditioned_writes_a_policy_dpc_info_describes(tmp_path, capsys):
+    from vdp_bringup.cli import main
+    out = tmp_path / 'c.pt'
+    assert main(['train-dpc', '--conditioned', '--iterations', '2', '--batch', '8',
+                 '--horizon', '5', '--quiet', '--out', str(out)]) == 0
+    assert main(['dpc-info', str(out)]) == 0
+    assert 'conditioned, mu in [1.0, 10.0] x L in [1.0, 9.0] dt=0.01: 2 iterations of 8 ' \
+        'rollouts x 5 steps' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('args', [['--conditioned', '--mu', '1'], ['--lam', '5'], []])
+def test_train_dpc_takes_a_case_or_conditioned_alone(args, capsys):
+    from vdp_bringup.cli import main
+    assert main(['train-dpc', *args]) == 2
+    assert capsys.readouterr().err.strip() == \
+        'vdp train-dpc: error: mu: give --mu and --lam for a case, or --conditioned alone'

@@ -1,7 +1,6 @@
 """The online estimate of mu: recursive least squares on the window-integrated dynamics,
 against trajectories whose mu is known."""
 
-import numpy as np
 import pytest
 
 from vdp_controllers.laws import make_control_law, resolve_gains

@@ -24,9 +24,11 @@ from .mu_estimation import MuEstimator
 class MpcSettings:
     horizon: int = 10  # steps, or blocks of hold_steps steps
     # Move blocking: each planned force is held over this many steps, so the plan looks
-    # horizon * hold_steps steps ahead with `horizon` unknowns.  A force limit needs the
-    # longer look: at L = 1 limited to 1.5 N, 10 steps (0.1 s) chase the phase into the
-    # limit cycle and stay there (RMS error 110% of L), 10 blocks of 5 steps converge.
+    # horizon * hold_steps steps ahead with `horizon` unknowns.  Measured (docs/
+    # robustness.md): at L = 1 with |F| <= 1.5 N, 10 steps (0.1 s) chase the phase into
+    # the limit cycle and stay there (RMS error 110% of L), 10 blocks of 5 converge
+    # (2.5e-5 of L); but they cost ~3x the solve, lose precision on the ideal loop
+    # (0.18% of L at mu = 10 against 1e-8) and diverge at mu = 10 with 2 steps of delay.
     hold_steps: int = 1
     # x weighted 1,000 times x': with equal weights the 10-step horizon (0.1 s) barely
     # sees a position error, which then decays over tens of seconds (RMS 3.8% of L over

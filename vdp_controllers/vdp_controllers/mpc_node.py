@@ -2,7 +2,7 @@
 
 from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import main_for
-from vdp_plant.validation import check, finite_number, one_of
+from vdp_plant.validation import check, finite_number, one_of, whole_number
 
 from .controller_node import ControllerNode
 from .mpc import SOLVERS, MpcLaw, MpcSettings
@@ -15,12 +15,16 @@ class MpcController(ControllerNode):
         defaults = MpcSettings()
         dt = check('dt', self.parameter('dt', 0.01, "the loop's step, s: the MPC's model "
                                         'holds each force over it'))
-        horizon = int(self.parameter('horizon', defaults.horizon, 'prediction horizon, steps'))
+        horizon = int(self.parameter('horizon', defaults.horizon, 'prediction horizon, steps '
+                                     '(or blocks of hold_steps steps)'))
         if horizon < 1:
             raise ParameterError(f'horizon: must be a whole number of steps >= 1, '
                                  f'got {horizon!r}')
         settings = MpcSettings(
             horizon=horizon,
+            hold_steps=whole_number('hold_steps', self.parameter(
+                'hold_steps', defaults.hold_steps, 'steps each planned force is held (move '
+                'blocking: a look-ahead of horizon x hold_steps steps)'), minimum=1),
             weight_x=finite_number('weight_x', self.parameter(
                 'weight_x', defaults.weight_x, 'weight of (x - x_d)^2'), nonnegative=True),
             weight_v=finite_number('weight_v', self.parameter(

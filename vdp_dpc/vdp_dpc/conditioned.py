@@ -117,9 +117,9 @@ def draw_loops(config: ConditionedConfig, n: int, generator: torch.Generator) ->
         return low + (high - low) * torch.rand(size, generator=generator, dtype=torch.float64)
     mu, lam = torch.empty(0, dtype=torch.float64), torch.empty(0, dtype=torch.float64)
     while len(mu) < n:  # the region, with the stiff corner left out
-        m, l = uniform(*config.mu_range, 4 * n), uniform(*config.lam_range, 4 * n)
-        keep = m * (l * l - 1.0) <= config.stiffness
-        mu, lam = torch.cat([mu, m[keep]]), torch.cat([lam, l[keep]])
+        mus, lams = uniform(*config.mu_range, 4 * n), uniform(*config.lam_range, 4 * n)
+        keep = mus * (lams * lams - 1.0) <= config.stiffness
+        mu, lam = torch.cat([mu, mus[keep]]), torch.cat([lam, lams[keep]])
     mu, lam = mu[:n].clone(), lam[:n].clone()
     lines = int(round(config.line_share * n))  # half on mu = 1, half on L = 5
     mu[:lines // 2], lam[lines // 2:lines] = 1.0, 5.0
@@ -131,7 +131,7 @@ def draw_loops(config: ConditionedConfig, n: int, generator: torch.Generator) ->
     v = lam * torch.cos(t0) + spread * torch.randn(n, generator=generator, dtype=torch.float64)
     starts = int(round(config.start_share * n))
     t0[:starts], x[:starts], v[:starts] = 0.0, 1.0, 0.0
-    peak = torch.tensor([peak_feedforward_force(float(m), float(l)) for m, l in zip(mu, lam)],
+    peak = torch.tensor([peak_feedforward_force(float(a), float(b)) for a, b in zip(mu, lam)],
                         dtype=torch.float64)
     limited = torch.rand(n, generator=generator, dtype=torch.float64) < config.limit_share
     return {'t0': t0, 'x': x, 'v': v, 'mu': mu, 'lam': lam, 'scale': 1.0 + peak,

@@ -7,8 +7,13 @@ from vdp_controllers.laws import desired_trajectory
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check, one_of
 
-from .checkpoint import CheckpointError, is_conditioned, load, shipped_checkpoint, \
-    shipped_conditioned
+from .checkpoint import (
+    CheckpointError,
+    is_conditioned,
+    load,
+    shipped_checkpoint,
+    shipped_conditioned,
+)
 from .conditioned import NumpyConditionedPolicy
 from .policy import NumpyPolicy
 

@@ -7,7 +7,6 @@ scale (the largest feedforward force over a period), so that the last layer's we
 of order one too, from L = 1 (a few N) to mu = 10, L = 5 (~1,250 N).
 """
 
-import math
 
 import numpy as np
 import torch

@@ -62,6 +62,13 @@ def control_effort(t: ArrayLike, force: ArrayLike) -> float:
     return float(np.sum(force[:-1] ** 2 * np.diff(t)))
 
 
+# A run that diverged (the plant ended it past its state bound) has no error to measure:
+# it did not converge, and a study counts it so rather than leaving it out.
+DIVERGED_METRICS = {'relerr': float('nan'), 'rms_last20': float('inf'),
+                    'radius_err_last20': float('inf'), 'converge_time_1pct': float('nan'),
+                    'effort': float('nan'), 'converged': False}
+
+
 def converged(rms: float) -> bool:
     return bool(np.isfinite(rms) and rms < CONVERGED_RMS)
 

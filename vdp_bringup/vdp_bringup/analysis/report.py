@@ -43,7 +43,8 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     repeated = repeated_groups(every_run)
-    runs = [r for r in every_run if not r.variant]  # the paper's tables: its own setting
+    # the paper's tables: its own setting, of the runs that finished
+    runs = [r for r in every_run if not r.variant and r.status == 'finished']
     varied = len(runs) < len(every_run)
     files = []
     controllers = controllers_in(runs)

@@ -18,7 +18,7 @@ from vdp_plant.errors import ParameterError
 
 from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
-from .metrics import run_metrics
+from .metrics import DIVERGED_METRICS, run_metrics
 from .records import read_run, run_info_gap
 
 
@@ -80,6 +80,8 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     if gap:
         raise BagProblem(f'{path.name}: {gap}')
     status = record.status.get('state', 'unfinished')
+    if status == 'diverged':
+        return diverged_run(path.name, record)
     if status != 'finished':
         raise BagProblem(f"{path.name}: the run did not finish ({status}: "
                          f"{record.status.get('reason', 'no final status')})")
@@ -100,6 +102,16 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
                                         controller_info['parameters']))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
+
+
+def diverged_run(name: str, record) -> AnalyzedRun:
+    """A run the plant ended as diverged: in a study, a run that did not converge."""
+    controller_info = record.run_info['controller']
+    plant = record.run_info['plant']['parameters']
+    return AnalyzedRun(name, controller_info['controller'],
+                       Case(plant['mu'], controller_info['parameters']['lam']), 'diverged',
+                       dict(DIVERGED_METRICS),
+                       variant=recorded_variant(plant, controller_info['parameters']))
 
 
 def find_bags(folder: str | Path) -> list[Path]:

@@ -158,7 +158,8 @@ def robustness_table(runs):
                      if r.controller in ORDER else 9, variant_label(r.variant))
     lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
               variant_label(r.variant), fmt(r.metrics['rms_last20']),
-              fmt(r.metrics['radius_err_last20']), 'yes' if r.metrics['converged'] else 'no']
+              fmt(r.metrics['radius_err_last20']),
+              'yes' if r.metrics['converged'] else 'no' if r.status == 'finished' else r.status]
              for r in sorted(runs, key=key)]
     return header, lines
 
@@ -214,7 +215,10 @@ def converged_share_table(runs):
         for c in controllers:
             group = cells[name].get(c, [])
             done = sum(bool(r.metrics['converged']) for r in group)
-            worst = max((r.metrics['rms_last20'] for r in group), default=float('nan'))
-            row.append(f'{done}/{len(group)} (worst {fmt(worst)})' if group else '-')
+            diverged = sum(r.status == 'diverged' for r in group)
+            worst = max((r.metrics['rms_last20'] for r in group if r.status != 'diverged'),
+                        default=float('nan'))
+            note = f'worst {fmt(worst)}' + (f', {diverged} diverged' if diverged else '')
+            row.append(f'{done}/{len(group)} ({note})' if group else '-')
         lines.append(row)
     return header, lines

@@ -39,7 +39,8 @@ def write_params_file(folder, config):
 _CONTROLLER = {'lam': 'double', 'mu': 'double', 'plant_timeout': 'double',
                'step_delay': 'double'}
 _GAINS = {'gains': 'string', 'kp': 'double', 'kd': 'double', 'q': 'double[]', 'r': 'double'}
-_MPC = {'dt': 'double', 'horizon': 'integer', 'weight_x': 'double', 'weight_v': 'double',
+_MPC = {'dt': 'double', 'horizon': 'integer', 'hold_steps': 'integer', 'weight_x': 'double',
+        'weight_v': 'double',
         'weight_force': 'double', 'force_bound': 'double', 'solver': 'string'}
 _OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
         'mpc': _MPC,
