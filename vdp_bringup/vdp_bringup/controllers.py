@@ -1,8 +1,8 @@
 """The controllers of the project, the one place that maps each name to the rest.
 
 A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'ampc', 'dpc'): the
-`--controller` choice, the executable (`ros2 run vdp_controllers c`), the node (`/c_controller`) and, in capitals,
-its label in tables ('C').  The launcher starts executables by (package, executable),
+`--controller` choice, the executable (`ros2 run vdp_controllers c`), the node
+(`/c_controller`) and, in capitals, its label in tables ('C').  The launcher starts executables by (package, executable),
 exactly as `ros2 run` does; the composed mode imports the node classes instead.
 
 Controllers from other packages join them through the entry point group
