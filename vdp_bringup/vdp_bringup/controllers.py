@@ -2,8 +2,9 @@
 
 A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'ampc', 'dpc'): the
 `--controller` choice, the executable (`ros2 run vdp_controllers c`), the node
-(`/c_controller`) and, in capitals, its label in tables ('C').  The launcher starts executables by (package, executable),
-exactly as `ros2 run` does; the composed mode imports the node classes instead.
+(`/c_controller`) and, in capitals, its label in tables ('C').  The launcher starts
+executables by (package, executable), exactly as `ros2 run` does; the composed mode
+imports the node classes instead.
 
 Controllers from other packages join them through the entry point group
 `vdp.controllers` (vdp_controllers/plugin.py): each is started as
