@@ -127,3 +127,12 @@ def test_a_robustness_study_gives_the_converged_share_and_a_map_per_axis(tmp_pat
     assert table['model_mu/mu=1.3']['FF'] == '0/1 (worst -, 1 diverged)'
     assert all(table[name]['AMPC'].startswith('1/1 (worst 0.0') for name in table)
     assert '## The robustness map' in (tmp_path / 'report' / 'report.md').read_text()
+
+
+def test_a_sweep_with_a_diverged_run_exits_0_and_counts_it(tmp_path):
+    result = subprocess.run(['vdp', 'sweep', '--mu', '10', '--controllers', 'ff', '--t-end',
+                             '5', '--variant', 'model_mu_ratio=1.3', '--quiet', '--out',
+                             str(tmp_path / 'o')], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.strip() == \
+        f"sweep: 1 of 2 runs finished, 1 diverged; index {tmp_path / 'o'}/index.csv"

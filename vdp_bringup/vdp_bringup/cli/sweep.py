@@ -84,7 +84,10 @@ def spec_from(args) -> SweepSpec:
 def main(args):
     rows = sweep(spec_from(args), args.out, args.jobs, progress=not args.quiet,
                  fresh_processes=args.fresh_processes, scheduler=args.scheduler)  # validates
-    failed = [row for row in rows if row['status'] != 'finished']
-    print(f'sweep: {len(rows) - len(failed)} of {len(rows)} runs finished; index '
-          f'{args.out}/index.csv')
-    return 1 if failed else 0
+    finished = sum(row['status'] == 'finished' for row in rows)
+    # A diverged run is an answer about the loop (a study of non-ideal loops has them),
+    # not a fault of the sweep: only runs that failed make the exit status 1.
+    diverged = sum(row['status'] == 'diverged' for row in rows)
+    print(f'sweep: {finished} of {len(rows)} runs finished'
+          + (f', {diverged} diverged' if diverged else '') + f'; index {args.out}/index.csv')
+    return 1 if finished + diverged < len(rows) else 0
