@@ -24,12 +24,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
-from torch import nn
 
 from vdp_controllers.laws import inverse_dynamics_force, peak_feedforward_force
 from vdp_plant.dynamics import rk4_step
 
-from .policy import N_FEATURES, features, mlp
+from .policy import N_FEATURES, TanhMlp, features, mlp
 from .training import TrainResult, optimise
 
 N_CONDITIONED = N_FEATURES + 2  # the per-case features, then mu / 10 and L / 10
@@ -50,21 +49,11 @@ def conditioned_force(weights, x, v, xd, vd, ad, mu, lam, scale, tanh, stack):
     return inverse_dynamics_force(xd, vd, ad, mu) + scale * residual
 
 
-class ConditionedPolicy(nn.Module):
+class ConditionedPolicy(TanhMlp):
+    """Untrained, it is the model's feed-forward alone."""
+
     def __init__(self, depth: int = 3, width: int = 64, dtype=torch.float64):
-        super().__init__()
-        self.depth, self.width = depth, width
-        sizes = [N_CONDITIONED] + [width] * depth + [1]
-        self.layers = nn.ModuleList(nn.Linear(a, b, dtype=dtype) for a, b in zip(sizes, sizes[1:]))
-        nn.init.zeros_(self.layers[-1].weight)  # untrained: the model's feed-forward alone
-        nn.init.zeros_(self.layers[-1].bias)
-
-    @property
-    def architecture(self) -> list[int]:
-        return [N_CONDITIONED] + [self.width] * self.depth + [1]
-
-    def weights(self):
-        return [(layer.weight, layer.bias) for layer in self.layers]
+        super().__init__(N_CONDITIONED, depth, width, dtype)
 
     def forward(self, x, v, xd, vd, ad, mu, lam, scale):
         return conditioned_force(self.weights(), x, v, xd, vd, ad, mu, lam, scale, torch.tanh,

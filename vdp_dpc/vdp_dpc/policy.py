@@ -36,24 +36,33 @@ def mlp(weights, h, tanh):
     return h @ w.T + b
 
 
-class DpcPolicy(nn.Module):
-    def __init__(self, lam: float, scale: float, depth: int = 2, width: int = 64,
-                 dtype=torch.float64):
+class TanhMlp(nn.Module):
+    """`inputs` -> `depth` tanh layers of `width` -> one linear output, whose last layer
+    starts at zero: an untrained policy adds no force."""
+
+    def __init__(self, inputs: int, depth: int, width: int, dtype=torch.float64):
         super().__init__()
-        self.lam, self.scale, self.depth, self.width = float(lam), float(scale), depth, width
-        sizes = [N_FEATURES] + [width] * depth + [1]
+        self.inputs, self.depth, self.width = inputs, depth, width
+        sizes = self.architecture
         self.layers = nn.ModuleList(nn.Linear(a, b, dtype=dtype) for a, b in zip(sizes, sizes[1:]))
-        # The untrained policy applies no force: the first rollouts are the free
-        # oscillator, which stays finite, where a random one can blow up at mu = 10.
         nn.init.zeros_(self.layers[-1].weight)
         nn.init.zeros_(self.layers[-1].bias)
 
     @property
     def architecture(self) -> list[int]:
-        return [N_FEATURES] + [self.width] * self.depth + [1]
+        return [self.inputs] + [self.width] * self.depth + [1]
 
     def weights(self):
         return [(layer.weight, layer.bias) for layer in self.layers]
+
+
+class DpcPolicy(TanhMlp):
+    # The untrained policy applies no force: the first rollouts are the free oscillator,
+    # which stays finite, where a random one can blow up at mu = 10.
+    def __init__(self, lam: float, scale: float, depth: int = 2, width: int = 64,
+                 dtype=torch.float64):
+        super().__init__(N_FEATURES, depth, width, dtype)
+        self.lam, self.scale = float(lam), float(scale)
 
     def forward(self, x, v, xd, vd, ad):
         """The force for batches (1-d tensors) of states and desired points."""
