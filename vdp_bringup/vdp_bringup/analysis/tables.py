@@ -156,9 +156,9 @@ def robustness_table(runs):
               'radius error / L (last 20 s)', 'effort (integral of the applied F^2)',
               'converged']
     key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
-                     if r.controller in ORDER else 9, variant_label(r.variant))
+                     if r.controller in ORDER else 9, relative_label(r.case, r.variant))
     lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
-              variant_label(r.variant), fmt(r.metrics['rms_last20']),
+              relative_label(r.case, r.variant), fmt(r.metrics['rms_last20']),
               fmt(r.metrics['radius_err_last20']), fmt(r.metrics['effort'], 1),
               'yes' if r.metrics['converged'] else 'no' if r.status == 'finished' else r.status]
              for r in sorted(runs, key=key)]
