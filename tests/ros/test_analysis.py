@@ -58,9 +58,15 @@ def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     shutil.copytree(tmp_path / 'runs' / 'c_mu1_lam5', tmp_path / 'runs' / 'broken')
     (mcap,) = (tmp_path / 'runs' / 'broken').glob('*.mcap')
     mcap.write_bytes(mcap.read_bytes()[:len(mcap.read_bytes()) // 2])
+    # and one whose recorder never closed it (a killed run): no metadata.yaml
+    shutil.copytree(tmp_path / 'runs' / 'broken', tmp_path / 'runs' / 'unclosed')
+    (tmp_path / 'runs' / 'unclosed' / 'metadata.yaml').unlink()
     count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report')
     assert count == 4
-    assert len(problems) == 1 and problems[0].startswith('broken: unreadable')
+    assert len(problems) == 2 and problems[0].startswith('broken: unreadable')
+    assert problems[1].startswith('unclosed: not finalized (no metadata.yaml: its recorder '
+                                  'was stopped before closing it); ')
+    assert int(problems[1].split('; ')[1].split()[0]) > 0  # messages it still holds
     for name in ('table4_relative_error.csv', 'robust_metrics.csv', 'computation_time.csv',
                  'paper_comparison.csv', 'phase_L.png', 'acceleration_L.png', 'phase_mu.png',
                  'acceleration_mu.png', 'time_history_benchmark.png', 'report.md'):

@@ -6,7 +6,9 @@ hold of the loop), the controller's model of mu.  It minimises the tracking erro
 x and x' against x_d = L sin t over the horizon, plus an optional force penalty, within
 force bounds, by SQP (or IPOPT; single shooting: the forces are the unknowns), warm-started
 from the last plan shifted by one step.  The first force is applied.  A failed solve
-falls back to the last feasible plan's next force, and is counted.
+falls back to the last feasible plan's next force, and is counted.  The same law, told
+the loop's delay and force limit and given an estimator of mu, is the adaptive MPC
+(ampc_node.py).
 """
 
 import math

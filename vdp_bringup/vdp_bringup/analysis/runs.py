@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vdp_plant.bag import salvageable_messages
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.errors import ParameterError
 
@@ -68,6 +69,12 @@ def training_time(controller: str, checkpoint: str) -> float:
 
 def analyze_bag(path: str | Path) -> AnalyzedRun:
     path = Path(path)
+    if not (path / 'metadata.yaml').exists() and any(path.glob('*.mcap')):
+        # A run killed before its recorder closed the bag (a timed-out composed run):
+        # what it recorded is on disk, but without the summary the reader needs.
+        raise BagProblem(f'{path.name}: not finalized (no metadata.yaml: its recorder was '
+                         f'stopped before closing it); {salvageable_messages(path)} messages '
+                         'can be read from its MCAP file as a stream')
     try:
         record = read_run(path)
     except Exception as error:  # noqa: BLE001 - every unreadable bag is reported the same way
