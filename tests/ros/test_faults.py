@@ -1,6 +1,7 @@
 """Faults over DDS: a node killed mid-run, divergence, a slow controller, Ctrl-C on a sweep,
 determinism under load.  The loop must end promptly, say why, and keep what it recorded."""
 
+import csv
 import os
 import signal
 import subprocess
@@ -142,8 +143,14 @@ def test_divergence_ends_the_run_and_is_reported(bag_path):
     record = read_run(config.bag)
     assert record.status['state'] == 'diverged'
     assert np.max(np.abs(record.x)) <= 3.0 and len(record.t) < 2001
-    count, problems, _ = write_report(Path(config.bag).parent, Path(config.bag).parent / 'rep')
-    assert count == 0 and 'the run did not finish (diverged: diverged at t=' in problems[0]
+    # The analysis counts it, as a run that did not converge (a study of non-ideal loops
+    # has them), in the table of every run; the paper's tables keep finished runs.
+    out = Path(config.bag).parent / 'rep'
+    count, problems, files = write_report(Path(config.bag).parent, out)
+    assert count == 1 and not problems and 'table4_relative_error.csv' in files
+    with open(out / 'robustness.csv', newline='') as stream:
+        (row,) = csv.DictReader(stream)
+    assert (row['controller'], row['variant'], row['converged']) == ('FF', 'nominal', 'diverged')
 
 
 def test_slow_controller_changes_nothing_in_the_bag(bag_path):

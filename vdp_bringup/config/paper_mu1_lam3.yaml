@@ -1,4 +1,8 @@
 # The paper's case mu = 1, L = 3: the plant's mu and every controller's model.
+/ampc_controller:
+  ros__parameters:
+    lam: 3.0
+    mu: 1.0
 /c_controller:
   ros__parameters:
     lam: 3.0

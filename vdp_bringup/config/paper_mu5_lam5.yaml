@@ -1,4 +1,8 @@
 # The paper's case mu = 5, L = 5: the plant's mu and every controller's model.
+/ampc_controller:
+  ros__parameters:
+    lam: 5.0
+    mu: 5.0
 /c_controller:
   ros__parameters:
     lam: 5.0

@@ -59,7 +59,7 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
         tables['distribution'] = distribution_table(repeated)
     grouped = {id(r) for group in repeated.values() for r in group}
     single = [r for r in every_run if id(r) not in grouped]  # the nominal ones too
-    if any(r.variant for r in single):
+    if any(r.variant or r.status == 'diverged' for r in single):  # every run, one by one
         tables['robustness'] = robustness_table(single)
     map_axes = robustness_map_axes(every_run)
     if map_axes:
