@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vdp_bringup.analysis.loading import load_runs
-from vdp_bringup.analysis.records import FIELDS
+from vdp_bringup.analysis.records import FIELDS, read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag
 from vdp_bringup.launcher import RunConfig, run
@@ -67,6 +67,11 @@ def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     assert problems[1].startswith('unclosed: not finalized (no metadata.yaml: its recorder '
                                   'was stopped before closing it); ')
     assert int(problems[1].split('; ')[1].split()[0]) > 0  # messages it still holds
+    # What it holds is read as a stream (vdp show does): the states up to its torn chunk.
+    runs = tmp_path / 'runs'
+    kept, whole = read_run(runs / 'unclosed'), read_run(runs / 'c_mu1_lam5')
+    assert 0 < len(kept.t) <= len(whole.t) and kept.custom == {}
+    assert np.array_equal(kept.x, whole.x[:len(kept.t)])
     for name in ('table4_relative_error.csv', 'robust_metrics.csv', 'computation_time.csv',
                  'paper_comparison.csv', 'phase_L.png', 'acceleration_L.png', 'phase_mu.png',
                  'acceleration_mu.png', 'time_history_benchmark.png', 'report.md'):

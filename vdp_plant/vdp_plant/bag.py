@@ -114,7 +114,10 @@ def bag_metadata(path: str | Path) -> dict:
 
 
 def custom_data(path: str | Path) -> dict[str, Any]:
-    """The bag's custom data with our JSON values decoded."""
+    """The bag's custom data with our JSON values decoded ({} for a bag never closed,
+    which has no metadata.yaml)."""
+    if not Path(path, 'metadata.yaml').exists():
+        return {}
     raw = bag_metadata(path).get('custom_data') or {}
     decoded = {}
     for key, value in raw.items():

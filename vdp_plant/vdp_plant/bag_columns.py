@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Chunk
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from rosbags.interfaces import Nodetype
 
 from .bag import TYPESTORE, deserialize, read_messages
@@ -73,6 +73,30 @@ def read_raw(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawTopi
     counts = {channels[cid].topic: count
               for cid, count in summary.statistics.channel_message_counts.items()}
     return {channels[cid].topic: topic for cid, topic in wanted.items()}, counts
+
+
+def read_stream(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawTopic],
+                                                                   dict[str, int]]:
+    """read_raw's answer for an MCAP file that was never finished (its recorder was
+    killed): its records read as a stream from the start, up to the last whole chunk."""
+    schemas, channels, raw, counts = {}, {}, {}, {}
+    with open(mcap_path, 'rb') as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, schemas[record.schema_id])
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    topic, msgtype = channels[record.channel_id]
+                    counts[topic] = counts.get(topic, 0) + 1
+                    if topic in topics:
+                        entry = raw.setdefault(topic, RawTopic(msgtype))
+                        entry.log_ns.append(record.log_time)
+                        entry.data.append(record.data)
+        except Exception:  # noqa: BLE001 - a torn last chunk ends what can be read
+            pass
+    return raw, counts
 
 
 def _add_messages(stream, index_offset, records, topic):
@@ -246,8 +270,10 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
         files = sorted(Path(bag).glob('*.mcap'))
         if not files:
             raise LayoutMismatch('no MCAP file')
+        # A bag without metadata.yaml was never closed: its files have no summary.
+        read = read_raw if Path(bag, 'metadata.yaml').exists() else read_stream
         for mcap_file in files:
-            parts, part_counts = read_raw(mcap_file, set(fields) | whole)
+            parts, part_counts = read(mcap_file, set(fields) | whole)
             for topic, part in parts.items():
                 merged = raw.setdefault(topic, RawTopic(part.msgtype))
                 merged.log_ns += part.log_ns
