@@ -5,7 +5,7 @@ they are clipped to.  Its estimate of each step goes out on /vdp/mu_estimate."""
 
 from vdp_plant.protocol import STEP_QOS, main_for, message_type
 from vdp_plant.topics import MU_ESTIMATE
-from vdp_plant.validation import check, finite_number, whole_number
+from vdp_plant.validation import check, whole_number
 
 from .mpc_node import MpcController
 from .mu_estimation import MuEstimator
@@ -15,19 +15,19 @@ class AdaptiveMpcController(MpcController):
     controller = 'ampc'
 
     def make_force_law(self):
-        defaults = MuEstimator(self.mu, 0.01)
         self.loop_knowledge = {
             'delay_steps': whole_number('delay_steps', self.parameter(
                 'delay_steps', 0, "the loop's delay in steps (the plant's delay_steps)")),
             'force_limit': check('force_limit', self.parameter(
                 'force_limit', 0.0, "the actuator's force limit (the plant's; 0: none)"))}
+        # checked by MuEstimator, in make_law
         self.estimator_settings = {
-            'window': self.parameter('estimator_window', defaults.window,
+            'window': self.parameter('estimator_window', MuEstimator.window,
                                      'steps of each regression of the mu estimator'),
-            'forgetting': finite_number('estimator_forgetting', self.parameter(
-                'estimator_forgetting', defaults.forgetting, 'weight a step keeps of the '
-                "estimator's past regressions, in (0, 1]")),
-            'prior_weight': self.parameter('estimator_prior_weight', defaults.prior_weight,
+            'forgetting': self.parameter(
+                'estimator_forgetting', MuEstimator.forgetting, 'weight a step keeps of the '
+                "estimator's past regressions, in (0, 1]"),
+            'prior_weight': self.parameter('estimator_prior_weight', MuEstimator.prior_weight,
                                            'weight of the model mu before any data')}
         return super().make_force_law()
 

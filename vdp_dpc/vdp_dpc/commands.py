@@ -44,8 +44,8 @@ def train_command(args):
     from .checkpoint import CONDITIONED_NAME, checkpoint_name, save
     from .conditioned import ConditionedConfig, train_conditioned
     from .training import DpcConfig, train
-    if args.conditioned == (args.mu is not None or args.lam is not None) or \
-            not args.conditioned and None in (args.mu, args.lam):
+    case_given = [value is not None for value in (args.mu, args.lam)]
+    if any(case_given) if args.conditioned else not all(case_given):
         raise ParameterError('mu: give --mu and --lam for a case, or --conditioned alone')
     if args.threads:
         torch.set_num_threads(args.threads)

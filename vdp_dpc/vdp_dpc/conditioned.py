@@ -28,16 +28,11 @@ import torch
 from vdp_controllers.laws import inverse_dynamics_force, peak_feedforward_force
 from vdp_plant.dynamics import rk4_step
 
-from .policy import N_FEATURES, TanhMlp, features, mlp
-from .training import TrainResult, optimise
+from .policy import N_FEATURES, TanhMlp, features, force_scale, mlp
+from .training import TrainResult, held_in_bounds, optimise
 
 N_CONDITIONED = N_FEATURES + 2  # the per-case features, then mu / 10 and L / 10
 FORMAT_KIND = 'conditioned'
-
-
-def case_scale(mu, lam):
-    """1 + the peak feed-forward force of (mu, L): the residual's scale (force_scale)."""
-    return 1.0 + peak_feedforward_force(mu, lam)
 
 
 def conditioned_force(weights, x, v, xd, vd, ad, mu, lam, scale, tanh, stack):
@@ -66,7 +61,7 @@ class NumpyConditionedPolicy:
     def __init__(self, policy: ConditionedPolicy, mu: float, lam: float):
         self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
                         for w, b in policy.weights()]
-        self.mu, self.lam, self.scale = float(mu), float(lam), case_scale(mu, lam)
+        self.mu, self.lam, self.scale = float(mu), float(lam), force_scale(mu, lam)
 
     def __call__(self, x, v, xd, vd, ad) -> float:
         return float(conditioned_force(self.weights, x, v, xd, vd, ad, self.mu, self.lam,
@@ -136,7 +131,6 @@ def rollout_loss(policy: ConditionedPolicy, loops: dict, config: ConditionedConf
     """Mean over the batch and the horizon of ((x - x_d)^2 + (x' - x_d')^2) / L^2, each
     rollout on its own loop (the delay as a queue of the last forces, the limit a clamp)."""
     t0, x, v, lam, dt = loops['t0'], loops['x'], loops['v'], loops['lam'], config.dt
-    x_bound, v_bound = 2.0 * lam + 2.0, 10.0 * lam + 10.0  # as training.rollout_loss
     queue = [torch.zeros_like(x) for _ in range(config.max_delay)]  # oldest first
     delay = loops['delay']
     total = 0.0
@@ -151,10 +145,9 @@ def rollout_loss(policy: ConditionedPolicy, loops: dict, config: ConditionedConf
         for d in range(1, config.max_delay + 1):
             acting = torch.where(delay == d, history[-1 - d], acting)
         queue = history[1:]
-        acting = torch.maximum(torch.minimum(acting, loops['limit']), -loops['limit'])
+        acting = torch.clamp(acting, -loops['limit'], loops['limit'])
         x, v = rk4_step(x, v, acting, loops['plant_mu'], dt)
-        x, v = torch.maximum(torch.minimum(x, x_bound), -x_bound), \
-            torch.maximum(torch.minimum(v, v_bound), -v_bound)
+        x, v = held_in_bounds(x, v, lam)
         total = total + (((x - lam * torch.sin(t + dt)) ** 2
                           + (v - lam * torch.cos(t + dt)) ** 2) / (lam * lam)).mean()
     return total / config.horizon

@@ -59,19 +59,23 @@ def initial_states(config: DpcConfig, n: int, generator: torch.Generator):
     return t0, x, v
 
 
+def held_in_bounds(x, v, lam):
+    """(x, v) of a rollout held inside |x| <= 2L + 2, |x'| <= 10L + 10 (its gradient is
+    then zero there): the sampled plant at mu = 10 diverges beyond |x| ~ 5.3, and one inf
+    would make the whole batch's gradient nan.  `lam` is a float or one L per rollout."""
+    x_bound, v_bound = 2.0 * lam + 2.0, 10.0 * lam + 10.0
+    return torch.clamp(x, -x_bound, x_bound), torch.clamp(v, -v_bound, v_bound)
+
+
 def rollout_loss(policy: DpcPolicy, t0, x, v, config: DpcConfig):
     """Mean over the batch and the horizon of ((x - x_d)^2 + (x' - x_d')^2) / L^2."""
     lam, mu, dt = config.lam, config.mu, config.dt
-    # A rollout is held inside these bounds (its gradient is then zero there): the
-    # sampled plant at mu = 10 diverges beyond |x| ~ 5.3, and one inf would make the
-    # whole batch's gradient nan.
-    x_bound, v_bound = 2.0 * lam + 2.0, 10.0 * lam + 10.0
     total = 0.0
     for j in range(config.horizon):
         t = t0 + j * dt
         xd, vd = lam * torch.sin(t), lam * torch.cos(t)
         x, v = rk4_step(x, v, policy(x, v, xd, vd, -xd), mu, dt)
-        x, v = x.clamp(-x_bound, x_bound), v.clamp(-v_bound, v_bound)
+        x, v = held_in_bounds(x, v, lam)
         total = total + ((x - lam * torch.sin(t + dt)) ** 2
                          + (v - lam * torch.cos(t + dt)) ** 2).mean()
     return total / (config.horizon * lam * lam)

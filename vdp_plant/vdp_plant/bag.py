@@ -113,10 +113,15 @@ def bag_metadata(path: str | Path) -> dict:
         return yaml.load(stream, Loader=_YAML_LOADER)['rosbag2_bagfile_information']
 
 
+def bag_closed(path: str | Path) -> bool:
+    """Whether the bag was closed: a bag whose recorder was killed has no metadata.yaml,
+    and its MCAP files no summary."""
+    return Path(path, 'metadata.yaml').exists()
+
+
 def custom_data(path: str | Path) -> dict[str, Any]:
-    """The bag's custom data with our JSON values decoded ({} for a bag never closed,
-    which has no metadata.yaml)."""
-    if not Path(path, 'metadata.yaml').exists():
+    """The bag's custom data with our JSON values decoded ({} for a bag never closed)."""
+    if not bag_closed(path):
         return {}
     raw = bag_metadata(path).get('custom_data') or {}
     decoded = {}
@@ -128,20 +133,23 @@ def custom_data(path: str | Path) -> dict[str, Any]:
     return decoded
 
 
+def stream_records(mcap_file: str | Path):
+    """The records of an MCAP file read as a stream from the start, those of its chunks
+    included, up to the last whole one: what survives of a file whose writer died."""
+    from mcap.stream_reader import StreamReader
+    with open(mcap_file, 'rb') as stream:
+        try:
+            yield from StreamReader(stream).records
+        except Exception:  # noqa: BLE001 - a torn last chunk ends what can be read
+            return
+
+
 def salvageable_messages(path: str | Path) -> int:
     """How many messages the bag's MCAP files yield when read as a stream from the start:
     what survives of a bag whose writer died before finalizing it."""
     from mcap.records import Message
-    from mcap.stream_reader import StreamReader
-    count = 0
-    for mcap_file in sorted(Path(path).glob('*.mcap')):
-        with open(mcap_file, 'rb') as stream:
-            try:
-                for record in StreamReader(stream).records:
-                    count += isinstance(record, Message)
-            except Exception:  # noqa: BLE001 - a torn last chunk ends what can be read
-                pass
-    return count
+    return sum(isinstance(record, Message) for mcap_file in sorted(Path(path).glob('*.mcap'))
+               for record in stream_records(mcap_file))
 
 
 @dataclass

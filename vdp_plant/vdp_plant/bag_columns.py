@@ -20,10 +20,10 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import StreamReader, get_chunk_data_stream
+from mcap.stream_reader import get_chunk_data_stream
 from rosbags.interfaces import Nodetype
 
-from .bag import TYPESTORE, deserialize, read_messages
+from .bag import TYPESTORE, bag_closed, deserialize, read_messages, stream_records
 
 _PRIMITIVES = {'bool': '<u1', 'byte': '<u1', 'char': '<u1', 'int8': '<i1', 'uint8': '<u1',
                'int16': '<i2', 'uint16': '<u2', 'int32': '<i4', 'uint32': '<u4',
@@ -80,22 +80,18 @@ def read_stream(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawT
     """read_raw's answer for an MCAP file that was never finished (its recorder was
     killed): its records read as a stream from the start, up to the last whole chunk."""
     schemas, channels, raw, counts = {}, {}, {}, {}
-    with open(mcap_path, 'rb') as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, schemas[record.schema_id])
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    topic, msgtype = channels[record.channel_id]
-                    counts[topic] = counts.get(topic, 0) + 1
-                    if topic in topics:
-                        entry = raw.setdefault(topic, RawTopic(msgtype))
-                        entry.log_ns.append(record.log_time)
-                        entry.data.append(record.data)
-        except Exception:  # noqa: BLE001 - a torn last chunk ends what can be read
-            pass
+    for record in stream_records(mcap_path):
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            channels[record.id] = (record.topic, schemas[record.schema_id])
+        elif isinstance(record, Message) and record.channel_id in channels:
+            topic, msgtype = channels[record.channel_id]
+            counts[topic] = counts.get(topic, 0) + 1
+            if topic in topics:
+                entry = raw.setdefault(topic, RawTopic(msgtype))
+                entry.log_ns.append(record.log_time)
+                entry.data.append(record.data)
     return raw, counts
 
 
@@ -270,8 +266,7 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
         files = sorted(Path(bag).glob('*.mcap'))
         if not files:
             raise LayoutMismatch('no MCAP file')
-        # A bag without metadata.yaml was never closed: its files have no summary.
-        read = read_raw if Path(bag, 'metadata.yaml').exists() else read_stream
+        read = read_raw if bag_closed(bag) else read_stream
         for mcap_file in files:
             parts, part_counts = read(mcap_file, set(fields) | whole)
             for topic, part in parts.items():

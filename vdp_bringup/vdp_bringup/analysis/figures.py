@@ -140,12 +140,10 @@ def robustness_map_figure(path, runs, axis):
         for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
             points.sort()
             size, rms, ok = (np.array(column) for column in zip(*points))
-            rms = np.minimum(rms, 10.0)  # a diverged run (inf) at the top of the panel
-            line, = ax.plot(size, np.clip(rms, 1e-9, None), lw=0.8,
-                            label=f'mu={case.mu:g} L={case.lam:g}')
-            ax.scatter(size[ok], np.clip(rms[ok], 1e-9, None), color=line.get_color(), s=12)
-            ax.scatter(size[~ok], np.clip(rms[~ok], 1e-9, None), color=line.get_color(),
-                       marker='x', s=20)
+            rms = np.clip(rms, 1e-9, 10.0)  # on the log scale; a diverged run (inf) at the top
+            line, = ax.plot(size, rms, lw=0.8, label=f'mu={case.mu:g} L={case.lam:g}')
+            ax.scatter(size[ok], rms[ok], color=line.get_color(), s=12)
+            ax.scatter(size[~ok], rms[~ok], color=line.get_color(), marker='x', s=20)
         ax.axhline(CONVERGED_RMS, color='gray', ls=':', lw=0.8)
         ax.set_title(label(controller), fontsize=9)
         ax.set_xlabel(AXIS_TITLES[axis], fontsize=8)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vdp_plant.bag import salvageable_messages
+from vdp_plant.bag import bag_closed, salvageable_messages
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.errors import ParameterError
 
@@ -69,7 +69,7 @@ def training_time(controller: str, checkpoint: str) -> float:
 
 def analyze_bag(path: str | Path) -> AnalyzedRun:
     path = Path(path)
-    if not (path / 'metadata.yaml').exists() and any(path.glob('*.mcap')):
+    if not bag_closed(path) and any(path.glob('*.mcap')):
         # A run killed before its recorder closed the bag (a timed-out composed run):
         # what it recorded is on disk, but without the summary the reader needs.
         raise BagProblem(f'{path.name}: not finalized (no metadata.yaml: its recorder was '
