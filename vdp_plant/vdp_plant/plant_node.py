@@ -1,9 +1,13 @@
-"""The plant node: integrates the forced van der Pol oscillator in lockstep.
+"""The plant node: integrates the forced van der Pol oscillator, in lockstep or on the
+wall clock.
 
-It is the clock master.  For k = 0..N it publishes /clock and the state at
-t_k, waits for the command stamped t_k, and advances one step holding that
-force.  A command with any other stamp is ignored, so no step is skipped or
-repeated.  See protocol.py for the handshake before step 0 and for resends.
+It is the clock master.  In lockstep, for k = 0..N it publishes /clock and the state at
+t_k, waits for the command stamped t_k, and advances one step holding that force.  A
+command with any other stamp is ignored, so no step is skipped or repeated.  On the wall
+clock (`clock: wall`) it never waits: after the same handshake it integrates a step every
+dt / real_time_factor of wall time, holding the newest command that has arrived, and
+records how late each command came on /vdp/timing (timing.py).  See protocol.py for the
+handshake before step 0 and for resends.
 """
 
 import math
@@ -31,6 +35,7 @@ from .protocol import (
     stamp_from_ns,
 )
 from .timebase import time_grid
+from .timing import CLOCKS, TIMING_FIELDS, WallClockTiming, timing_line
 from .topics import (
     CLOCK,
     COMMAND,
@@ -40,6 +45,7 @@ from .topics import (
     RUN_INFO,
     RUN_STATUS,
     STATE,
+    TIMING,
     TRUE_STATE,
     stamp_ns,
 )
@@ -66,6 +72,10 @@ class PlantNode(LoopNode):
         self.x, self.v = x0, v0
         self.measured = (x0, v0)
         self.pending_force = None
+        self.handshake_done = False  # step 0 has been left
+        # On the wall clock: the step timings, and the force of the newest command held.
+        self.timing = WallClockTiming() if self.clock_mode == 'wall' else None
+        self.held_force = None
         self.controller_announced = False  # a run info of role controller came
         self.desired_at_0 = False  # the desired trajectory for t = 0 came (see on_desired)
         self.recorder_ready = not self.wait_for_recorder
@@ -94,6 +104,13 @@ class PlantNode(LoopNode):
                              positive=True)
         atol = finite_number('atol', self.parameter('atol', 1e-10, 'dopri5 absolute tolerance'),
                              positive=True)
+        self.clock_mode = one_of('clock', self.parameter(
+            'clock', 'lockstep', 'lockstep: each step waits for its command; wall: a step every '
+            'dt / real_time_factor of wall time, holding the newest command that has arrived'),
+            CLOCKS)
+        self.real_time_factor = check('real_time_factor', self.parameter(
+            'real_time_factor', 1.0, 'on the wall clock, simulated seconds per wall second '
+            '(10: ten times faster than real time)'))
         self.state_bound = finite_number('state_bound', self.parameter(
             'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
             positive=True)
@@ -155,6 +172,10 @@ class PlantNode(LoopNode):
                                              effort=[0.0])
         self.true_state_msg = message_type(TRUE_STATE)(name=['x'], position=[0.0],
                                                        velocity=[0.0])
+        if self.timing:
+            self.timing_pub = self.create_publisher(message_type(TIMING), TIMING, STEP_QOS)
+            self.timing_msg = message_type(TIMING)(name=list(TIMING_FIELDS),
+                                                   position=[0.0] * len(TIMING_FIELDS))
 
     def on_set_parameters(self, parameters):
         """Accept a new active controller, one that has announced itself; it takes effect
@@ -184,9 +205,29 @@ class PlantNode(LoopNode):
         stamp_from_ns(ns, self.state_msg.header.stamp)
         self.state_msg.position[0], self.state_msg.velocity[0] = self.measured
         self.state_pub.publish(self.state_msg)
+        if self.timing:
+            self.timing.published(self.k, time.monotonic())
+            if self.k == 0:  # the handshake's placeholder: every recorded topic has step 0
+                self.publish_timing(0, (0.0, math.nan, 0.0, 0.0))
+
+    def publish_timing(self, k, values):
+        stamp_from_ns(self.grid.stamp_ns(k), self.timing_msg.header.stamp)
+        for i, value in enumerate(values):
+            self.timing_msg.position[i] = value
+        self.timing_pub.publish(self.timing_msg)
+
+    def report_timing(self, final=False):
+        """Publish the timing of every step whose command has arrived or never will."""
+        for k, values in self.timing.settled(final):
+            self.publish_timing(k, values)
 
     def on_command(self, msg):
-        if self.status or stamp_ns(msg.header.stamp) != self.grid.stamp_ns(self.k):
+        if self.status:
+            return
+        if self.timing:
+            self.on_command_on_wall_clock(msg)
+            return
+        if stamp_ns(msg.header.stamp) != self.grid.stamp_ns(self.k):
             return  # a resent or stale command: only the one for t_k counts
         force = msg.wrench.force.x
         if self.k == 0 and not self.peers_ready():
@@ -195,7 +236,24 @@ class PlantNode(LoopNode):
             if self.pending_force is None:
                 self.pending_force = force
             return
+        self.last_progress = time.monotonic()
         self.advance(force)
+
+    def on_command_on_wall_clock(self, msg):
+        """Hold the newest command; the ticks apply it.  The first one, for t_0, ends the
+        handshake like in lockstep."""
+        now = time.monotonic()
+        step, off_grid = divmod(stamp_ns(msg.header.stamp), self.grid.dt_ns)
+        if off_grid or not self.timing.arrived(step, now):
+            return  # off the grid, a second copy or an older command
+        self.held_force = msg.wrench.force.x
+        self.last_progress = now
+        if not self.handshake_done:
+            self.pending_force = self.held_force
+            if self.peers_ready():
+                self.leave_handshake()
+        else:
+            self.report_timing()
 
     def peers_ready(self):
         """The recorder, and every controller a switch will hand over to, have announced
@@ -212,9 +270,9 @@ class PlantNode(LoopNode):
         if info.get('role') == 'controller':
             self.controller_announced = True
             self.handover.announced(info.get('node', ''))
-        if self.k == 0 and self.pending_force is not None and not self.status and \
-                self.peers_ready():
-            self.advance(self.pending_force)
+        if not self.handshake_done and self.pending_force is not None and not self.status \
+                and self.peers_ready():
+            self.leave_handshake()
 
     def on_desired(self, msg):
         if stamp_ns(msg.header.stamp) == self.grid.stamp_ns(0):
@@ -236,13 +294,30 @@ class PlantNode(LoopNode):
     def on_recorder_progress(self, msg):
         self.recorder_seen = time.monotonic()
 
+    def leave_handshake(self):
+        """Every peer is there and the command for t_0 has come: the loop starts."""
+        self.handshake_done = True
+        self.loop_started = self.last_progress = time.monotonic()
+        self.destroy_subscription(self.desired_sub)
+        self.desired_sub = None
+        if not self.timing:
+            self.advance(self.pending_force)
+            return
+        self.tick_period = self.dt / self.real_time_factor
+        self.wall_timer(self.tick_period, self.on_tick)
+
+    def on_tick(self):
+        """On the wall clock: step k now, with whatever command is held."""
+        if self.status:
+            return
+        lag = time.monotonic() - self.loop_started - (self.k + 1) * self.tick_period
+        if self.k < self.grid.n_steps:  # else the last state's command has had its period
+            self.timing.tick(self.k, lag)
+        self.advance(self.held_force)
+        if self.timing and not self.status:
+            self.report_timing()
+
     def advance(self, force):
-        self.last_progress = time.monotonic()
-        if self.k == 0:
-            self.loop_started = self.last_progress  # the handshake is over
-            if self.desired_sub is not None:
-                self.destroy_subscription(self.desired_sub)
-                self.desired_sub = None
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
@@ -269,7 +344,7 @@ class PlantNode(LoopNode):
         if self.status:
             return
         now = time.monotonic()
-        if self.k == 0:  # still in the handshake: step 0 is never left half-done
+        if not self.handshake_done:  # step 0 is never left half-done
             if now - self.started > self.startup_timeout:
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
                              f"{' and '.join(self.startup_gaps())}")
@@ -284,7 +359,7 @@ class PlantNode(LoopNode):
             self.end_run('failed', f'no command from the controller for step {self.k} '
                          f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
                          f'last step done: {self.k - 1}')
-        elif now - self.last_progress > self.resend_period:
+        elif now - self.last_progress > self.resend_period and not self.timing:
             # A stalled step (a controller just switched to may not have had it): again.
             self.publish_step(resend=True)
 
@@ -292,14 +367,23 @@ class PlantNode(LoopNode):
         """Announce the end of the run, let every reader get it, then stop."""
         self.status = state
         self.watchdog.cancel()
+        status = {'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k),
+                  'reason': reason}
+        timing = {}
+        if self.timing:
+            self.report_timing(final=True)
+            timing = self.timing.summary()
+            # On the wall clock the commands after the last one to arrive never came.
+            status['commands'] = self.timing.held + 1
         if state == 'finished':
             loop_s = time.monotonic() - self.loop_started
-            self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1)
-        self.status_pub.publish(json_message({
-            'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k), 'reason': reason}))
+            self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1, clock=self.clock_mode,
+                               **timing)
+        self.status_pub.publish(json_message(status))
         if state == 'finished':
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '
-                        f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0')
+                        f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0'
+                        + (f'; {timing_line(timing)}' if timing else ''))
         else:
             # A peer that stopped answering never acknowledges: do not wait long for it.
             self.finish(1, f'{state} with {self.k} steps done: {reason}',

@@ -32,6 +32,7 @@ from .protocol import (
 from .topics import (
     CLOCK,
     COMMAND,
+    CONTROLLER_STEP_TOPICS,
     DEFAULT_RECORDED_TOPICS,
     DESIRED,
     RECORDER_NODE,
@@ -42,6 +43,7 @@ from .topics import (
     STATE,
     STEP_TOPIC_TYPES,
     TOPIC_TYPES,
+    parse_json,
 )
 from .validation import finite_number, one_of
 
@@ -63,8 +65,12 @@ class RecorderNode(LoopNode):
             'compression', DEFAULT_COMPRESSION,
             f"chunk compression of the bag's MCAP file: {', '.join(COMPRESSIONS)}"),
             tuple(COMPRESSIONS))
+        launch = self.parameter('launch', '', "JSON of how the run was started (composed, "
+                                "CPU load, real-time priority), kept in the bag's metadata")
         if not bag:
             raise ParameterError('bag: must name the bag directory to create')
+        if launch and parse_json(launch) is None:
+            raise ParameterError(f'launch: must be a JSON object, got {launch!r}')
         unknown = [topic for topic in topics if topic not in TOPIC_TYPES]
         if unknown:
             raise ParameterError(f"topics: unknown topic {unknown[0]!r}; known: "
@@ -83,6 +89,8 @@ class RecorderNode(LoopNode):
         self.reject_unknown_parameters()
         # Last: a refused configuration leaves nothing on disk.
         self.writer = BagWriter(bag, compression)
+        if launch:
+            self.writer.set_custom_data('vdp.launch', launch)
         self.step_topics = [topic for topic in topics if topic in STEP_TOPIC_TYPES]
         self.last_stamp = {topic: -1 for topic in self.step_topics}
         self.counts = {topic: 0 for topic in topics}
@@ -170,10 +178,14 @@ class RecorderNode(LoopNode):
         """The step topics that do not yet hold what the final status promises."""
         steps = int(self.final_status.get('steps', 0))
         finished = self.final_status['state'] == 'finished'
+        # On the wall clock, the plant says how many commands came: the later ones never will.
+        answered = int(self.final_status.get('commands', steps))
         gaps = []
         for topic in self.step_topics:
             # A failed or diverged run may end before the command of its last state.
             enough = steps if finished or topic in (CLOCK, STATE) else steps - 1
+            if topic in CONTROLLER_STEP_TOPICS:
+                enough = min(enough, answered)
             if self.counts[topic] < enough:
                 gaps.append(f'{topic} has {self.counts[topic]} of {steps}')
         return gaps

@@ -14,6 +14,8 @@ DESIRED = '/vdp/desired'
 REFERENCE = '/vdp/reference'  # the PIDOC network's own trajectory
 TRUE_STATE = '/vdp/true_state'  # the plant's state before sensor noise, when there is noise
 MU_ESTIMATE = '/vdp/mu_estimate'  # the adaptive MPC's estimate of mu at each step
+# On the wall clock: how each step went, the plant's measurement (timing.py)
+TIMING = '/vdp/timing'
 RUN_INFO = '/vdp/run_info'
 RUN_STATUS = '/vdp/run_status'
 # Wall-clock timings of a run: kept out of the recorded messages (they would make two
@@ -32,7 +34,10 @@ STEP_TOPIC_TYPES: dict[str, str] = {
     REFERENCE: 'trajectory_msgs/msg/JointTrajectory',
     TRUE_STATE: 'sensor_msgs/msg/JointState',
     MU_ESTIMATE: 'sensor_msgs/msg/JointState',  # name ['mu'], position [the estimate]
+    TIMING: 'sensor_msgs/msg/JointState',  # name timing.TIMING_FIELDS, position their values
 }
+# The step topics a controller publishes, one message for each state it answers.
+CONTROLLER_STEP_TOPICS = (COMMAND, DESIRED, REFERENCE, MU_ESTIMATE)
 LATCHED_TOPIC_TYPES: dict[str, str] = {RUN_INFO: 'std_msgs/msg/String',
                                        RUN_STATUS: 'std_msgs/msg/String'}
 TOPIC_TYPES: dict[str, str] = {**STEP_TOPIC_TYPES, **LATCHED_TOPIC_TYPES}

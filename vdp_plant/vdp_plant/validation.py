@@ -26,6 +26,7 @@ RULES: dict[str, dict[str, bool]] = {
     'force_limit': {'nonnegative': True},  # 0: no limit
     'model_mu_ratio': {'positive': True},
     'force_limit_ratio': {'positive': True},
+    'real_time_factor': {'positive': True},  # on the wall clock, simulated s per wall s
 }
 
 

@@ -10,6 +10,7 @@ from vdp_plant.arguments import argument_type, number, run_parameter
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.perturbations import parse_disturbance
+from vdp_plant.timing import CLOCKS
 from vdp_plant.validation import whole_number
 
 from ..controllers import CONTROLLERS
@@ -82,6 +83,24 @@ def add_perturbation_arguments(parser):
                         help='the actuator clips the force to |F| <= this (default 0: no limit)')
 
 
+def add_timing_arguments(parser):
+    """The wall clock and what a timing study sets around it (docs/real-time.md)."""
+    parser.add_argument('--clock', choices=CLOCKS, default='lockstep',
+                        help='lockstep (each step waits for its command, default) or wall (a '
+                        'step every dt / real-time factor of wall time, holding the newest '
+                        'command that has arrived; latencies and late steps are recorded)')
+    parser.add_argument('--real-time-factor', type=run_parameter('real_time_factor'),
+                        default=1.0, help='on the wall clock, simulated seconds per wall '
+                        'second (default 1; 10 runs ten times faster than real time)')
+    parser.add_argument('--cpu-load', type=argument_type(
+        'cpu_load', lambda text: whole_number('cpu_load', text)), default=0, metavar='N',
+        help='start N busy processes beside the run (default 0)')
+    parser.add_argument('--rt-priority', type=argument_type(
+        'rt_priority', lambda text: whole_number('rt_priority', text)), default=0, metavar='N',
+        help='run the plant and the controller under SCHED_FIFO at priority N (default 0: '
+        'the normal scheduler)')
+
+
 def add_graph_arguments(parser):
     """Switching, node parameters, the ROS domain and the bag."""
     parser.add_argument('--switch-at', type=switch, action='append', default=[],
@@ -118,6 +137,7 @@ def add_compression_argument(parser):
 def add_arguments(parser):
     add_case_arguments(parser)
     add_perturbation_arguments(parser)
+    add_timing_arguments(parser)
     add_graph_arguments(parser)
 
 
@@ -135,7 +155,9 @@ def config_from(args) -> RunConfig:
                      standby=tuple(filter(None, args.standby.split(','))),
                      composed=args.composed, overwrite=args.overwrite,
                      params_files=tuple(args.params_file), compression=args.compression,
-                     controller_cmd=args.controller_cmd)
+                     controller_cmd=args.controller_cmd, clock=args.clock,
+                     real_time_factor=args.real_time_factor, cpu_load=args.cpu_load,
+                     rt_priority=args.rt_priority)
 
 
 def main(args):

@@ -1,7 +1,10 @@
 """What to run: a RunConfig, checked field by field, and the parameters it gives each node."""
 
+import json
+import os
 import shlex
 import shutil
+import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -12,8 +15,9 @@ from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Disturbance, SensorNoise
 from vdp_plant.timebase import TimeGrid, time_grid
-from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TRUE_STATE
-from vdp_plant.validation import check, finite_number, one_of
+from vdp_plant.timing import CLOCKS
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TIMING, TRUE_STATE
+from vdp_plant.validation import check, finite_number, one_of, whole_number
 
 from ..controllers import CONTROLLERS, EXTERNAL, check_plugins
 from .params_file import check_params_file
@@ -54,6 +58,10 @@ class RunConfig:
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
     compression: str = DEFAULT_COMPRESSION  # of the bag's chunks: zstd, lz4 or none
     controller_cmd: str = ''  # with controller 'external': the command that starts it
+    clock: str = 'lockstep'  # or 'wall': the plant steps on the wall clock (timing.py)
+    real_time_factor: float = 1.0  # on the wall clock, simulated s per wall s
+    cpu_load: int = 0  # busy processes started beside the run, for timing studies
+    rt_priority: int = 0  # SCHED_FIFO priority of the plant and controller; 0: none
 
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
@@ -78,6 +86,7 @@ class RunConfig:
         SensorNoise(self.noise_std, self.noise_seed)
         Disturbance(*self.disturbance)
         Actuator(self.delay_steps, self.force_limit)
+        self.check_timing()
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -96,6 +105,15 @@ class RunConfig:
                 raise ParameterError(f'params_file: no file at {path}')
             check_params_file(path)
         return grid
+
+    def check_timing(self):
+        """The clock, the CPU load and the real-time priority of a timing study."""
+        one_of('clock', self.clock, CLOCKS)
+        check('real_time_factor', self.real_time_factor)
+        whole_number('cpu_load', self.cpu_load)
+        priority = whole_number('rt_priority', self.rt_priority)
+        if priority:
+            check_rt_priority(priority)
 
     def check_external(self):
         """The external controller (docs/protocol.md) runs alone, in a process of its own."""
@@ -145,15 +163,21 @@ class RunConfig:
                       'disturbance_start': float(start),
                       'disturbance_frequency': float(frequency),
                       'delay_steps': int(self.delay_steps),
-                      'force_limit': float(self.force_limit)},
+                      'force_limit': float(self.force_limit), 'clock': self.clock,
+                      'real_time_factor': float(self.real_time_factor)},
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
                            'lam': float(self.lam), 'use_sim_time': True},
             'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,
-                         'compression': self.compression},
+                         'compression': self.compression,
+                         'launch': json.dumps({'composed': bool(self.composed),
+                                               'cpu_load': int(self.cpu_load),
+                                               'rt_priority': int(self.rt_priority)})},
         }
         extra_topics = list(CONTROLLERS[self.controller].extra_topics)
         if self.noise_std:
             extra_topics.append(TRUE_STATE)
+        if self.clock == 'wall':
+            extra_topics.append(TIMING)
         if extra_topics:
             params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
         if CONTROLLERS[self.controller].uses_gains:
@@ -167,3 +191,20 @@ class RunConfig:
         for role, extra in self.params.items():
             params[role].update(extra)
         return params
+
+
+def check_rt_priority(priority: int) -> None:
+    """Refuse a real-time priority this machine does not grant, before anything starts:
+    `chrt` (util-linux) runs the processes under SCHED_FIFO, which needs CAP_SYS_NICE or an
+    rtprio limit (ulimit -r)."""
+    if shutil.which('chrt') is None:
+        raise ParameterError('rt_priority: needs chrt (util-linux) on the PATH to set SCHED_FIFO')
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not low <= priority <= high:
+        raise ParameterError(f'rt_priority: must be {low}..{high} (SCHED_FIFO), got {priority}')
+    probe = subprocess.run(['chrt', '-f', str(priority), 'true'], capture_output=True,
+                           text=True, check=False)
+    if probe.returncode:
+        said = (probe.stderr.strip().splitlines() or [f'exit {probe.returncode}'])[-1]
+        raise ParameterError(f'rt_priority: SCHED_FIFO {priority} is not permitted here ({said}; '
+                             'it needs CAP_SYS_NICE or an rtprio limit, ulimit -r)')

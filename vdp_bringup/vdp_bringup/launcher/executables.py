@@ -54,7 +54,8 @@ def commands(config, params_file):
         ros_args += ['--params-file', str(Path(extra).resolve())]
     if config.composed:
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
-        return {'composed': [executable(*COMPOSED), *chosen, *ros_args]}
+        return with_rt_priority({'composed': [executable(*COMPOSED), *chosen, *ros_args]},
+                                config.rt_priority)
     argvs = {'recorder': [executable(*RECORDER), *ros_args]}
     if config.controller != EXTERNAL:
         argvs['controller'] = [executable(spec.executable_package, spec.executable),
@@ -68,4 +69,13 @@ def commands(config, params_file):
         argvs[f'controller_{controller}'] = [executable(other.executable_package, other.executable),
                                              *other.arguments, *ros_args]
     argvs['plant'] = [executable(*PLANT), *ros_args]
-    return argvs
+    return with_rt_priority(argvs, config.rt_priority)
+
+
+def with_rt_priority(argvs, priority):
+    """The command lines with the loop's processes (all but the recorder) under SCHED_FIFO
+    at `priority` (config.check_rt_priority has checked that it is granted); 0: as given."""
+    if not priority:
+        return argvs
+    return {role: argv if role == 'recorder' else ['chrt', '-f', str(priority), *argv]
+            for role, argv in argvs.items()}

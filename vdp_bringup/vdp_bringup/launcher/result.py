@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
+from vdp_plant.timing import timing_line
 from vdp_plant.topics import FINAL_STATES, STATE
 
 
@@ -22,6 +23,8 @@ class RunResult:
     # What went wrong without changing the verdict (a peer stopped after its bag was whole).
     warnings: list = field(default_factory=list)
     stacks: str | None = None  # the folder of the logs and stack dumps of a process that hung
+    timing: dict = field(default_factory=dict)  # on the wall clock: the plant's summary
+
 
     @property
     def ok(self) -> bool:
@@ -30,6 +33,8 @@ class RunResult:
     def summary(self) -> str:
         line = f'{self.status}: {self.steps} steps in {self.wall_s:.2f} s, bag {self.bag}'
         notes = [self.reason] if self.reason else []
+        if self.timing:
+            notes.append(timing_line(self.timing))
         notes += [f'warning: {warning}' for warning in self.warnings]
         if self.stacks:
             notes.append(f'stacks in {self.stacks}')
@@ -39,6 +44,15 @@ class RunResult:
 def logs_folder(bag) -> Path:
     """Where a run whose process hung keeps its logs and stack dumps: BAG.logs beside it."""
     return Path(f'{bag}.logs')
+
+
+def wall_clock_timing(bag: str) -> dict:
+    """The plant's timing summary of a finished wall-clock run, from its bag; {} if none."""
+    try:
+        stats = custom_data(bag).get('vdp.stats.plant') or {}
+    except (OSError, KeyError, TypeError, ValueError):
+        return {}
+    return stats if 'latency_p50_s' in stats else {}
 
 
 def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
@@ -160,4 +174,5 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
         # composed graph), and then had no chance to remove it.
         shutil.rmtree(config.bag, ignore_errors=True)
     return RunResult(state, reason, steps, wall, str(config.bag), codes, logs,
-                     warnings=warnings, stacks=stacks)
+                     warnings=warnings, stacks=stacks,
+                     timing=wall_clock_timing(config.bag) if state == 'finished' else {})

@@ -21,6 +21,7 @@ from vdp_plant.protocol import ACK_TIMEOUT_S
 from .config import RunConfig
 from .domains import domain_lease
 from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
+from .load import busy_processes
 from .params_file import write_params_file
 from .processes import dump_stacks, stop, supervise
 from .result import RunResult, logs_folder, outcome
@@ -64,8 +65,10 @@ def run_environment(domain_id: int) -> dict[str, str]:
 
 
 def run_timeout(config: RunConfig, grid) -> float:
-    """Wall seconds a run may take: its own limit, or one from its number of steps."""
-    return config.timeout or 120.0 + 0.02 * grid.n_steps
+    """Wall seconds a run may take: its own limit, or one from its number of steps (and,
+    on the wall clock, its length in wall time)."""
+    on_wall_clock = grid.t_end / config.real_time_factor if config.clock == 'wall' else 0.0
+    return config.timeout or 120.0 + 0.02 * grid.n_steps + on_wall_clock
 
 
 def run(config: RunConfig, interrupt: threading.Event | None = None,
@@ -88,7 +91,7 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
     try:
         params_file = write_params_file(workdir, config)
         argvs = commands(config, params_file)
-        with domain_lease(config.domain_id) as domain_id:
+        with domain_lease(config.domain_id) as domain_id, busy_processes(config.cpu_load):
             env = run_environment(domain_id)
             for role, argv in argvs.items():
                 with open(Path(workdir, f'{role}.log'), 'w') as log:
