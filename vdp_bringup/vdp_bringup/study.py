@@ -12,10 +12,12 @@ from typing import Any
 from vdp_controllers.laws import peak_feedforward_force
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import parse_disturbance
-from vdp_plant.validation import check, whole_number
+from vdp_plant.timing import CLOCKS
+from vdp_plant.validation import check, finite_number, one_of, whole_number
 
 PAPER_LAMS = (1.0, 3.0, 5.0, 7.0, 9.0)
 PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
+PAPER_DT = 0.01  # the loop's step in the paper (Simulink's fixed step)
 
 # Axes a sweep can vary beside the case, and the controllers each one means something
 # for (None: every controller).
@@ -24,7 +26,13 @@ PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
 VARY_FIELDS: dict[str, tuple | None] = {
     'noise_std': None, 'noise_seed': None, 'model_mu': None, 'model_mu_ratio': None,
     'disturbance': None, 'delay_steps': None, 'force_limit': None, 'force_limit_ratio': None,
-    'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',), 'policy': ('dpc',)}
+    'gains': ('fb', 'c', 'pidoc'), 'mode': ('pidoc',), 'policy': ('dpc',),
+    # a timing study's (docs/real-time.md)
+    'clock': None, 'dt': None, 'real_time_factor': None, 'composed': None, 'step_delay': None,
+    'cpu_load': None, 'rt_priority': None}
+# The axes that change how a run meets the wall clock, not the loop it computes: a run on
+# the wall clock is compared with the lockstep run that differs from it in these alone.
+TIMING_AXES = ('clock', 'real_time_factor', 'composed', 'step_delay', 'cpu_load', 'rt_priority')
 # The axes with a size, for the robustness figures: the size of a run's recorded variant
 # on each, relative to the case where the case sets the scale.
 NUMERIC_AXES = {'noise_std': lambda case, v: float(v.get('noise_std', 0.0)),
@@ -108,6 +116,18 @@ def apply_variant(config: Any, variant: Variant) -> Any:
             config.noise_seed = int(value)
         elif axis == 'delay_steps':
             config.delay_steps = whole_number('delay_steps', value)
+        elif axis == 'step_delay':
+            config.params = {**config.params, 'controller': {
+                **config.params.get('controller', {}),
+                'step_delay': finite_number('step_delay', value, nonnegative=True)}}
+        elif axis == 'clock':
+            config.clock = one_of('clock', str(value), CLOCKS)
+        elif axis == 'composed':
+            config.composed = parse_bool('composed', value)
+        elif axis in ('cpu_load', 'rt_priority'):
+            setattr(config, axis, whole_number(axis, value))
+        elif axis == 'dt':
+            config.dt = finite_number('dt', value, positive=True)
         elif axis == 'model_mu_ratio':
             config.model_mu = check('model_mu_ratio', value) * config.mu
         elif axis == 'force_limit_ratio':
@@ -118,9 +138,18 @@ def apply_variant(config: Any, variant: Variant) -> Any:
     return config
 
 
-def recorded_variant(plant: dict, controller: dict) -> dict[str, Any]:
+def parse_bool(name: str, value: Any) -> bool:
+    """A yes/no axis value: true/false (YAML's and the command line's), 1/0."""
+    text = str(value).lower()
+    if text not in ('true', 'false', '1', '0'):
+        raise ParameterError(f'{name}: must be true or false, got {value!r}')
+    return text in ('true', '1')
+
+
+def recorded_variant(plant: dict, controller: dict, launch: dict | None = None) -> dict[str, Any]:
     """{axis: value} of what a run changes from the paper's setting, from the parameters
-    recorded in its run info; {} for a nominal run."""
+    recorded in its run info and how the launcher started it (`launch`, the bag's
+    vdp.launch); {} for a nominal run."""
     variant = {}
     if plant.get('noise_std', 0.0):
         variant.update(noise_std=plant['noise_std'], noise_seed=plant.get('noise_seed', 0))
@@ -132,6 +161,8 @@ def recorded_variant(plant: dict, controller: dict) -> dict[str, Any]:
     for key, nominal in (('delay_steps', 0), ('force_limit', 0.0)):
         if plant.get(key, nominal) != nominal:
             variant[key] = plant[key]
+    if plant.get('dt', PAPER_DT) != PAPER_DT:
+        variant['dt'] = plant['dt']
     if controller.get('mu', plant['mu']) != plant['mu']:
         variant['model_mu'] = controller['mu']
     if controller.get('gains', 'cooper2017') != 'cooper2017':
@@ -140,6 +171,24 @@ def recorded_variant(plant: dict, controller: dict) -> dict[str, Any]:
         variant['mode'] = controller['mode']
     if controller.get('policy', 'conditioned') != 'conditioned':
         variant['policy'] = controller['policy']
+    return {**variant, **timing_variant(plant, controller, launch or {})}
+
+
+def timing_variant(plant: dict, controller: dict, launch: dict) -> dict[str, Any]:
+    """The timing axes of a run's variant.  Whether it ran composed counts on the wall clock
+    alone: in lockstep it changes nothing but the wall time."""
+    variant = {}
+    wall = plant.get('clock', 'lockstep') == 'wall'
+    if wall:
+        variant['clock'] = 'wall'
+    for key, value, nominal in (
+            ('real_time_factor', plant.get('real_time_factor', 1.0), 1.0),
+            ('step_delay', controller.get('step_delay', 0.0), 0.0),
+            ('composed', launch.get('composed', False) if wall else False, False),
+            ('cpu_load', launch.get('cpu_load', 0), 0),
+            ('rt_priority', launch.get('rt_priority', 0), 0)):
+        if value != nominal:
+            variant[key] = value
     return variant
 
 

@@ -10,6 +10,7 @@ from vdp_plant.actuator import applied_forces
 from vdp_plant.bag import custom_data
 from vdp_plant.bag_columns import read_columns
 from vdp_plant.timebase import NS_PER_S
+from vdp_plant.timing import TIMING_FIELDS
 from vdp_plant.topics import (
     COMMAND,
     DESIRED,
@@ -18,6 +19,7 @@ from vdp_plant.topics import (
     RUN_INFO,
     RUN_STATUS,
     STATE,
+    TIMING,
     TRUE_STATE,
 )
 
@@ -45,6 +47,9 @@ class RunRecord:
     status: dict
     counts: dict
     custom: dict  # the bag's custom data (recorder's completeness, the nodes' timings)
+    # On the wall clock: {TIMING_FIELDS name: values at each state}, of the step before it
+    # (timing.py); {} in lockstep
+    timing: dict
 
 
 STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
@@ -53,7 +58,8 @@ FIELDS = {STATE: {*STAMP, 'position.0', 'velocity.0', 'effort.0', 'header.frame_
           TRUE_STATE: {*STAMP, 'position.0', 'velocity.0'},
           COMMAND: {*STAMP, 'wrench.force.x'},
           DESIRED: {*STAMP, *POINT}, REFERENCE: {*STAMP, *POINT},
-          MU_ESTIMATE: {*STAMP, 'position.0'}}
+          MU_ESTIMATE: {*STAMP, 'position.0'},
+          TIMING: {*STAMP, *(f'position.{i}' for i in range(len(TIMING_FIELDS)))}}
 
 
 def stamps_of(columns: dict) -> np.ndarray:
@@ -131,7 +137,9 @@ def read_run(path: str | Path) -> RunRecord:
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts=bag.counts,
-        custom=custom_data(path))
+        custom=custom_data(path),
+        timing={name: aligned(TIMING, f'position.{i}') for i, name in enumerate(TIMING_FIELDS)}
+        if TIMING in bag.columns else {})
 
 
 def applied_over_steps(force: np.ndarray, states: dict, infos: dict) -> np.ndarray:
@@ -143,4 +151,6 @@ def applied_over_steps(force: np.ndarray, states: dict, infos: dict) -> np.ndarr
     applied = applied_forces(force, plant.get('delay_steps', 0), plant.get('force_limit', 0.0))
     if 'effort.0' in states and len(applied):
         applied[:-1] = np.asarray(states['effort.0'], dtype=float)[1:]
+        if len(applied) > 1 and np.isnan(applied[-1]):
+            applied[-1] = applied[-2]  # on the wall clock the last command may not have come
     return applied

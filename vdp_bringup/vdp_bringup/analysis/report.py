@@ -15,6 +15,7 @@ from .figures import (
 )
 from .loading import load_runs
 from .metrics import CONVERGED_RMS, ZERO_FRACTION
+from .real_time import timing_figure, timing_table
 from .runs import folder_list
 from .tables import (
     comparison_table,
@@ -64,6 +65,9 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     map_axes = robustness_map_axes(every_run)
     if map_axes:
         tables['converged_share'] = converged_share_table(every_run)
+    timed = [r for r in every_run if r.wall_clock]
+    if timed:
+        tables['timing'] = timing_table(every_run)
     for name, (header, lines) in tables.items():
         write_csv(out / f'{name}.csv', header, lines)
         files.append(f'{name}.csv')
@@ -87,6 +91,9 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     if repeated:
         distribution_figure(out / 'distribution.png', repeated)
         figures.append('distribution.png')
+    for run in timed:
+        timing_figure(out / f'timing_{run.name}.png', run)
+        figures.append(f'timing_{run.name}.png')
     files += figures
     text = report_markdown(run_dirs, every_run, problems, tables, figures)
     (out / 'report.md').write_text(text)
@@ -154,6 +161,18 @@ def report_markdown(run_dirs, runs, problems, tables, figures):
             'seed, as one row: the RMS error / L over the last 20 s, its mean, standard '
             'deviation and percentiles over the seeds, and the share of runs that converged. '
             'distribution.png shows each group\'s errors.']
+    if 'timing' in tables:
+        parts += [
+            '## On the wall clock: latency, late steps and what they cost',
+            table('timing'),
+            'Runs whose plant stepped on the wall clock, every dt / real_time_factor, '
+            'holding the newest command that had arrived. Latency: from the publication of '
+            'a state to the arrival at the plant of the command answering it, both on the '
+            "plant's steady clock. A late step is one whose own command had not arrived by "
+            'its tick: it held an older one. Tick lag: how far behind its schedule the '
+            "plant's own tick ran. The last column is the lockstep run of the same case, "
+            'controller and loop, where the sweep has it. timing_<run>.png shows each '
+            "run's latency histogram and the age of the command each step held."]
     parts += ['## Figures']
     parts += [f'![{name}]({name})' for name in figures]
     if problems:

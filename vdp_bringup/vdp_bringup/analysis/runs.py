@@ -20,6 +20,7 @@ from vdp_plant.errors import ParameterError
 from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
 from .metrics import DIVERGED_METRICS, run_metrics
+from .real_time import with_desired_filled, with_wall_clock
 from .records import read_run, run_info_gap
 
 
@@ -38,6 +39,7 @@ class AnalyzedRun:
     timing: dict = field(default_factory=dict)
     arrays: dict = field(default_factory=dict, repr=False)
     variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
+    wall_clock: dict = field(default_factory=dict)  # its timing summary, on the wall clock
 
 
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
@@ -88,27 +90,31 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
         raise BagProblem(f'{path.name}: {gap}')
     status = record.status.get('state', 'unfinished')
     if status == 'diverged':
-        return diverged_run(path.name, record)
+        return with_wall_clock(diverged_run(path.name, record), record)
     if status != 'finished':
         raise BagProblem(f"{path.name}: the run did not finish ({status}: "
                          f"{record.status.get('reason', 'no final status')})")
-    if np.isnan(record.force).any() or np.isnan(record.xd).any():
-        raise BagProblem(f'{path.name}: a step lacks its command or desired trajectory')
     controller_info = record.run_info['controller']
+    if record.timing:  # on the wall clock a state may go unanswered: the plant held on
+        record = with_desired_filled(record, controller_info['parameters']['lam'])
+    elif np.isnan(record.force).any() or np.isnan(record.xd).any():
+        raise BagProblem(f'{path.name}: a step lacks its command or desired trajectory')
     stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
     timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
               'control_compute_s': stats['controller'].get('compute_s', float('nan')),
               'control_steps': stats['controller'].get('steps', 0),
               'checkpoint': controller_info.get('checkpoint', '')}
     try:
-        return analyze_arrays(
+        run = analyze_arrays(
             path.name, controller_info['controller'],
             record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
             record.t, record.x, record.v, record.applied, record.xd, record.xp, record.vp,
             status, timing, recorded_variant(record.run_info['plant']['parameters'],
-                                        controller_info['parameters']))
+                                             controller_info['parameters'],
+                                             record.custom.get('vdp.launch') or {}))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
+    return with_wall_clock(run, record)
 
 
 def diverged_run(name: str, record) -> AnalyzedRun:
@@ -118,7 +124,8 @@ def diverged_run(name: str, record) -> AnalyzedRun:
     return AnalyzedRun(name, controller_info['controller'],
                        Case(plant['mu'], controller_info['parameters']['lam']), 'diverged',
                        dict(DIVERGED_METRICS),
-                       variant=recorded_variant(plant, controller_info['parameters']))
+                       variant=recorded_variant(plant, controller_info['parameters'],
+                                                record.custom.get('vdp.launch') or {}))
 
 
 def find_bags(folder: str | Path) -> list[Path]:
