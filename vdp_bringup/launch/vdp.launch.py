@@ -17,7 +17,7 @@ from launch_ros.actions import Node
 from vdp_bringup.controllers import CONTROLLERS, EXTERNAL, PLANT, RECORDER
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
-from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE, TIMING
 
 ARGUMENTS = {
     'controller': ('ff', f"one of {', '.join(CONTROLLERS)} (external: a node you start)"),
@@ -27,6 +27,9 @@ ARGUMENTS = {
     'dt': ('0.01', 'loop step, s'),
     'delay_steps': ('0', 'steps a command waits before it acts'),
     'force_limit': ('0.0', "the actuator's |F| at most (0: no limit)"),
+    'clock': ('lockstep', 'lockstep, or wall: the plant steps every dt / real_time_factor of '
+              'wall time and records each command\'s latency on /vdp/timing'),
+    'real_time_factor': ('1.0', 'on the wall clock, simulated s per wall s'),
     'bag': ('vdp_bag', 'rosbag2 directory the recorder creates'),
     'params_file': ('', 'optional parameter file applied to every node (e.g. a paper case)'),
     'compression': (DEFAULT_COMPRESSION, f"of the bag's chunks: {', '.join(COMPRESSIONS)}"),
@@ -46,8 +49,9 @@ def launch_setup(context):
                 'force_limit': float(value['force_limit'])}
     if spec.knows_actuator:
         controller.update(actuator)
-    if spec.extra_topics:
-        recorder['topics'] = DEFAULT_RECORDED_TOPICS + list(spec.extra_topics)
+    extra_topics = list(spec.extra_topics) + ([TIMING] if value['clock'] == 'wall' else [])
+    if extra_topics:
+        recorder['topics'] = DEFAULT_RECORDED_TOPICS + extra_topics
     # controller:=external: the user starts their own node (docs/protocol.md).
     controllers = [] if spec.name == EXTERNAL else [
         Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,
@@ -58,7 +62,9 @@ def launch_setup(context):
         *controllers,
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
              parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt']),
-                          **actuator}, *extra]),
+                          'clock': value['clock'],
+                          'real_time_factor': float(value['real_time_factor']), **actuator},
+                         *extra]),
     ]
 
 

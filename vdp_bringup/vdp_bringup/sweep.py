@@ -191,16 +191,23 @@ def plan(spec, out):
     previous = read_index(out)
     rows, todo = {}, []
     for name, controller, case, variant in spec.runs():
+        config = config_for(controller, case, variant, spec, out / name)
         row = {'name': name, 'controller': controller, 'mu': case.mu, 'lam': case.lam,
                'variant': ' '.join(f'{axis}={value}' for axis, value in variant),
-               't_end': spec.t_end, 'dt': spec.dt, 'bag': str(out / name)}
+               't_end': spec.t_end, 'dt': config.dt, 'bag': str(out / name)}
         if finished_bag(out / name):
             old = previous.get(name, {})
             rows[name] = {**row, 'status': 'finished', 'reason': 'kept from an earlier sweep',
                           'steps': old.get('steps', ''), 'wall_s': old.get('wall_s', '')}
         else:
-            todo.append((row, config_for(controller, case, variant, spec, out / name)))
+            todo.append((row, config))
     return rows, todo
+
+
+def timing_study(config: RunConfig) -> bool:
+    """Whether a run measures timing: on the wall clock, or under a CPU load or real-time
+    priority.  Such runs go one at a time, so that they do not load each other."""
+    return config.clock == 'wall' or bool(config.cpu_load or config.rt_priority)
 
 
 class LocalRunner:
@@ -213,8 +220,9 @@ class LocalRunner:
         self.graphs = None if fresh_processes else GraphPool(jobs)
 
     def submit(self, config):
-        return self.pool.submit(self.graphs.run if self.graphs else run, config,
-                                self.interrupt)
+        # A timing study's run needs the processes it names, and no persistent graph's.
+        on_graph = self.graphs and not timing_study(config)
+        return self.pool.submit(self.graphs.run if on_graph else run, config, self.interrupt)
 
     as_completed = staticmethod(as_completed)
 
@@ -249,8 +257,9 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     rows, todo = plan(spec, out)
     if not scheduler:
-        runner = LocalRunner(min(jobs or os.cpu_count() or 1, max(len(todo), 1)),
-                             fresh_processes)
+        jobs = 1 if any(timing_study(config) for _, config in todo) else \
+            min(jobs or os.cpu_count() or 1, max(len(todo), 1))
+        runner = LocalRunner(jobs, fresh_processes)
 
     def ordered():
         """The index rows so far, in the sweep's order."""

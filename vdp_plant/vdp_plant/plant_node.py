@@ -11,6 +11,7 @@ handshake before step 0 and for resends.
 """
 
 import math
+import os
 import time
 
 from rcl_interfaces.msg import SetParametersResult
@@ -378,7 +379,7 @@ class PlantNode(LoopNode):
         if state == 'finished':
             loop_s = time.monotonic() - self.loop_started
             self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1, clock=self.clock_mode,
-                               **timing)
+                               rt_priority=os.sched_getparam(0).sched_priority, **timing)
         self.status_pub.publish(json_message(status))
         if state == 'finished':
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '

@@ -48,8 +48,11 @@ def add_arguments(parser):
     parser.add_argument('--vary', type=vary_axis, action='append', default=[],
                         metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
                         'model_mu_ratio, disturbance, delay_steps, force_limit, '
-                        'force_limit_ratio, gains or mode (repeatable; every combination runs); '
-                        'noise_seed=0:100 is the seeds 0 to 99, a Monte Carlo study')
+                        'force_limit_ratio, gains, mode or policy, or for a timing study clock, '
+                        'dt, real_time_factor, composed, step_delay, cpu_load or rt_priority '
+                        '(repeatable; every combination runs; a sweep with a timing study runs '
+                        'one run at a time); noise_seed=0:100 is the seeds 0 to 99, a Monte '
+                        'Carlo study')
     parser.add_argument('--variant', type=variant, action='append', default=[],
                         metavar='AXIS=V[,AXIS=V]', help='one more run of each case beside the '
                         'nominal with these values together, e.g. delay_steps=2,'

@@ -1,0 +1,108 @@
+"""The wall clock's bookkeeping (vdp_plant.timing) and the timing axes of a study, without
+ROS: which command each step held, its latency, the late steps and their summary."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from vdp_bringup.launcher import RunConfig
+from vdp_bringup.study import apply_variant, recorded_variant
+from vdp_plant.errors import ParameterError
+from vdp_plant.timing import WallClockTiming, longest_run, timing_line, timing_summary
+
+
+def test_each_step_holds_the_newest_command_and_reports_it_in_step_order():
+    timing = WallClockTiming()
+    timing.published(0, 0.0)
+    timing.published(0, 1.0)  # the handshake sends state 0 again: the last copy counts
+    assert timing.arrived(0, 1.5) and not timing.arrived(0, 1.6)  # a second copy is not news
+    timing.tick(0, 0.0)  # step 0 at tick 1 with command 0
+    timing.published(1, 2.0)
+    assert timing.settled() == [(1, (0.0, 0.5, 0.0, 0.0))]
+    timing.tick(1, 0.1)  # command 1 has not come: step 1 holds command 0, late
+    timing.published(2, 3.0)
+    assert timing.settled() == []  # its latency is not known yet
+    assert timing.arrived(1, 3.25)  # late, but the newest: held from now on
+    assert timing.settled() == [(2, (1.0, 1.25, 1.0, 0.1))]
+    timing.tick(2, 0.0)
+    timing.published(3, 4.0)
+    timing.tick(3, 0.0)  # commands 2 and 3 never come before the end
+    assert timing.settled(final=True) == [(3, (1.0, math.nan, 1.0, 0.0)),
+                                          (4, (2.0, math.nan, 1.0, 0.0))]
+    assert list(timing.age) == [0, 1, 1, 2] and list(timing.late) == [0, 1, 1, 1]
+    assert timing.held == 1
+
+
+def test_a_command_overtaken_by_a_newer_one_counts_as_never_arrived():
+    timing = WallClockTiming()
+    for k in range(3):
+        timing.published(k, float(k))
+    timing.arrived(0, 0.2)
+    timing.tick(0, 0.0)
+    timing.tick(1, 0.0)
+    assert timing.arrived(2, 2.4)  # command 1 was lost, say: step 1 is settled without it
+    reported = timing.settled()
+    assert [k for k, _ in reported] == [1, 2]
+    assert math.isnan(reported[1][1][1]) and reported[1][1][2] == 1.0
+
+
+def test_the_summary_counts_as_numpy_does():
+    rng = np.random.default_rng(3)
+    latency = rng.exponential(1e-3, 500)
+    latency[[10, 11]] = np.nan  # two commands that never came
+    late = latency > 2e-3
+    late[[10, 11]] = True
+    lag = rng.uniform(0, 1e-4, 500)
+    summary = timing_summary(latency, late, lag)
+    arrived = latency[~np.isnan(latency)]
+    assert_allclose([summary['latency_p50_s'], summary['latency_p99_s'],
+                     summary['latency_max_s'], summary['tick_lag_p99_s']],
+                    [np.median(arrived), np.quantile(arrived, 0.99), arrived.max(),
+                     np.quantile(lag, 0.99)])
+    assert summary['late_steps'] == late.sum() and summary['unanswered'] == 2
+    assert summary['late_share'] == pytest.approx(late.mean())
+    assert 'late ' in timing_line(summary) and ' ms' in timing_line(summary)
+
+
+@pytest.mark.parametrize('flags, longest', [([], 0), ([0, 0], 0), ([1, 0, 1, 1, 0], 2),
+                                             ([1, 1, 1], 3)])
+def test_longest_run_of_late_steps(flags, longest):
+    assert longest_run(flags) == longest
+
+
+def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
+    config = apply_variant(RunConfig(bag='b', controller='c'), (
+        ('clock', 'wall'), ('dt', '0.002'), ('real_time_factor', '2'), ('composed', 'true'),
+        ('step_delay', '0.004'), ('cpu_load', '2'), ('rt_priority', '10')))
+    assert (config.clock, config.dt, config.real_time_factor, config.composed,
+            config.cpu_load, config.rt_priority) == ('wall', 0.002, 2.0, True, 2, 10)
+    assert config.params['controller']['step_delay'] == 0.004
+    params = config.node_parameters()
+    assert params['plant']['clock'] == 'wall' and '/vdp/timing' in params['recorder']['topics']
+    plant = {**params['plant'], 'mu': 1.0}
+    controller = {'mu': 1.0, 'lam': 5.0, 'step_delay': 0.004}
+    launch = {'composed': True, 'cpu_load': 2, 'rt_priority': 10}
+    assert recorded_variant(plant, controller, launch) == {
+        'dt': 0.002, 'clock': 'wall', 'real_time_factor': 2.0, 'step_delay': 0.004,
+        'composed': True, 'cpu_load': 2, 'rt_priority': 10}
+    # in lockstep, composed or not gives the same bag: it is no variant there
+    lockstep = {**plant, 'clock': 'lockstep', 'dt': 0.01, 'real_time_factor': 1.0}
+    assert recorded_variant(lockstep, {'mu': 1.0}, {'composed': True}) == {}
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('clock', 'walls', "clock: must be one of lockstep, wall, got 'walls'"),
+    ('real_time_factor', 0.0, 'real_time_factor: must be > 0, got 0.0'),
+    ('real_time_factor', -2.0, 'real_time_factor: must be > 0, got -2.0'),
+    ('cpu_load', 1.5, 'cpu_load: must be a whole number >= 0, got 1.5'),
+    ('rt_priority', 100, r'rt_priority: must be 1\.\.99 \(SCHED_FIFO\), got 100')])
+def test_bad_timing_values_are_refused_in_one_line(field, value, message):
+    with pytest.raises(ParameterError, match=f'^{message}$'):
+        RunConfig(bag='b', **{field: value}).validated()
+
+
+def test_a_composed_value_that_is_no_yes_or_no_is_refused():
+    with pytest.raises(ParameterError, match="^composed: must be true or false, got 'maybe'$"):
+        apply_variant(RunConfig(bag='b'), (('composed', 'maybe'),))
