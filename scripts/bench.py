@@ -16,6 +16,9 @@
          step against none (the writer before), bytes per step, the paper's 40
          bags' total size, and the analysis's bags/s on compressed bags against
          uncompressed ones.
+  realtime: the loop on the wall clock, FF in separate processes at 100 Hz and 1 kHz:
+         p50/p99/max command latency and the share of late steps, each p99 as a ratio to
+         the bare ping-pong's mean round trip measured in the same run.
   soak:  many short runs (fresh processes one and two at a time, and on persistent
          graphs): how many did not end cleanly, the processes' exit time after the last
          step, and where the stacks of any that hung are.  Not in the default set.
@@ -508,6 +511,27 @@ def bench_soak(args):
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def wall_clock_timing(dt, t_end):
+    """The plant's timing summary of an FF run on the wall clock, separate processes."""
+    with tempfile.TemporaryDirectory() as folder:
+        return checked(run(RunConfig(bag=str(Path(folder, 'bag')), controller='ff', dt=dt,
+                                     t_end=t_end, clock='wall'))).timing
+
+
+def bench_realtime(args):
+    print(f'# wall-clock loop: FF, separate processes, best of {args.repeat} by p99 latency, '
+          f'{os.cpu_count()} CPUs')
+    round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
+    print(f'baseline: bare ping-pong mean round trip {round_trip * 1e3:.3f} ms')
+    for rate, dt, t_end in (('100 Hz', 0.01, 20.0), ('1 kHz', 0.001, 5.0)):
+        timing = min((wall_clock_timing(dt, t_end) for _ in range(args.repeat)),
+                     key=lambda summary: summary['latency_p99_s'])
+        print(f"{rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
+              f"{timing['latency_p99_s'] * 1e3:.3f} ms, max {timing['latency_max_s'] * 1e3:.3f}"
+              f" ms; late {timing['late_share']:.2%} of {timing['timed_steps']} steps; p99 / "
+              f"round trip {timing['latency_p99_s'] / round_trip:.2f}")
+
+
 def interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -525,7 +549,7 @@ def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
                         help='with cluster: also the 1,000-run study (~10 minutes here)')
@@ -540,6 +564,8 @@ def benchmarks():
     only = args.only.split(',')
     if 'soak' in only:
         bench_soak(args)
+    if 'realtime' in only:
+        bench_realtime(args)
     if 'bags' in only:
         bench_bags(args)
     if 'pidoc' in only:

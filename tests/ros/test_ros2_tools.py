@@ -64,6 +64,17 @@ def test_ros2_launch_records_the_same_bag_as_vdp_run(controller, domain, tmp_pat
     assert step_payloads(bag) == step_payloads(reference.bag)
 
 
+def test_ros2_launch_runs_the_loop_on_the_wall_clock(domain, tmp_path):
+    bag = tmp_path / 'wall'
+    result = ros2(domain, 'launch', 'vdp_bringup', 'vdp.launch.py', 'controller:=c',
+                  't_end:=1.0', 'clock:=wall', 'real_time_factor:=2.0', f'bag:={bag}')
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    record = read_run(bag)
+    assert record.run_info['plant']['parameters']['clock'] == 'wall'
+    assert record.counts['/vdp/timing'] == 101 and len(record.timing['late']) == 101
+    assert 'latency p50' in result.stdout  # the plant's summary line
+
+
 def test_ros2_run_of_each_node_gives_the_direct_loop(domain, tmp_path):
     bag = tmp_path / 'by-hand'
     nodes = [('vdp_plant', 'recorder', f'bag:={bag}'), ('vdp_controllers', 'c', 'lam:=5.0'),

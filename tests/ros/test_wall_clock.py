@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
+from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_bag
@@ -23,15 +24,7 @@ from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 
 SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
-                'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s')
-
-
-def applied_commands(record):
-    """The command each step held, by the ages the plant recorded: the timing stamped
-    t_k+1 is of step k."""
-    steps = np.arange(len(record.t) - 1)
-    held = steps - record.timing['age_steps'][1:].astype(int)
-    return record.force[held]
+                'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
 
 
 @pytest.mark.parametrize('controller, composed, delay', [('c', False, 1), ('ff', True, 0)])
@@ -44,7 +37,7 @@ def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path,
     result = run(config)
     assert result.ok, result.summary()
     record = read_run(config.bag)
-    held = applied_commands(record)
+    held = held_commands(record)
     assert not np.isnan(held).any()  # every command a step held is in the bag
     assert (record.timing['age_steps'][1:] > 0).any()  # and some were old
     commands = iter(held)

@@ -55,7 +55,7 @@ def test_the_summary_counts_as_numpy_does():
     late = latency > 2e-3
     late[[10, 11]] = True
     lag = rng.uniform(0, 1e-4, 500)
-    summary = timing_summary(latency, late, lag)
+    summary = timing_summary(latency, late, lag, 1e-3)
     arrived = latency[~np.isnan(latency)]
     assert_allclose([summary['latency_p50_s'], summary['latency_p99_s'],
                      summary['latency_max_s'], summary['tick_lag_p99_s']],
@@ -63,6 +63,7 @@ def test_the_summary_counts_as_numpy_does():
                      np.quantile(lag, 0.99)])
     assert summary['late_steps'] == late.sum() and summary['unanswered'] == 2
     assert summary['late_share'] == pytest.approx(late.mean())
+    assert summary['pace'] == pytest.approx(0.5 / (0.5 + lag[-1]))  # 500 ticks of 1 ms
     assert 'late ' in timing_line(summary) and ' ms' in timing_line(summary)
 
 

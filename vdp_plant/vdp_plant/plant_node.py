@@ -69,6 +69,7 @@ class PlantNode(LoopNode):
         self.declare_perturbations()
         self.step = make_integrator(integrator, self.mu, rtol, atol).step
         self.dt = self.grid.dt
+        self.tick_period = self.dt / self.real_time_factor  # on the wall clock
         self.k = 0
         self.x, self.v = x0, v0
         self.measured = (x0, v0)
@@ -304,7 +305,6 @@ class PlantNode(LoopNode):
         if not self.timing:
             self.advance(self.pending_force)
             return
-        self.tick_period = self.dt / self.real_time_factor
         self.wall_timer(self.tick_period, self.on_tick)
 
     def on_tick(self):
@@ -315,7 +315,7 @@ class PlantNode(LoopNode):
         if self.k < self.grid.n_steps:  # else the last state's command has had its period
             self.timing.tick(self.k, lag)
         self.advance(self.held_force)
-        if self.timing and not self.status:
+        if not self.status:
             self.report_timing()
 
     def advance(self, force):
@@ -373,7 +373,7 @@ class PlantNode(LoopNode):
         timing = {}
         if self.timing:
             self.report_timing(final=True)
-            timing = self.timing.summary()
+            timing = self.timing.summary(self.tick_period)
             # On the wall clock the commands after the last one to arrive never came.
             status['commands'] = self.timing.held + 1
         if state == 'finished':

@@ -78,8 +78,8 @@ class WallClockTiming:
             out.append((k + 1, (float(age), latency, float(late), lag)))
         return out
 
-    def summary(self) -> dict:
-        return timing_summary(self.latency, self.late, self.tick_lag)
+    def summary(self, tick_s: float) -> dict:
+        return timing_summary(self.latency, self.late, self.tick_lag, tick_s)
 
 
 def longest_run(flags) -> int:
@@ -91,9 +91,11 @@ def longest_run(flags) -> int:
     return best
 
 
-def timing_summary(latency, late, tick_lag) -> dict:
+def timing_summary(latency, late, tick_lag, tick_s: float) -> dict:
     """The figures of a wall-clock run from its steps' latencies (NaN: the command never
-    arrived), late flags and tick lags: what the plant reports and the analysis tables."""
+    arrived), late flags and tick lags, its ticks `tick_s` apart: what the plant reports
+    and the analysis tables.  `pace` is the share of the target rate the plant kept: below
+    1 where its own ticks fell behind their schedule (the plant could not keep up)."""
     latency = np.asarray(latency, dtype=float)
     arrived = latency[np.isfinite(latency)]
     late = np.asarray(late, dtype=bool)
@@ -109,7 +111,14 @@ def timing_summary(latency, late, tick_lag) -> dict:
             'longest_late_run': longest_run(late),
             'unanswered': int(len(latency) - len(arrived)),
             'tick_lag_p99_s': percentile(tick_lag, 99),
-            'tick_lag_max_s': float(tick_lag.max()) if len(tick_lag) else math.nan}
+            'tick_lag_max_s': float(tick_lag.max()) if len(tick_lag) else math.nan,
+            'pace': pace(len(tick_lag), tick_lag[-1] if len(tick_lag) else 0.0, tick_s)}
+
+
+def pace(ticks: int, last_lag: float, tick_s: float) -> float:
+    """The share of the target rate kept over `ticks` ticks, the last `last_lag` s late."""
+    scheduled = ticks * tick_s
+    return scheduled / (scheduled + max(last_lag, 0.0)) if scheduled else 1.0
 
 
 def timing_line(summary: dict) -> str:
@@ -118,4 +127,5 @@ def timing_line(summary: dict) -> str:
         return f'{summary[key] * 1e3:.3g}'
     return (f"latency p50 {ms('latency_p50_s')} ms, p99 {ms('latency_p99_s')} ms, max "
             f"{ms('latency_max_s')} ms; late {summary['late_share']:.2%} of steps "
-            f"({summary['late_steps']}, longest run {summary['longest_late_run']})")
+            f"({summary['late_steps']}, longest run {summary['longest_late_run']}); the plant "
+            f"kept {summary['pace']:.0%} of its rate")

@@ -25,6 +25,14 @@ def with_desired_filled(record, lam):
     return dataclasses.replace(record, xd=xd, vd=vd, ad=ad)
 
 
+def held_commands(record) -> np.ndarray:
+    """The command each step of a wall-clock run held, from the ages the plant recorded
+    (the timing stamped t_k+1 is of step k): fed to the loop computed directly
+    (vdp_plant.closed_loop.simulate), they give the bag's trajectory, bit for bit."""
+    steps = np.arange(len(record.t) - 1)
+    return record.force[steps - record.timing['age_steps'][1:].astype(int)]
+
+
 def with_wall_clock(run, record):
     """The analysed run with its timing, where it ran on the wall clock: timing_summary of
     its steps (the timing stamped t_0 is the handshake's placeholder), the states whose
@@ -33,9 +41,10 @@ def with_wall_clock(run, record):
         return run
     steps = {name: values[1:] for name, values in record.timing.items()}
     plant = record.run_info['plant']['parameters']
-    run.wall_clock = {**timing_summary(steps['latency_s'], steps['late'], steps['tick_lag_s']),
-                      'unanswered_states': int(np.isnan(record.force).sum()),
-                      'tick_s': plant['dt'] / plant.get('real_time_factor', 1.0)}
+    tick_s = plant['dt'] / plant.get('real_time_factor', 1.0)
+    run.wall_clock = {**timing_summary(steps['latency_s'], steps['late'], steps['tick_lag_s'],
+                                       tick_s),
+                      'unanswered_states': int(np.isnan(record.force).sum()), 'tick_s': tick_s}
     run.arrays.update(t=record.t, latency=record.timing['latency_s'],
                       age=record.timing['age_steps'])
     return run
@@ -52,7 +61,8 @@ def timing_table(runs):
     RMS error beside the lockstep run of the same case, controller and loop."""
     lockstep = {comparison_key(r): r for r in runs if not r.wall_clock}
     header = ['case', 'controller', 'setting', 'latency p50 (ms)', 'p99 (ms)', 'max (ms)',
-              'late steps', 'longest late run', 'tick lag p99 (ms)', 'RMS error / L (wall)',
+              'late steps', 'longest late run', 'tick lag p99 (ms)', 'rate kept',
+              'RMS error / L (wall)',
               'RMS error / L (lockstep)']
     lines = []
     timed = sorted((r for r in runs if r.wall_clock),
@@ -69,7 +79,7 @@ def timing_table(runs):
             *(fmt(w[key] * 1e3, 3) for key in ('latency_p50_s', 'latency_p99_s',
                                                 'latency_max_s')),
             f"{w['late_share']:.2%}", str(w['longest_late_run']),
-            fmt(w['tick_lag_p99_s'] * 1e3, 3), wall_error(r),
+            fmt(w['tick_lag_p99_s'] * 1e3, 3), f"{w['pace']:.0%}", wall_error(r),
             wall_error(partner) if partner else '-'])
     return header, lines
 

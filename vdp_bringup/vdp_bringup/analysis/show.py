@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from vdp_plant.errors import ParameterError
+from vdp_plant.timing import timing_line
 
 from ..controllers import label
 from .metrics import run_metrics
@@ -47,8 +48,11 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
             ('converged' if metrics['converged'] else 'not converged')
     except ParameterError as error:
         verdict = f'no metrics ({error})'
-    wall = record.custom.get('vdp.stats.plant', {}).get('loop_wall_s')
+    plant = record.custom.get('vdp.stats.plant', {})
+    wall = plant.get('loop_wall_s')
     timing = f', loop {wall:.2f} s wall' if wall is not None else ''
+    if 'latency_p50_s' in plant:  # on the wall clock
+        timing += f'; {timing_line(plant)}'
     return (f"{Path(bag).name}: {label(controller.get('controller', '?'))} mu={mu:g} "
             f'L={lam:g}, {state}: {verdict}; {len(record.t)} steps{timing}')
 

@@ -97,8 +97,8 @@ def add_timing_arguments(parser):
         help='start N busy processes beside the run (default 0)')
     parser.add_argument('--rt-priority', type=argument_type(
         'rt_priority', lambda text: whole_number('rt_priority', text)), default=0, metavar='N',
-        help='run the plant and the controller under SCHED_FIFO at priority N (default 0: '
-        'the normal scheduler)')
+        help='run the plant, the controller and the recorder under SCHED_FIFO at priority N '
+        '(default 0: the normal scheduler)')
 
 
 def add_graph_arguments(parser):

@@ -61,7 +61,7 @@ class RunConfig:
     clock: str = 'lockstep'  # or 'wall': the plant steps on the wall clock (timing.py)
     real_time_factor: float = 1.0  # on the wall clock, simulated s per wall s
     cpu_load: int = 0  # busy processes started beside the run, for timing studies
-    rt_priority: int = 0  # SCHED_FIFO priority of the plant and controller; 0: none
+    rt_priority: int = 0  # SCHED_FIFO priority of the run's processes; 0: none
 
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""

@@ -73,9 +73,10 @@ def commands(config, params_file):
 
 
 def with_rt_priority(argvs, priority):
-    """The command lines with the loop's processes (all but the recorder) under SCHED_FIFO
-    at `priority` (config.check_rt_priority has checked that it is granted); 0: as given."""
+    """The command lines under SCHED_FIFO at `priority` (config.check_rt_priority has
+    checked that it is granted); 0: as given.  The recorder too: the plant's reliable
+    writers wait for its acknowledgements, and a recorder starved by a real-time plant and
+    controller stops its heartbeat (measured at 2 and 5 kHz here: 4 of 6 runs failed so)."""
     if not priority:
         return argvs
-    return {role: argv if role == 'recorder' else ['chrt', '-f', str(priority), *argv]
-            for role, argv in argvs.items()}
+    return {role: ['chrt', '-f', str(priority), *argv] for role, argv in argvs.items()}
