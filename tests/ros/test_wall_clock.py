@@ -4,6 +4,7 @@ bit), late steps are counted the same by the plant and by the analysis, a timing
 sweeps and reports, and bad values are refused in one line."""
 
 import csv
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -129,6 +130,21 @@ def test_bad_clock_values_get_one_line_and_exit_2(tmp_path, args, message):
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1].endswith(message), result.stderr
     assert not (tmp_path / 'b').exists()
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None, reason='no setpriv (util-linux)')
+def test_a_real_time_priority_the_machine_does_not_grant_is_refused_in_one_line(tmp_path):
+    # Without CAP_SYS_NICE (and no rtprio limit) SCHED_FIFO is not permitted.
+    result = subprocess.run(['setpriv', '--bounding-set=-sys_nice', 'vdp', 'run', '--clock',
+                             'wall', '--rt-priority', '10', '--bag', str(tmp_path / 'b')],
+                            capture_output=True, text=True, timeout=60)
+    if result.returncode and 'setpriv' in result.stderr:
+        pytest.skip(f'setpriv cannot drop CAP_SYS_NICE here: {result.stderr.strip()}')
+    assert result.returncode == 2, result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith('vdp run: error: rt_priority: SCHED_FIFO 10 is not permitted here'), \
+        result.stderr
+    assert 'CAP_SYS_NICE' in line and not (tmp_path / 'b').exists()
 
 
 def test_a_sweep_refuses_a_bad_clock_axis_in_one_line(tmp_path):
