@@ -126,8 +126,6 @@ def apply_variant(config: Any, variant: Variant) -> Any:
             config.composed = parse_bool('composed', value)
         elif axis in ('cpu_load', 'rt_priority'):
             setattr(config, axis, whole_number(axis, value))
-        elif axis == 'dt':
-            config.dt = finite_number('dt', value, positive=True)
         elif axis == 'model_mu_ratio':
             config.model_mu = check('model_mu_ratio', value) * config.mu
         elif axis == 'force_limit_ratio':

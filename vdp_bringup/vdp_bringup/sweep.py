@@ -204,10 +204,6 @@ def plan(spec, out):
     return rows, todo
 
 
-def timing_study(config: RunConfig) -> bool:
-    """Whether a run measures timing: on the wall clock, or under a CPU load or real-time
-    priority.  Such runs go one at a time, so that they do not load each other."""
-    return config.clock == 'wall' or bool(config.cpu_load or config.rt_priority)
 
 
 class LocalRunner:
@@ -221,7 +217,7 @@ class LocalRunner:
 
     def submit(self, config):
         # A timing study's run needs the processes it names, and no persistent graph's.
-        on_graph = self.graphs and not timing_study(config)
+        on_graph = self.graphs and not config.timing_study
         return self.pool.submit(self.graphs.run if on_graph else run, config, self.interrupt)
 
     as_completed = staticmethod(as_completed)
@@ -257,7 +253,7 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     rows, todo = plan(spec, out)
     if not scheduler:
-        jobs = 1 if any(timing_study(config) for _, config in todo) else \
+        jobs = 1 if any(config.timing_study for _, config in todo) else \
             min(jobs or os.cpu_count() or 1, max(len(todo), 1))
         runner = LocalRunner(jobs, fresh_processes)
 

@@ -232,11 +232,13 @@ class PlantNode(LoopNode):
         if stamp_ns(msg.header.stamp) != self.grid.stamp_ns(self.k):
             return  # a resent or stale command: only the one for t_k counts
         force = msg.wrench.force.x
-        if self.k == 0 and not self.peers_ready():
+        if not self.handshake_done:
             # The first command for t_0 counts, as for every step and as the recorder keeps
             # it: a command resent during the handshake must not replace it.
             if self.pending_force is None:
                 self.pending_force = force
+            if self.peers_ready():
+                self.leave_handshake()
             return
         self.last_progress = time.monotonic()
         self.advance(force)
@@ -251,7 +253,7 @@ class PlantNode(LoopNode):
         self.held_force = msg.wrench.force.x
         self.last_progress = now
         if not self.handshake_done:
-            self.pending_force = self.held_force
+            self.pending_force = self.held_force  # the first command for t_0: held from now
             if self.peers_ready():
                 self.leave_handshake()
         else:

@@ -63,6 +63,13 @@ class RunConfig:
     cpu_load: int = 0  # busy processes started beside the run, for timing studies
     rt_priority: int = 0  # SCHED_FIFO priority of the run's processes; 0: none
 
+    @property
+    def timing_study(self) -> bool:
+        """Whether the run measures timing: on the wall clock, or under a CPU load or a
+        real-time priority.  A sweep runs such runs one at a time, each in processes of its
+        own, so that they do not load each other."""
+        return self.clock == 'wall' or bool(self.cpu_load or self.rt_priority)
+
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
         return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
@@ -168,11 +175,14 @@ class RunConfig:
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
                            'lam': float(self.lam), 'use_sim_time': True},
             'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,
-                         'compression': self.compression,
-                         'launch': json.dumps({'composed': bool(self.composed),
-                                               'cpu_load': int(self.cpu_load),
-                                               'rt_priority': int(self.rt_priority)})},
+                         'compression': self.compression},
         }
+        if self.timing_study:
+            # How a timing study's run was started; a lockstep run's bag is the same
+            # however it was (composed or not, on a persistent graph or not).
+            params['recorder']['launch'] = json.dumps({
+                'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
+                'rt_priority': int(self.rt_priority)})
         extra_topics = list(CONTROLLERS[self.controller].extra_topics)
         if self.noise_std:
             extra_topics.append(TRUE_STATE)
