@@ -62,8 +62,7 @@ def timing_table(runs):
     lockstep = {comparison_key(r): r for r in runs if not r.wall_clock}
     header = ['case', 'controller', 'setting', 'latency p50 (ms)', 'p99 (ms)', 'max (ms)',
               'late steps', 'longest late run', 'tick lag p99 (ms)', 'rate kept',
-              'RMS error / L (wall)',
-              'RMS error / L (lockstep)']
+              'RMS error / L (wall)', 'RMS error / L (lockstep)']
     lines = []
     timed = sorted((r for r in runs if r.wall_clock),
                    key=lambda r: (r.case.mu, r.case.lam, r.controller,

@@ -170,8 +170,10 @@ def report_markdown(run_dirs, runs, problems, tables, figures):
             'a state to the arrival at the plant of the command answering it, both on the '
             "plant's steady clock. A late step is one whose own command had not arrived by "
             'its tick: it held an older one. Tick lag: how far behind its schedule the '
-            "plant's own tick ran. The last column is the lockstep run of the same case, "
-            'controller and loop, where the sweep has it. timing_<run>.png shows each '
+            "plant's own tick ran; rate kept: the share of its target rate the plant kept "
+            '(below 100%, the plant itself could not keep up). The last column is the '
+            'lockstep run of the same case, controller and loop, where the sweep has it. '
+            'timing_<run>.png shows each '
             "run's latency histogram and the age of the command each step held."]
     parts += ['## Figures']
     parts += [f'![{name}]({name})' for name in figures]
