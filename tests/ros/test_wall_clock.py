@@ -16,6 +16,7 @@ from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_bag
+from vdp_bringup.analysis.show import summary_line
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.load import BUSY_LOOP
 from vdp_bringup.study import Case
@@ -23,6 +24,7 @@ from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
+from vdp_plant.timing import timing_line
 
 SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
                 'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
@@ -64,6 +66,7 @@ def test_late_steps_are_counted_the_same_by_the_plant_and_the_analysis(bag_path)
     record = read_run(config.bag)
     assert int(record.timing['late'][1:].sum()) == plant['late_steps']
     assert f"late {plant['late_share']:.2%} of steps" in result.summary()
+    assert timing_line(plant) in summary_line(config.bag, record)  # vdp show, from the bag
     assert analysed.variant == {'clock': 'wall', 'step_delay': 0.02}
 
 

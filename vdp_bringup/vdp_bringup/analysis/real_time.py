@@ -33,18 +33,22 @@ def held_commands(record) -> np.ndarray:
     return record.force[steps - record.timing['age_steps'][1:].astype(int)]
 
 
-def with_wall_clock(run, record):
-    """The analysed run with its timing, where it ran on the wall clock: timing_summary of
-    its steps (the timing stamped t_0 is the handshake's placeholder), the states whose
-    command never reached the bag, and the arrays of its figure."""
-    if not record.timing:
-        return run
+def wall_clock_summary(record) -> dict:
+    """timing_summary of a wall-clock run's steps from its bag (the timing stamped t_0 is
+    the handshake's placeholder), with the states whose command never reached the bag."""
     steps = {name: values[1:] for name, values in record.timing.items()}
     plant = record.run_info['plant']['parameters']
     tick_s = plant['dt'] / plant.get('real_time_factor', 1.0)
-    run.wall_clock = {**timing_summary(steps['latency_s'], steps['late'], steps['tick_lag_s'],
-                                       tick_s),
-                      'unanswered_states': int(np.isnan(record.force).sum()), 'tick_s': tick_s}
+    return {**timing_summary(steps['latency_s'], steps['late'], steps['tick_lag_s'], tick_s),
+            'unanswered_states': int(np.isnan(record.force).sum()), 'tick_s': tick_s}
+
+
+def with_wall_clock(run, record):
+    """The analysed run with its timing and the arrays of its figure, where it ran on the
+    wall clock."""
+    if not record.timing:
+        return run
+    run.wall_clock = wall_clock_summary(record)
     run.arrays.update(t=record.t, latency=record.timing['latency_s'],
                       age=record.timing['age_steps'])
     return run

@@ -1,6 +1,7 @@
 """A quick look at one run: its time history and phase portrait in one figure, and one
 line of metrics.  Works on any bag the project wrote, an interrupted one included."""
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ from vdp_plant.timing import timing_line
 
 from ..controllers import label
 from .metrics import run_metrics
+from .real_time import wall_clock_summary
 from .records import RunRecord, read_run, run_info_gap
 
 
@@ -48,11 +50,10 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
             ('converged' if metrics['converged'] else 'not converged')
     except ParameterError as error:
         verdict = f'no metrics ({error})'
-    plant = record.custom.get('vdp.stats.plant', {})
-    wall = plant.get('loop_wall_s')
+    wall = record.custom.get('vdp.stats.plant', {}).get('loop_wall_s')
     timing = f', loop {wall:.2f} s wall' if wall is not None else ''
-    if 'latency_p50_s' in plant:  # on the wall clock
-        timing += f'; {timing_line(plant)}'
+    if record.timing:  # on the wall clock: as the plant counted it, from the bag
+        timing += f'; {timing_line(wall_clock_summary(record))}'
     return (f"{Path(bag).name}: {label(controller.get('controller', '?'))} mu={mu:g} "
             f'L={lam:g}, {state}: {verdict}; {len(record.t)} steps{timing}')
 
@@ -86,7 +87,7 @@ def show_figure(path: str | Path, record: RunRecord, title: str) -> None:
     phase.set_ylabel("x'")
     phase.set_aspect('equal', adjustable='datalim')
     phase.legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
+    fig.suptitle(textwrap.fill(title, 160), fontsize=9)  # a wall-clock run's line is long
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
