@@ -15,9 +15,10 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from vdp_bringup.controllers import CONTROLLERS, EXTERNAL, PLANT, RECORDER
+from vdp_bringup.launcher.config import recorded_topics
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
-from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE, TIMING
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
 
 ARGUMENTS = {
     'controller': ('ff', f"one of {', '.join(CONTROLLERS)} (external: a node you start)"),
@@ -49,9 +50,9 @@ def launch_setup(context):
                 'force_limit': float(value['force_limit'])}
     if spec.knows_actuator:
         controller.update(actuator)
-    extra_topics = list(spec.extra_topics) + ([TIMING] if value['clock'] == 'wall' else [])
-    if extra_topics:
-        recorder['topics'] = DEFAULT_RECORDED_TOPICS + extra_topics
+    topics = recorded_topics(spec.name, clock=value['clock'])
+    if topics != DEFAULT_RECORDED_TOPICS:
+        recorder['topics'] = topics
     # controller:=external: the user starts their own node (docs/protocol.md).
     controllers = [] if spec.name == EXTERNAL else [
         Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,

@@ -43,6 +43,11 @@ def switch(text):
     return number('switch_at', nonnegative=True)(when), controller
 
 
+def whole_parameter(name):
+    """The argparse type of a run's whole-number parameter (>= 0; 2.0 is 2)."""
+    return argument_type(name, lambda text: whole_number(name, text))
+
+
 def add_case_arguments(parser):
     """The case and the plant: what a run and a study share."""
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
@@ -75,8 +80,7 @@ def add_perturbation_arguments(parser):
                         default=('none', 0.0, 0.0, 1.0),
                         metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
                         help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
-    parser.add_argument('--delay-steps', type=argument_type(
-        'delay_steps', lambda text: whole_number('delay_steps', text)), default=0,
+    parser.add_argument('--delay-steps', type=whole_parameter('delay_steps'), default=0,
         help='steps the command waits before it acts: the command for t_k acts over '
         '[t_k+d, t_k+d+1), zero force before (default 0)')
     parser.add_argument('--force-limit', type=run_parameter('force_limit'), default=0.0,
@@ -92,11 +96,10 @@ def add_timing_arguments(parser):
     parser.add_argument('--real-time-factor', type=run_parameter('real_time_factor'),
                         default=1.0, help='on the wall clock, simulated seconds per wall '
                         'second (default 1; 10 runs ten times faster than real time)')
-    parser.add_argument('--cpu-load', type=argument_type(
-        'cpu_load', lambda text: whole_number('cpu_load', text)), default=0, metavar='N',
+    parser.add_argument('--cpu-load', type=whole_parameter('cpu_load'), default=0, metavar='N',
         help='start N busy processes beside the run (default 0)')
-    parser.add_argument('--rt-priority', type=argument_type(
-        'rt_priority', lambda text: whole_number('rt_priority', text)), default=0, metavar='N',
+    parser.add_argument('--rt-priority', type=whole_parameter('rt_priority'), default=0,
+                        metavar='N',
         help='run the plant, the controller and the recorder under SCHED_FIFO at priority N '
         '(default 0: the normal scheduler)')
 

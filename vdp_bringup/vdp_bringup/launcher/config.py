@@ -183,13 +183,9 @@ class RunConfig:
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
                 'rt_priority': int(self.rt_priority)})
-        extra_topics = list(CONTROLLERS[self.controller].extra_topics)
-        if self.noise_std:
-            extra_topics.append(TRUE_STATE)
-        if self.clock == 'wall':
-            extra_topics.append(TIMING)
-        if extra_topics:
-            params['recorder']['topics'] = DEFAULT_RECORDED_TOPICS + list(extra_topics)
+        topics = recorded_topics(self.controller, self.noise_std, self.clock)
+        if topics != DEFAULT_RECORDED_TOPICS:
+            params['recorder']['topics'] = topics
         if CONTROLLERS[self.controller].uses_gains:
             params['controller']['gains'] = self.gains
         if len(self.controllers()) > 1:
@@ -201,6 +197,13 @@ class RunConfig:
         for role, extra in self.params.items():
             params[role].update(extra)
         return params
+
+
+def recorded_topics(controller: str, noise_std: float = 0.0, clock: str = 'lockstep') -> list:
+    """The topics the recorder records: the loop's, the controller's own, the true state
+    under sensor noise, the timing on the wall clock."""
+    return DEFAULT_RECORDED_TOPICS + list(CONTROLLERS[controller].extra_topics) + \
+        ([TRUE_STATE] if noise_std else []) + ([TIMING] if clock == 'wall' else [])
 
 
 def check_rt_priority(priority: int) -> None:

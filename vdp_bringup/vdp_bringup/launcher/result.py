@@ -46,25 +46,29 @@ def logs_folder(bag) -> Path:
     return Path(f'{bag}.logs')
 
 
-def wall_clock_timing(bag: str) -> dict:
-    """The plant's timing summary of a finished wall-clock run, from its bag; {} if none."""
-    try:
-        stats = custom_data(bag).get('vdp.stats.plant') or {}
-    except (OSError, KeyError, TypeError, ValueError):
-        return {}
+def wall_clock_timing(custom: dict) -> dict:
+    """The plant's timing summary of a wall-clock run, from its bag's custom data; {} if
+    none."""
+    stats = custom.get('vdp.stats.plant') or {}
     return stats if 'latency_p50_s' in stats else {}
 
 
-def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
-    """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
+def bag_outcome(bag: str) -> tuple[dict, int]:
+    """(custom data, state count) from a bag's metadata; ({}, 0) for a missing or broken
+    bag."""
     try:
         custom = custom_data(bag)
         states = [t for t in bag_metadata(bag)['topics_with_message_count']
                   if t['topic_metadata']['name'] == STATE]
     except (OSError, KeyError, TypeError, ValueError):  # a missing or broken bag is reported
-        return None, None, 0
-    return custom.get('vdp.status'), custom.get('vdp.recorder'), \
-        states[0]['message_count'] if states else 0
+        return {}, 0
+    return custom, states[0]['message_count'] if states else 0
+
+
+def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
+    """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
+    custom, states = bag_outcome(bag)
+    return custom.get('vdp.status'), custom.get('vdp.recorder'), states
 
 
 ERROR_LEVELS = ('[ERROR]', '[FATAL]')
@@ -131,7 +135,8 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
     written: those stops become warnings."""
     codes = {role: proc.returncode for role, proc in processes.items()}
     returncodes = codes  # those that tell the verdict
-    status, recorder, steps = read_outcome(config.bag)
+    custom, steps = bag_outcome(config.bag)
+    status, recorder = custom.get('vdp.status'), custom.get('vdp.recorder')
     if status is None:  # no finalized bag: the plant's own count
         steps = plant_steps(logs) or steps
     warnings = []
@@ -175,4 +180,4 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
         shutil.rmtree(config.bag, ignore_errors=True)
     return RunResult(state, reason, steps, wall, str(config.bag), codes, logs,
                      warnings=warnings, stacks=stacks,
-                     timing=wall_clock_timing(config.bag) if state == 'finished' else {})
+                     timing=wall_clock_timing(custom) if state == 'finished' else {})
