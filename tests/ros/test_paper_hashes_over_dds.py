@@ -4,6 +4,7 @@ the bags it gave before the registries (tests/paper_hashes.py), PIDOC included."
 from pathlib import Path
 
 from paper_hashes import HASHES, record_hash
+
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep

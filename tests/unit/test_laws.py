@@ -60,8 +60,13 @@ def care_gain(a, b, q, r):
 
 def test_cooper2017_gains_are_the_simulink_lqr():
     gains = cooper2017_gains()
-    # The constants are python-control's LQR of the model, bit for bit.
-    assert (gains.kp, gains.kd) == laws._lqr_row(*laws.COOPER2017_MODEL)
+    # The constants are python-control's LQR of the model, to the last bits: LAPACK's
+    # Riccati solution differs in its last bits between CPUs (an AMD EPYC gives kp
+    # ...07427 and kd ...0957 where the constants, 1 - sqrt(2) for kd, say ...0743 and
+    # ...09404: 4e-15 relative), and the constants,
+    # not the solver, are what every bag of the paper's gains depends on.
+    np.testing.assert_allclose((gains.kp, gains.kd), laws._lqr_row(*laws.COOPER2017_MODEL),
+                               rtol=1e-13, atol=0)
     assert (gains.kp, gains.kd) == pytest.approx((-2.6818, -0.4142), abs=1e-4)
     k = care_gain([[1, -1], [1, 0]], [[-1], [0]], np.eye(2), 1.0)
     assert (gains.kp, gains.kd) == pytest.approx(tuple(k), abs=1e-9)

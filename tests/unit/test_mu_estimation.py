@@ -20,8 +20,8 @@ def estimate_along(mu, lam, model_mu, noise_std=0.0, t_end=30.0, actuator=None):
     traj = simulate(law, time_grid(0.01, t_end), mu, noise=noise, actuator=actuator)
     estimator = MuEstimator(model_mu, 0.01)
     seen = SensorNoise(noise_std, 8)  # the estimator's measurements: noisy as the loop's
-    history = [estimator.update(*seen.measure(x, v), traj.applied[k - 1] if k else None)
-               for k, (x, v) in enumerate(zip(traj.x, traj.v))]
+    history = [estimator.update(*seen.measure(t, x, v), traj.applied[k - 1] if k else None)
+               for k, (t, x, v) in enumerate(zip(traj.t, traj.x, traj.v))]
     return history[-1], history
 
 

@@ -2,8 +2,8 @@
 registries (tests/paper_hashes.py): stamps, states and commands unchanged, bit for bit."""
 
 import pytest
-
 from paper_hashes import HASHES, loop_hash
+
 from vdp_bringup.study import paper_cases, run_name
 from vdp_controllers.laws import make_control_law, resolve_gains
 from vdp_plant.closed_loop import simulate

@@ -23,10 +23,10 @@ def test_disturbance_shapes():
 
 def test_noise_is_seeded():
     a, b, c = SensorNoise(0.1, 1), SensorNoise(0.1, 1), SensorNoise(0.1, 2)
-    first = [a.measure(0.0, 0.0) for _ in range(3)]
-    assert first == [b.measure(0.0, 0.0) for _ in range(3)]
-    assert first != [c.measure(0.0, 0.0) for _ in range(3)]
-    assert SensorNoise(0.0, 5).measure(1.5, -2.0) == (1.5, -2.0)
+    first = [a.measure(0.0, 0.0, 0.0) for _ in range(3)]
+    assert first == [b.measure(0.0, 0.0, 0.0) for _ in range(3)]
+    assert first != [c.measure(0.0, 0.0, 0.0) for _ in range(3)]
+    assert SensorNoise(0.0, 5).measure(0.0, 1.5, -2.0) == (1.5, -2.0)
 
 
 def test_each_distinct_run_once():

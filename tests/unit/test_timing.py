@@ -81,7 +81,8 @@ def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
             config.cpu_load, config.rt_priority) == ('wall', 0.002, 2.0, True, 2, 10)
     assert config.params['controller']['step_delay'] == 0.004
     params = config.node_parameters()
-    assert params['plant']['clock'] == 'wall' and '/vdp/timing' in params['recorder']['topics']
+    # The recorder is not told of /vdp/timing: the plant announces it (tests/ros/test_wall_clock)
+    assert params['plant']['clock'] == 'wall' and 'topics' not in params['recorder']
     plant = {**params['plant'], 'mu': 1.0}
     controller = {'mu': 1.0, 'lam': 5.0, 'step_delay': 0.004}
     launch = {'composed': True, 'cpu_load': 2, 'rt_priority': 10}

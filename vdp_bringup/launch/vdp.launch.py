@@ -50,7 +50,7 @@ def launch_setup(context):
                 'force_limit': float(value['force_limit'])}
     if spec.knows_actuator:
         controller.update(actuator)
-    topics = recorded_topics(spec.name, clock=value['clock'])
+    topics = recorded_topics(spec.name)
     if topics != DEFAULT_RECORDED_TOPICS:
         recorder['topics'] = topics
     # controller:=external: the user starts their own node (docs/protocol.md).

@@ -8,20 +8,26 @@ reproducible, bit for bit, as the ideal one; `applied_forces` is the same rule o
 recorded command sequence, for the analysis.
 """
 
-from collections import deque
-
 import numpy as np
 
+from .perturbations import Delay, ForceLimit
 from .validation import check, whole_number
 
 
 class Actuator:
-    """One run's actuator: `apply(command)` once per step, in step order."""
+    """One run's actuator, the delay then the limit (the perturbations' actuator stage):
+    `apply(command)` once per step, in step order.  A controller that plans for the loop's
+    actuator mirrors it with this (the adaptive MPC)."""
 
     def __init__(self, delay_steps: int = 0, force_limit: float = 0.0):
-        self.delay_steps = whole_number('delay_steps', delay_steps)
-        self.force_limit = check('force_limit', force_limit)
-        self._pending = deque([0.0] * self.delay_steps)
+        self.delay = Delay(delay_steps)
+        self.limit = ForceLimit(force_limit)
+        self.delay_steps, self.force_limit = self.delay.steps, self.limit.limit
+
+    @property
+    def stages(self) -> tuple:
+        """The two perturbations it is made of, in the order they act."""
+        return self.delay, self.limit
 
     @property
     def ideal(self) -> bool:
@@ -30,18 +36,11 @@ class Actuator:
     def pending(self) -> list[float]:
         """The forces that will act over the next `delay_steps` steps, in order: the
         commands sent that have yet to act, as the limit will let them."""
-        return [self._limited(force) for force in self._pending]
+        return [self.limit.act(0.0, 0.0, force) for force in self.delay.pending]
 
     def apply(self, command: float) -> float:
         """The force that acts over this step, given this step's command."""
-        if self.delay_steps:
-            self._pending.append(command)
-            command = self._pending.popleft()
-        return self._limited(command)
-
-    def _limited(self, force: float) -> float:
-        limit = self.force_limit
-        return min(max(force, -limit), limit) if limit else force
+        return self.limit.act(0.0, 0.0, self.delay.act(0.0, 0.0, command))
 
 
 def applied_forces(commands, delay_steps: int = 0, force_limit: float = 0.0) -> np.ndarray:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from .actuator import Actuator
 from .dynamics import make_integrator
-from .perturbations import Disturbance, SensorNoise
+from .perturbations import Disturbance, Perturbations, SensorNoise
 from .timebase import TimeGrid
 
 ForceLaw = Callable[[float, float, float], float]  # force(t, x, v)
@@ -28,27 +28,29 @@ def simulate(force_law: ForceLaw, grid: TimeGrid, mu: float, x0: float = 1.0, v0
              integrator: str = 'rk4', rtol: float = 1e-6, atol: float = 1e-10,
              noise: SensorNoise | None = None,
              disturbance: Disturbance | None = None,
-             actuator: Actuator | None = None) -> Trajectory:
-    """True states and commanded forces at every step of `grid` under `force_law(t, x, v)`,
-    which sees the state through `noise` (a SensorNoise); the `actuator` delays and limits
-    the commands, and `disturbance` adds to what it applies."""
+             actuator: Actuator | None = None,
+             perturbations: Perturbations | None = None) -> Trajectory:
+    """True states and commanded forces at every step of `grid` under `force_law(t, x, v)`.
+    `perturbations` is the run's chain, as the plant node builds it from its parameters
+    (`Perturbations.from_settings`); or, one by one, `force_law` sees the state through
+    `noise`, the `actuator` delays and limits the commands, and `disturbance` adds to what
+    it applies."""
+    if perturbations is None:
+        perturbations = Perturbations([noise, *(actuator.stages if actuator else ()),
+                                       disturbance])
     step = make_integrator(integrator, mu, rtol, atol).step
-    measure = noise.measure if noise else lambda x, v: (x, v)
     dt = grid.dt
-    actuator = actuator or Actuator()
     traj = Trajectory([], [], [], [], [])
     x, v = x0, v0
     for k in range(grid.n_steps + 1):
         t = grid.t(k)
-        force = force_law(t, *measure(x, v))
+        force = force_law(t, *perturbations.measure(t, x, v))
         traj.t.append(t)
         traj.x.append(x)
         traj.v.append(v)
         traj.force.append(force)
         if k < grid.n_steps:
-            applied = actuator.apply(force)
+            applied = perturbations.actuate(t, dt, force)
             traj.applied.append(applied)
-            if disturbance:
-                applied = applied + disturbance.force(t, dt)
-            x, v = step(x, v, applied, dt)
+            x, v = step(x, v, perturbations.load(t, dt, applied), dt)
     return traj

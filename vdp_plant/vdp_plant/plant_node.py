@@ -17,10 +17,9 @@ import time
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
-from .actuator import Actuator
 from .dynamics import INTEGRATORS, make_integrator
 from .handover import Handover, parse_switches
-from .perturbations import DISTURBANCES, Disturbance, SensorNoise
+from .perturbations import Perturbations, check_perturbation_plugins, perturbation_settings
 from .protocol import (
     FAILED_ACK_TIMEOUT_S,
     LATCHED_QOS,
@@ -85,7 +84,7 @@ class PlantNode(LoopNode):
         self.status = None
         self.create_interfaces()
         self.reject_unknown_parameters()
-        self.announce(steps=self.grid.n_steps + 1)
+        self.announce(steps=self.grid.n_steps + 1, topics=self.published_topics())
         self.started = time.monotonic()
         self.last_progress = self.started
         self.watchdog = self.wall_timer(self.resend_period, self.on_watchdog)
@@ -135,28 +134,28 @@ class PlantNode(LoopNode):
             f'{PROGRESS_PERIOD_S:g} s) before failing'), positive=True)
 
     def declare_perturbations(self):
-        self.noise = SensorNoise(
-            self.parameter('noise_std', 0.0, "std of Gaussian noise on the published x and x' "
-                           '(the true state then goes out on /vdp/true_state)'),
-            self.parameter('noise_seed', 0, 'seed of the sensor noise'))
-        self.disturbance = Disturbance(
-            self.parameter('disturbance', 'none', f"force disturbance: {', '.join(DISTURBANCES)}"),
-            self.parameter('disturbance_amplitude', 0.0, 'size of the disturbance (N, or N s '
-                           'for an impulse)'),
-            self.parameter('disturbance_start', 0.0, 'time the disturbance starts, s'),
-            self.parameter('disturbance_frequency', 1.0, 'angular frequency of a sine, rad/s'))
-        self.actuator = Actuator(
-            self.parameter('delay_steps', 0, 'steps the command waits before it acts: the '
-                           'command for t_k acts over [t_k+d, t_k+d+1), zero force before'),
-            self.parameter('force_limit', 0.0, 'the actuator clips the force to |F| <= this '
-                           '(0: no limit)'))
+        """A parameter for every setting of every perturbation (perturbations/), and the
+        run's chain of them."""
+        check_perturbation_plugins()
+        self.perturbations = Perturbations.from_settings({
+            setting.name: self.parameter(setting.name, setting.default, setting.description)
+            for setting in perturbation_settings()})
+
+    def published_topics(self):
+        """The step topics beyond the loop's own that this plant publishes, announced in
+        its run info for the recorder: the true state where the controller sees anything
+        else, the timing on the wall clock."""
+        measured = self.perturbations.changes_measurement
+        return [topic for topic, published in ((TRUE_STATE, measured),
+                                               (TIMING, self.timing is not None)) if published]
 
     def create_interfaces(self):
         """Publishers, subscriptions and the messages written in place each step."""
         self.clock_pub = self.create_publisher(message_type(CLOCK), CLOCK, STEP_QOS)
         self.state_pub = self.create_publisher(message_type(STATE), STATE, STEP_QOS)
         self.true_state_pub = self.create_publisher(
-            message_type(TRUE_STATE), TRUE_STATE, STEP_QOS) if self.noise.std else None
+            message_type(TRUE_STATE), TRUE_STATE, STEP_QOS) \
+            if self.perturbations.changes_measurement else None
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
         self.create_subscription(message_type(COMMAND), COMMAND, self.on_command, STEP_QOS)
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
@@ -193,7 +192,7 @@ class PlantNode(LoopNode):
     def publish_step(self, resend=False):
         ns = self.grid.stamp_ns(self.k)
         if not resend:  # a resent state carries the same noise sample
-            self.measured = self.noise.measure(self.x, self.v)
+            self.measured = self.perturbations.measure(self.grid.t(self.k), self.x, self.v)
             # A step boundary: a requested or scheduled switch takes effect now; the state
             # names who is to answer it.
             self.state_msg.header.frame_id = self.handover.at_step(self.grid.t(self.k))
@@ -324,9 +323,9 @@ class PlantNode(LoopNode):
         if self.k == self.grid.n_steps:
             self.end_run('finished')
             return
-        actuated = self.actuator.apply(force)
-        applied = actuated + self.disturbance.force(self.grid.t(self.k), self.dt)
-        x, v = self.step(self.x, self.v, applied, self.dt)
+        t = self.grid.t(self.k)
+        actuated = self.perturbations.actuate(t, self.dt, force)
+        x, v = self.step(self.x, self.v, self.perturbations.load(t, self.dt, actuated), self.dt)
         self.state_msg.effort[0] = actuated
         if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
             t = self.grid.t(self.k + 1)

@@ -54,7 +54,9 @@ class RecorderNode(LoopNode):
     def __init__(self, **node_options):
         super().__init__(RECORDER_NODE, **node_options)
         bag = self.parameter('bag', '', 'path of the rosbag2 directory to create')
-        topics = list(self.parameter('topics', DEFAULT_RECORDED_TOPICS, 'topics to record'))
+        topics = list(self.parameter(
+            'topics', DEFAULT_RECORDED_TOPICS, 'topics to record, beside those the plant '
+            'announces in its run info (the true state, the timing)'))
         self.require_info = list(self.parameter(
             'require_info', ['plant', 'controller'],
             'roles whose run info must be in the bag before the run may start'))
@@ -91,9 +93,7 @@ class RecorderNode(LoopNode):
         self.writer = BagWriter(bag, compression)
         if launch:
             self.writer.set_custom_data('vdp.launch', launch)
-        self.step_topics = [topic for topic in topics if topic in STEP_TOPIC_TYPES]
-        self.last_stamp = {topic: -1 for topic in self.step_topics}
-        self.counts = {topic: 0 for topic in topics}
+        self.step_topics, self.last_stamp, self.counts = [], {}, {}
         self.infos = {}
         self.ready = False
         self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
@@ -102,14 +102,37 @@ class RecorderNode(LoopNode):
         self.progress_msg = message_type(RECORDER_PROGRESS)()
         self.wall_timer(PROGRESS_PERIOD_S, self.publish_progress)
         for topic in topics:
-            qos = qos_for(topic)
-            self.writer.add_topic(topic, TOPIC_TYPES[topic], offered_qos(
-                qos.history.name, qos.depth, qos.reliability.name, qos.durability.name))
-            callback = (self.on_info if topic == RUN_INFO else self.on_status
-                        if topic == RUN_STATUS else self.on_step_message)
-            self.create_subscription(message_type(topic), topic,
-                                     lambda raw, topic=topic, cb=callback: cb(topic, raw),
-                                     qos, raw=True)
+            self.record(topic)
+
+    def record(self, topic):
+        """Record `topic` from now on: a connection in the bag, a subscription, and for a step
+        topic a place in the readiness and completeness checks."""
+        qos = qos_for(topic)
+        self.writer.add_topic(topic, TOPIC_TYPES[topic], offered_qos(
+            qos.history.name, qos.depth, qos.reliability.name, qos.durability.name))
+        self.counts[topic] = 0
+        if topic in STEP_TOPIC_TYPES:
+            self.step_topics.append(topic)
+            self.last_stamp[topic] = -1
+        callback = (self.on_info if topic == RUN_INFO else self.on_status
+                    if topic == RUN_STATUS else self.on_step_message)
+        self.create_subscription(message_type(topic), topic,
+                                 lambda raw, topic=topic, cb=callback: cb(topic, raw),
+                                 qos, raw=True)
+
+    def record_announced(self, info):
+        """Record the step topics a peer says it publishes (the plant's true state under a
+        sensor perturbation, its timing on the wall clock): what is recorded follows what is
+        published.  They come before step 0 is held, so no step of them is lost: the plant
+        resends state 0, and with it these, until this recorder is ready."""
+        for topic in info.get('topics', ()):
+            if topic in self.counts or self.ready:
+                continue
+            if topic not in STEP_TOPIC_TYPES:
+                self.get_logger().warning(f'{info.get("node")} announces the unknown topic '
+                                          f'{topic!r}: not recorded')
+                continue
+            self.record(topic)
 
     def publish_progress(self):
         """The heartbeat: the stamp of the last state recorded."""
@@ -138,6 +161,8 @@ class RecorderNode(LoopNode):
         info = json.loads(deserialize_message(raw, String).data)
         role = info.get('role', '?')
         self.infos[role] = info
+        if role == 'plant':
+            self.record_announced(info)
         self.writer.write(topic, 0, raw)
         self.writer.set_custom_data(f'vdp.{role}', info)
         self.counts[topic] += 1

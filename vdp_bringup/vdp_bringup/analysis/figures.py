@@ -7,8 +7,8 @@ from vdp_plant.closed_loop import simulate
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.timebase import time_grid
 
+from ..axes import robustness_axes, run_axes, sized_axes
 from ..controllers import label
-from ..study import AXIS_TITLES, NUMERIC_AXES, ROBUSTNESS_AXES, VARY_FIELDS
 from .metrics import CONVERGED_RMS
 from .tables import controllers_in, robustness_runs
 
@@ -90,21 +90,22 @@ def robustness_figure(path, runs):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    axes_used = [a for a in NUMERIC_AXES if any(a in r.variant for r in runs)]
+    sized = sized_axes()
+    axes_used = [a for a in sized if any(a in r.variant for r in runs)]
     fig, axes = plt.subplots(1, len(axes_used), squeeze=False, figsize=(4.5 * len(axes_used), 3.6))
     for ax, axis in zip(axes[0], axes_used):
-        others = [a for a in VARY_FIELDS if a not in (axis, 'noise_seed')]
+        others = [a for a in run_axes() if a not in (axis, 'noise_seed')]
         lines = {}
         for r in runs:
             if any(a in r.variant for a in others):
                 continue  # one axis at a time, the others nominal
             lines.setdefault((r.controller, r.case), []).append(
-                (NUMERIC_AXES[axis](r.case, r.variant), r.metrics['rms_last20']))
+                (sized[axis].size(r.case, r.variant), r.metrics['rms_last20']))
         for (controller, case), points in sorted(lines.items(), key=lambda item: str(item[0])):
             points.sort()
             ax.plot(*zip(*points), marker='o', label=f'{label(controller)} '
                     f'mu={case.mu:g} L={case.lam:g}')
-        ax.set_xlabel(AXIS_TITLES[axis])
+        ax.set_xlabel(sized[axis].axis.title)
         ax.set_ylabel('RMS error / L, last 20 s')
         ax.set_yscale('log')
         ax.legend(fontsize=6)
@@ -115,7 +116,7 @@ def robustness_figure(path, runs):
 
 def robustness_map_axes(runs):
     """The axes of the loop's non-idealities that a study varied, one at a time."""
-    return [a for a in ROBUSTNESS_AXES
+    return [a for a in robustness_axes()
             if any(set(r.variant) - {'noise_seed'} == {a} for r in robustness_runs(runs))]
 
 
@@ -135,7 +136,7 @@ def robustness_map_figure(path, runs, axis):
         for r in runs:
             if r.controller == controller:
                 by_case.setdefault(r.case, []).append(
-                    (NUMERIC_AXES[axis](r.case, r.variant), r.metrics['rms_last20'],
+                    (run_axes()[axis].size(r.case, r.variant), r.metrics['rms_last20'],
                      bool(r.metrics['converged'])))
         for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
             points.sort()
@@ -146,7 +147,7 @@ def robustness_map_figure(path, runs, axis):
             ax.scatter(size[~ok], rms[~ok], color=line.get_color(), marker='x', s=20)
         ax.axhline(CONVERGED_RMS, color='gray', ls=':', lw=0.8)
         ax.set_title(label(controller), fontsize=9)
-        ax.set_xlabel(AXIS_TITLES[axis], fontsize=8)
+        ax.set_xlabel(run_axes()[axis].axis.title, fontsize=8)
         ax.set_yscale('log')
     axes[0][0].set_ylabel('RMS error / L, last 20 s')
     axes[0][-1].legend(fontsize=5, loc='center left', bbox_to_anchor=(1.0, 0.5))

@@ -8,8 +8,9 @@ import numpy as np
 from vdp_controllers.laws import desired_trajectory
 from vdp_plant.timing import timing_summary
 
+from ..axes import PAPER_DT, timing_axes
 from ..controllers import label
-from ..study import PAPER_DT, TIMING_AXES, relative_label
+from ..study import relative_label
 from .tables import fmt
 
 
@@ -56,7 +57,7 @@ def with_wall_clock(run, record):
 
 def comparison_key(run):
     """What a wall-clock run shares with its lockstep counterpart."""
-    rest = tuple(sorted((k, str(v)) for k, v in run.variant.items() if k not in TIMING_AXES))
+    rest = tuple(sorted((k, str(v)) for k, v in run.variant.items() if k not in timing_axes()))
     return run.controller, run.case, rest
 
 

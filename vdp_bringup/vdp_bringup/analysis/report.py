@@ -3,7 +3,8 @@ Markdown, CSV and PNG, with the paper's own Table 4 beside ours."""
 
 from pathlib import Path
 
-from ..study import NUMERIC_AXES, Case
+from ..axes import sized_axes
+from ..study import Case
 from .figures import (
     distribution_figure,
     portrait_figure,
@@ -82,7 +83,7 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
         bench = Case(1.0, 5.0) if any(r.case == Case(1.0, 5.0) for r in runs) else runs[0].case
         time_history_figure(out / 'time_history_benchmark.png', runs, bench)
         figures.append('time_history_benchmark.png')
-    if varied and any(a in r.variant for r in every_run for a in NUMERIC_AXES):
+    if varied and any(a in r.variant for r in every_run for a in sized_axes()):
         robustness_figure(out / 'robustness.png', every_run)
         figures.append('robustness.png')
     for axis in map_axes:

@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 
+from ..axes import robustness_axes
 from ..controllers import label
-from ..study import PAPER_LAMS, PAPER_MUS, ROBUSTNESS_AXES, relative_label, variant_label
+from ..study import PAPER_LAMS, PAPER_MUS, relative_label, variant_label
 
 ORDER = ('pidoc', 'ff', 'fb', 'c')  # the paper's column order
 
@@ -194,9 +195,9 @@ def distribution_table(groups):
 
 def robustness_runs(runs):
     """The runs of a robustness study: nominal, or varied on the loop's non-idealities
-    alone (ROBUSTNESS_AXES), with their seeds."""
+    alone (axes.py's robustness axes), with their seeds."""
     return [r for r in runs
-            if set(r.variant) <= {*ROBUSTNESS_AXES, 'noise_seed'}]
+            if set(r.variant) <= {*robustness_axes(), 'noise_seed'}]
 
 
 def converged_share_table(runs):

@@ -5,14 +5,11 @@ import sys
 
 import yaml
 
-from vdp_controllers.laws import GAIN_SETS
 from vdp_plant.arguments import argument_type, number, run_parameter
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
-from vdp_plant.perturbations import parse_disturbance
-from vdp_plant.timing import CLOCKS
-from vdp_plant.validation import whole_number
 
+from ..axes import run_axes
 from ..controllers import CONTROLLERS
 from ..launcher import ROLES, RunConfig, run
 
@@ -43,11 +40,6 @@ def switch(text):
     return number('switch_at', nonnegative=True)(when), controller
 
 
-def whole_parameter(name):
-    """The argparse type of a run's whole-number parameter (>= 0; 2.0 is 2)."""
-    return argument_type(name, lambda text: whole_number(name, text))
-
-
 def add_case_arguments(parser):
     """The case and the plant: what a run and a study share."""
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
@@ -60,48 +52,26 @@ def add_case_arguments(parser):
                         help='desired amplitude L of x_d = L sin t (default 5)')
     parser.add_argument('--t-end', type=run_parameter('t_end'), default=50.0,
                         help='end of the run in s (default 50)')
-    parser.add_argument('--dt', type=run_parameter('dt'), default=0.01,
-                        help='loop step in s (default 0.01)')
     parser.add_argument('--x0', type=run_parameter('x0'), nargs=2, default=(1.0, 0.0),
                         metavar=('X', 'V'), help='initial state (default 1 0)')
     parser.add_argument('--integrator', choices=INTEGRATORS, default='rk4',
                         help='plant integrator (default rk4, as Simulink ode4)')
-    parser.add_argument('--gains', choices=GAIN_SETS,
-                        default='cooper2017', help='FB/C gains (default cooper2017)')
 
 
-def add_perturbation_arguments(parser):
-    parser.add_argument('--model-mu', type=run_parameter('model_mu'),
-                        help="the controller's model of mu (default: the plant's --mu)")
-    parser.add_argument('--noise-std', type=run_parameter('noise_std'), default=0.0,
-                        help="Gaussian sensor noise on x and x' (default 0)")
-    parser.add_argument('--noise-seed', type=int, default=0, help='seed of the noise')
-    parser.add_argument('--disturbance', type=argument_type('disturbance', parse_disturbance),
-                        default=('none', 0.0, 0.0, 1.0),
-                        metavar='KIND:AMPLITUDE[:START[:FREQUENCY]]',
-                        help='force disturbance: step, impulse or sine, e.g. step:0.5:20')
-    parser.add_argument('--delay-steps', type=whole_parameter('delay_steps'), default=0,
-        help='steps the command waits before it acts: the command for t_k acts over '
-        '[t_k+d, t_k+d+1), zero force before (default 0)')
-    parser.add_argument('--force-limit', type=run_parameter('force_limit'), default=0.0,
-                        help='the actuator clips the force to |F| <= this (default 0: no limit)')
-
-
-def add_timing_arguments(parser):
-    """The wall clock and what a timing study sets around it (docs/real-time.md)."""
-    parser.add_argument('--clock', choices=CLOCKS, default='lockstep',
-                        help='lockstep (each step waits for its command, default) or wall (a '
-                        'step every dt / real-time factor of wall time, holding the newest '
-                        'command that has arrived; latencies and late steps are recorded)')
-    parser.add_argument('--real-time-factor', type=run_parameter('real_time_factor'),
-                        default=1.0, help='on the wall clock, simulated seconds per wall '
-                        'second (default 1; 10 runs ten times faster than real time)')
-    parser.add_argument('--cpu-load', type=whole_parameter('cpu_load'), default=0, metavar='N',
-        help='start N busy processes beside the run (default 0)')
-    parser.add_argument('--rt-priority', type=whole_parameter('rt_priority'), default=0,
-                        metavar='N',
-        help='run the plant, the controller and the recorder under SCHED_FIFO at priority N '
-        '(default 0: the normal scheduler)')
+def add_axis_arguments(parser):
+    """An option for every loop variable that is one (axes.py): the perturbations, the
+    loop's step, the controllers' model and gains, the clock and the timing study's."""
+    group = parser.add_argument_group('loop variables (each also a sweep axis)')
+    for axis in run_axes().values():
+        if not axis.option:
+            continue
+        if isinstance(axis.axis.default, bool):
+            group.add_argument(axis.option_name, action='store_true', dest=axis.name,
+                               help=axis.axis.help)
+            continue
+        group.add_argument(axis.option_name, dest=axis.name, default=axis.axis.default,
+                           type=argument_type(axis.name, axis.parse), choices=axis.choices,
+                           metavar=axis.axis.metavar, help=axis.axis.help)
 
 
 def add_graph_arguments(parser):
@@ -123,8 +93,6 @@ def add_graph_arguments(parser):
                         help='with --controller external: the command that starts your own '
                         'controller node, e.g. "ros2 run my_pkg my_node" (default: you start '
                         'it yourself in the run\'s --domain-id; docs/protocol.md)')
-    parser.add_argument('--composed', action='store_true',
-                        help='all nodes in one process on one executor')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag at --bag')
     parser.add_argument('--bag', required=True, help='rosbag2 directory to create')
@@ -139,8 +107,7 @@ def add_compression_argument(parser):
 
 def add_arguments(parser):
     add_case_arguments(parser)
-    add_perturbation_arguments(parser)
-    add_timing_arguments(parser)
+    add_axis_arguments(parser)
     add_graph_arguments(parser)
 
 
@@ -148,19 +115,16 @@ def config_from(args) -> RunConfig:
     params = {}
     for role, name, value in args.param:
         params.setdefault(role, {})[name] = value
-    return RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
-                     t_end=args.t_end, dt=args.dt, x0=tuple(args.x0),
-                     integrator=args.integrator, gains=args.gains, params=params,
-                     model_mu=args.model_mu, noise_std=args.noise_std,
-                     noise_seed=args.noise_seed, disturbance=args.disturbance,
-                     delay_steps=args.delay_steps, force_limit=args.force_limit,
-                     switch_at=tuple(args.switch_at), domain_id=args.domain_id,
-                     standby=tuple(filter(None, args.standby.split(','))),
-                     composed=args.composed, overwrite=args.overwrite,
-                     params_files=tuple(args.params_file), compression=args.compression,
-                     controller_cmd=args.controller_cmd, clock=args.clock,
-                     real_time_factor=args.real_time_factor, cpu_load=args.cpu_load,
-                     rt_priority=args.rt_priority)
+    config = RunConfig(bag=args.bag, controller=args.controller, mu=args.mu, lam=args.lam,
+                       t_end=args.t_end, x0=tuple(args.x0), integrator=args.integrator,
+                       params=params, switch_at=tuple(args.switch_at), domain_id=args.domain_id,
+                       standby=tuple(filter(None, args.standby.split(','))),
+                       overwrite=args.overwrite, params_files=tuple(args.params_file),
+                       compression=args.compression, controller_cmd=args.controller_cmd)
+    for axis in run_axes().values():
+        if axis.option and getattr(args, axis.name) is not None:
+            config.set_axis(axis.name, getattr(args, axis.name))
+    return config
 
 
 def main(args):

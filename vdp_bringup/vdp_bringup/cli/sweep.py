@@ -5,6 +5,7 @@ import argparse
 from vdp_plant.arguments import argument_type, run_parameter, whole_number
 from vdp_plant.validation import check
 
+from ..axes import timing_axes
 from ..cluster_connection import scheduler_address
 from ..study import VARY_FIELDS, Case, axis_values, paper_cases
 from ..sweep import SweepSpec, load_grid, sweep
@@ -45,14 +46,13 @@ def add_arguments(parser):
     parser.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
     parser.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
     parser.add_argument('--t-end', type=run_parameter('t_end'))
+    timing = timing_axes()
     parser.add_argument('--vary', type=vary_axis, action='append', default=[],
-                        metavar='AXIS=V1,V2', help='also vary noise_std, noise_seed, model_mu, '
-                        'model_mu_ratio, disturbance, delay_steps, force_limit, '
-                        'force_limit_ratio, gains, mode or policy, or for a timing study clock, '
-                        'dt, real_time_factor, composed, step_delay, cpu_load or rt_priority '
-                        '(repeatable; every combination runs; a sweep with a timing study runs '
-                        'one run at a time); noise_seed=0:100 is the seeds 0 to 99, a Monte '
-                        'Carlo study')
+                        metavar='AXIS=V1,V2', help='also vary '
+                        f"{', '.join(a for a in VARY_FIELDS if a not in timing)}, or for a "
+                        f"timing study {', '.join(timing)} (repeatable; every combination "
+                        'runs; a sweep with a timing study runs one run at a time); '
+                        'noise_seed=0:100 is the seeds 0 to 99, a Monte Carlo study')
     parser.add_argument('--variant', type=variant, action='append', default=[],
                         metavar='AXIS=V[,AXIS=V]', help='one more run of each case beside the '
                         'nominal with these values together, e.g. delay_steps=2,'

@@ -5,20 +5,19 @@ import os
 import shlex
 import shutil
 import subprocess
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
+from typing import Any
 
-from vdp_controllers.laws import GAIN_SETS
-from vdp_plant.actuator import Actuator
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.errors import ParameterError
-from vdp_plant.perturbations import Disturbance, SensorNoise
+from vdp_plant.perturbations import perturbation_classes
 from vdp_plant.timebase import TimeGrid, time_grid
-from vdp_plant.timing import CLOCKS
-from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, TIMING, TRUE_STATE
-from vdp_plant.validation import check, finite_number, one_of, whole_number
+from vdp_plant.topics import DEFAULT_RECORDED_TOPICS
+from vdp_plant.validation import check, finite_number, one_of
 
+from ..axes import field_axes, run_axes
 from ..controllers import CONTROLLERS, EXTERNAL, check_plugins
 from .params_file import check_params_file
 
@@ -30,26 +29,18 @@ A_DAY_S = 86400.0
 
 
 @dataclass
-class RunConfig:
-    """What to run.  `params` holds extra node parameters: {'plant': {'step_timeout': 2.0}}."""
+class RunSettings:
+    """What to run beside the loop variables: the case, the controllers, the graph and the
+    bag.  `params` holds extra node parameters: {'plant': {'step_timeout': 2.0}}."""
 
     bag: str
     controller: str = 'ff'
     mu: float = 1.0
     lam: float = 5.0
     t_end: float = 50.0
-    dt: float = 0.01
     x0: tuple = (1.0, 0.0)
     integrator: str = 'rk4'
-    gains: str = 'cooper2017'
-    model_mu: float = None  # the controllers' model of mu; None: the plant's mu
-    noise_std: float = 0.0  # sensor noise on the published state
-    noise_seed: int = 0
-    disturbance: tuple = ('none', 0.0, 0.0, 1.0)  # kind, amplitude, start, frequency
-    delay_steps: int = 0  # steps a command waits before it acts (vdp_plant.actuator)
-    force_limit: float = 0.0  # the actuator's |F| at most; 0: no limit
     params: dict = field(default_factory=dict)
-    composed: bool = False
     overwrite: bool = False
     params_files: tuple = ()  # ROS parameter files given to every node after ours
     switch_at: tuple = ()  # ((t, controller), ...): switches of the active controller
@@ -58,10 +49,8 @@ class RunConfig:
     timeout: float = None  # wall seconds for the whole run; default from the number of steps
     compression: str = DEFAULT_COMPRESSION  # of the bag's chunks: zstd, lz4 or none
     controller_cmd: str = ''  # with controller 'external': the command that starts it
-    clock: str = 'lockstep'  # or 'wall': the plant steps on the wall clock (timing.py)
-    real_time_factor: float = 1.0  # on the wall clock, simulated s per wall s
-    cpu_load: int = 0  # busy processes started beside the run, for timing studies
-    rt_priority: int = 0  # SCHED_FIFO priority of the run's processes; 0: none
+    # {axis: value} of the plugged-in perturbations' axes (docs/plugins.md)
+    perturbations: dict = field(default_factory=dict)
 
     @property
     def timing_study(self) -> bool:
@@ -75,25 +64,49 @@ class RunConfig:
         return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
                                   + list(self.standby)))
 
+    def axis_value(self, name: str):
+        """The value of the loop variable `name` (axes.py) in this run."""
+        axis = run_axes()[name]
+        if axis.holder == 'controller':
+            return self.params.get('controller', {}).get(name, axis.axis.default)
+        if hasattr(self, name):
+            return getattr(self, name)
+        return self.perturbations.get(name, axis.axis.default)
+
+    def set_axis(self, name: str, value) -> None:
+        """Set the loop variable `name` from `value` (text or a YAML value), checked."""
+        axis = run_axes()[name]
+        value = axis.parse(value)
+        if callable(axis.holder):
+            axis.holder(self, value)
+        elif axis.holder == 'controller':
+            self.params = {**self.params, 'controller': {
+                **self.params.get('controller', {}), name: value}}
+        elif hasattr(self, name):
+            setattr(self, name, value)
+        else:
+            self.perturbations = {**self.perturbations, name: value}
+
     def validated(self) -> TimeGrid:
         """Check every field; raises ParameterError with a one-line message."""
         check_plugins()
         one_of('controller', self.controller, tuple(CONTROLLERS))
         one_of('integrator', self.integrator, INTEGRATORS)
-        one_of('gains', self.gains, GAIN_SETS)
         check('mu', self.mu)
         check('lam', self.lam)
         if len(self.x0) != 2:
             raise ParameterError(f'x0: must be two numbers (x, dx/dt), got {self.x0!r}')
         for value in self.x0:
             check('x0', value)
+        for name in self.perturbations:
+            one_of('perturbations', name, tuple(run_axes()))
+        for axis in run_axes().values():
+            value = self.axis_value(axis.name) if not callable(axis.holder) else None
+            if value is not None:
+                axis.parse(value)
         grid = time_grid(self.dt, self.t_end)
-        if self.model_mu is not None:
-            check('model_mu', self.model_mu)
-        SensorNoise(self.noise_std, self.noise_seed)
-        Disturbance(*self.disturbance)
-        Actuator(self.delay_steps, self.force_limit)
-        self.check_timing()
+        if self.rt_priority:
+            check_rt_priority(self.rt_priority)
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -112,15 +125,6 @@ class RunConfig:
                 raise ParameterError(f'params_file: no file at {path}')
             check_params_file(path)
         return grid
-
-    def check_timing(self):
-        """The clock, the CPU load and the real-time priority of a timing study."""
-        one_of('clock', self.clock, CLOCKS)
-        check('real_time_factor', self.real_time_factor)
-        whole_number('cpu_load', self.cpu_load)
-        priority = whole_number('rt_priority', self.rt_priority)
-        if priority:
-            check_rt_priority(priority)
 
     def check_external(self):
         """The external controller (docs/protocol.md) runs alone, in a process of its own."""
@@ -158,20 +162,23 @@ class RunConfig:
                          f'a step, but {free / 1e9:.3g} GB are free under {Path(self.bag).parent}')
         return lines
 
+    def plant_parameters(self) -> dict:
+        """The plant's parameters: the case, the grid, the clock, and every setting of every
+        perturbation (vdp_plant.perturbations), typed as the plant declares them."""
+        params = {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
+                  'dt': float(self.dt), 't_end': float(self.t_end),
+                  'integrator': self.integrator, 'clock': self.clock,
+                  'real_time_factor': float(self.real_time_factor)}
+        for cls in perturbation_classes():
+            settings = cls.settings_from_axes({axis.name: self.axis_value(axis.name)
+                                               for axis in cls.declared_axes()})
+            params.update({s.name: typed(s.ros_type, settings[s.name]) for s in cls.settings})
+        return params
+
     def node_parameters(self):
         """{role: {parameter: value}} handed to the nodes."""
-        kind, amplitude, start, frequency = self.disturbance
         params = {
-            'plant': {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
-                      'dt': float(self.dt), 't_end': float(self.t_end),
-                      'integrator': self.integrator, 'noise_std': float(self.noise_std),
-                      'noise_seed': int(self.noise_seed), 'disturbance': kind,
-                      'disturbance_amplitude': float(amplitude),
-                      'disturbance_start': float(start),
-                      'disturbance_frequency': float(frequency),
-                      'delay_steps': int(self.delay_steps),
-                      'force_limit': float(self.force_limit), 'clock': self.clock,
-                      'real_time_factor': float(self.real_time_factor)},
+            'plant': self.plant_parameters(),
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
                            'lam': float(self.lam), 'use_sim_time': True},
             'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,
@@ -183,7 +190,7 @@ class RunConfig:
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
                 'rt_priority': int(self.rt_priority)})
-        topics = recorded_topics(self.controller, self.noise_std, self.clock)
+        topics = recorded_topics(self.controller)
         if topics != DEFAULT_RECORDED_TOPICS:
             params['recorder']['topics'] = topics
         if CONTROLLERS[self.controller].uses_gains:
@@ -199,11 +206,31 @@ class RunConfig:
         return params
 
 
-def recorded_topics(controller: str, noise_std: float = 0.0, clock: str = 'lockstep') -> list:
-    """The topics the recorder records: the loop's, the controller's own, the true state
-    under sensor noise, the timing on the wall clock."""
-    return DEFAULT_RECORDED_TOPICS + list(CONTROLLERS[controller].extra_topics) + \
-        ([TRUE_STATE] if noise_std else []) + ([TIMING] if clock == 'wall' else [])
+def typed(ros_type: str, value):
+    """`value` as a parameter of `ros_type`: 40 is 40.0 for a double, as a user means it."""
+    if ros_type == 'double' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if ros_type == 'double[]' and isinstance(value, list):
+        return [typed('double', item) for item in value]
+    if ros_type == 'integer' and isinstance(value, float) and value == int(value):
+        return int(value)
+    return value
+
+
+# RunConfig: RunSettings and a field for every built-in loop variable (axes.py), its default
+# the axis's.
+RunConfig = make_dataclass('RunConfig', [
+    (axis.name, Any, field(default=axis.axis.default)) for axis in field_axes()],
+    bases=(RunSettings,), namespace={'__doc__': """What to run: the case, the controllers, the
+    graph, the bag (RunSettings), and every built-in loop variable of axes.py as a field
+    (noise_std, delay_steps, force_limit, dt, clock, ...)."""})
+RunConfig.__module__ = __name__
+
+
+def recorded_topics(controller: str) -> list:
+    """The topics the recorder is told to record: the loop's and the controller's own.  The
+    plant's own (the true state, the timing) it records as the plant announces them."""
+    return DEFAULT_RECORDED_TOPICS + list(CONTROLLERS[controller].extra_topics)
 
 
 def check_rt_priority(priority: int) -> None:

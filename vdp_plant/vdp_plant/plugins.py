@@ -1,0 +1,71 @@
+"""What outside packages plug in through entry points, found one way for every kind: the
+controllers' laws (group `vdp.controllers`, vdp_controllers.plugin) and the perturbations
+(group `vdp.perturbations`, perturbations/registry.py).  A declared parameter is a
+`Parameter`: its default gives its ROS type."""
+
+from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
+from typing import Any
+
+# The ROS parameter type of a default value, for parameter files and their checks.
+ROS_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A parameter of a plugged-in class: its default (which gives its ROS type) and what
+    it means."""
+
+    default: Any
+    description: str
+
+    def ros_type(self) -> str:
+        return ros_type(self.default)
+
+
+def ros_type(default: Any) -> str:
+    """The ROS parameter type of `default`: 'double' for 1.0, 'integer[]' for [1, 2]."""
+    if isinstance(default, (list, tuple)):
+        items = {ROS_TYPES.get(type(item)) for item in default}
+        if len(items) != 1 or None in items:
+            raise TypeError('a list default must hold items of one type')
+        return f'{items.pop()}[]'
+    if type(default) not in ROS_TYPES:
+        raise TypeError(f'default {default!r}: must be bool, int, float, str or a '
+                        'list of one of them')
+    return ROS_TYPES[type(default)]
+
+
+@dataclass(frozen=True)
+class Plugin:
+    name: str
+    target: str  # 'module:Class', the entry point's value
+    package: str  # the distribution that declares it
+    group: str
+
+    def load(self) -> type:
+        return EntryPoint(self.name, self.target, self.group).load()
+
+
+def find_plugins(group: str, kind: str, builtin: dict[str, str]
+                 ) -> tuple[dict[str, Plugin], list[str]]:
+    """({name: Plugin} of the entry points of `group`, [one-line problem]): a name taken by
+    a built-in (`builtin`: {name: package}) or by two packages is a problem, named after
+    `kind` ('controller', 'perturbation'), and is not a plugin."""
+    by_name = {}
+    for entry in entry_points(group=group):
+        package = entry.dist.name if entry.dist else '?'
+        by_name.setdefault(entry.name, {})[package] = entry.value  # one per package
+    found, problems = {}, []
+    for name, declared in sorted(by_name.items()):
+        packages = sorted(declared)
+        if name in builtin:
+            problems.append(f'{kind}: the plugin {name!r} of package {packages[0]} '
+                            f'clashes with the built-in {name!r} of {builtin[name]}; rename '
+                            'the plugin')
+        elif len(packages) > 1:
+            problems.append(f'{kind}: the plugin {name!r} is declared by two packages, '
+                            f'{packages[0]} and {packages[1]}; rename one')
+        else:
+            found[name] = Plugin(name, declared[packages[0]], packages[0], group)
+    return found, problems
