@@ -139,7 +139,8 @@ def test_replay_fed_to_a_recorder_gives_the_same_bag(recorded, tmp_path, monkeyp
 def test_the_parameter_catalogue_is_what_the_nodes_declare(announced):
     """check_params_file's catalogue holds, for every node (the six controllers too), the
     names and ROS types that the node declares (read from the run info it announces)."""
-    from vdp_bringup.launcher.params_file import COMMON_PARAMETERS, NODE_PARAMETERS, type_error
+    from vdp_bringup.launcher.params_file import COMMON_PARAMETERS, node_parameter_types, type_error
+    NODE_PARAMETERS = node_parameter_types()
     assert set(NODE_PARAMETERS) == {node.lstrip('/') for node in announced}
     for entry in announced.values():
         node = entry['node'].lstrip('/')

@@ -13,7 +13,7 @@ import pytest
 from helpers import network_hosts, step_payloads, veth_bytes
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.executables import commands
-from vdp_bringup.launcher.params_file import write_params_file
+from vdp_bringup.launcher.params_file import write_params_files
 
 pytestmark = pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which('ip') is None,
@@ -32,7 +32,7 @@ def test_plant_and_controller_on_two_hosts_give_the_same_bag(two_hosts, tmp_path
     config = RunConfig(bag=str(tmp_path / 'two_hosts'), controller='c', t_end=5.0)
     placement = {'recorder': 'h1', 'plant': 'h1', 'controller': 'h2'}
     workdir = tempfile.mkdtemp(dir=tmp_path)
-    argvs = commands(config, write_params_file(workdir, config))
+    argvs = commands(config, write_params_files(workdir, config))
     processes = {}
     for role, argv in argvs.items():
         host = placement[role]

@@ -16,8 +16,11 @@ BAD = [
      "line 4: unknown node '/plnt'; the nodes are ampc_controller, c_controller"),
     ('/plant:\n  ros__parameters:\n    mu: 1.0\n    step_timout: 2.0\n',
      "line 4: 'step_timout' is not a parameter of /plant"),
-    ('/plant:\n  ros__parameters:\n    mu: 1\n',
-     'line 3: /plant mu: must be a double, got 1 (int)'),
+    # 1 for a double is read as 1.0 (the run gets a typed copy); a word is no double
+    ('/plant:\n  ros__parameters:\n    mu: fast\n',
+     "line 3: /plant mu: must be a double, got 'fast' (str)"),
+    ('/plant:\n  ros__parameters:\n    delay_steps: 1.5\n',
+     'line 3: /plant delay_steps: must be a integer, got 1.5 (float)'),
     ('/c_controller:\n  ros__parameters:\n    q: [1.0, yes]\n',
      'line 3: /c_controller q: must be a list of double'),
     ('/**:\n  ros__parameters:\n    mu: 2.0\n', "line 3: 'mu' is not a parameter of /**"),

@@ -1,79 +1,127 @@
-"""One run of the van der Pol loop: recorder, a chosen controller and the plant.
+"""One run of the van der Pol loop: recorder, the chosen controllers and the plant.
 
   ros2 launch vdp_bringup vdp.launch.py controller:=c mu:=1.0 lam:=5.0 bag:=runs/c
+  ros2 launch vdp_bringup vdp.launch.py controller:=c noise_std:=0.05 delay_steps:=2 \\
+      switch_at:=20:fb bag:=runs/c-then-fb
   ros2 launch vdp_bringup vdp.launch.py controller:=ff \\
       params_file:=$(ros2 pkg prefix vdp_bringup)/share/vdp_bringup/config/paper_mu3_lam5.yaml
 
-The same nodes and parameters as `vdp run`.
+Every option of `vdp run` is a launch argument of the same name (underscores for dashes),
+read by the same checks into the same RunConfig, whose nodes get the same parameter files
+`vdp run` writes (vdp_bringup/axes.py declares the loop variables once).
 """
 
 import os
+import sys
+import tempfile
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
+from launch.actions import (
+    DeclareLaunchArgument,
+    ExecuteProcess,
+    OpaqueFunction,
+    SetEnvironmentVariable,
+)
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vdp_bringup.controllers import CONTROLLERS, EXTERNAL, PLANT, RECORDER
-from vdp_bringup.launcher.config import recorded_topics
+from vdp_bringup.axes import run_axes
+from vdp_bringup.controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANT, RECORDER
+from vdp_bringup.launcher import RunConfig
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
+from vdp_bringup.launcher.load import BUSY_LOOP
+from vdp_bringup.launcher.params_file import write_params_files
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
-from vdp_plant.topics import DEFAULT_RECORDED_TOPICS, PLANT_NODE, RECORDER_NODE
+from vdp_plant.errors import ParameterError
+from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
-ARGUMENTS = {
+# The run's own arguments; the loop variables' follow from axes.py.
+RUN_ARGUMENTS = {
     'controller': ('ff', f"one of {', '.join(CONTROLLERS)} (external: a node you start)"),
     'mu': ('1.0', 'van der Pol mu of the plant and of the controller model'),
     'lam': ('5.0', 'amplitude L of the desired trajectory'),
     't_end': ('50.0', 'end of the run, s'),
-    'dt': ('0.01', 'loop step, s'),
-    'delay_steps': ('0', 'steps a command waits before it acts'),
-    'force_limit': ('0.0', "the actuator's |F| at most (0: no limit)"),
-    'clock': ('lockstep', 'lockstep, or wall: the plant steps every dt / real_time_factor of '
-              'wall time and records each command\'s latency on /vdp/timing'),
-    'real_time_factor': ('1.0', 'on the wall clock, simulated s per wall s'),
+    'x0': ('1.0,0.0', 'initial state X,V'),
+    'integrator': ('rk4', 'plant integrator: rk4 or dopri5'),
+    'switch_at': ('', "switches of the active controller 'T:CONTROLLER;T:CONTROLLER'"),
+    'standby': ('', 'more controllers side by side, C1,C2'),
     'bag': ('vdp_bag', 'rosbag2 directory the recorder creates'),
     'params_file': ('', 'optional parameter file applied to every node (e.g. a paper case)'),
     'compression': (DEFAULT_COMPRESSION, f"of the bag's chunks: {', '.join(COMPRESSIONS)}"),
 }
 
 
-def launch_setup(context):
-    value = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
-    spec = CONTROLLERS[value['controller']]
-    extra = [value['params_file']] if value['params_file'] else []
-    mu, lam = float(value['mu']), float(value['lam'])
-    recorder = {'bag': value['bag'], 'use_sim_time': True, 'compression': value['compression']}
-    controller = {'mu': mu, 'lam': lam, 'use_sim_time': True}
-    if spec.needs_dt:
-        controller['dt'] = float(value['dt'])
-    actuator = {'delay_steps': int(value['delay_steps']),
-                'force_limit': float(value['force_limit'])}
-    if spec.knows_actuator:
-        controller.update(actuator)
-    topics = recorded_topics(spec.name)
-    if topics != DEFAULT_RECORDED_TOPICS:
-        recorder['topics'] = topics
-    # controller:=external: the user starts their own node (docs/protocol.md).
-    controllers = [] if spec.name == EXTERNAL else [
-        Node(package=spec.executable_package, executable=spec.executable, name=spec.node_name,
-             output='screen', arguments=list(spec.arguments), parameters=[controller, *extra])]
+def axis_arguments():
+    """{name: (default text, description)} of the loop variables that are `vdp run` options."""
+    def text(value):
+        if value is None:
+            return ''
+        if isinstance(value, tuple):
+            return ':'.join(str(item) for item in value)
+        return str(value).lower() if isinstance(value, bool) else str(value)
+    return {name: (text(axis.axis.default), axis.axis.help)
+            for name, axis in run_axes().items() if axis.option}
+
+
+def config_from(value) -> RunConfig:
+    """The RunConfig of the launch arguments, checked as `vdp run` checks its options."""
+    switches = []
+    for item in filter(None, value['switch_at'].split(';')):
+        when, _, controller = item.partition(':')
+        switches.append((float(when), controller))
+    config = RunConfig(
+        bag=value['bag'], controller=value['controller'], mu=float(value['mu']),
+        lam=float(value['lam']), t_end=float(value['t_end']),
+        x0=tuple(float(v) for v in value['x0'].split(',')), integrator=value['integrator'],
+        switch_at=tuple(switches), standby=tuple(filter(None, value['standby'].split(','))),
+        params_files=(value['params_file'],) if value['params_file'] else (),
+        compression=value['compression'], overwrite=False)
+    for name in axis_arguments():
+        if value[name] != '':
+            config.set_axis(name, value[name])
+    config.validated()
+    return config
+
+
+def nodes(config, files):
+    """The run's processes: every node reads the run's parameter files."""
+    prefix = f'chrt -f {config.rt_priority}' if config.rt_priority else None
+    if config.composed:
+        chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
+        return [Node(package=COMPOSED[0], executable=COMPOSED[1], output='screen',
+                     arguments=chosen, parameters=files, prefix=prefix)]
+    controllers = [CONTROLLERS[c] for c in config.controllers() if c != EXTERNAL]
     return [
         Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
-             parameters=[recorder, *extra]),
-        *controllers,
+             parameters=files, prefix=prefix),
+        # controller:=external: the user starts their own node (docs/protocol.md).
+        *(Node(package=spec.executable_package, executable=spec.executable,
+               name=spec.node_name, output='screen', arguments=list(spec.arguments),
+               parameters=files, prefix=prefix) for spec in controllers),
         Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
-             parameters=[{'mu': mu, 't_end': float(value['t_end']), 'dt': float(value['dt']),
-                          'clock': value['clock'],
-                          'real_time_factor': float(value['real_time_factor']), **actuator},
-                         *extra]),
+             parameters=files, prefix=prefix),
     ]
+
+
+def launch_setup(context):
+    names = {**RUN_ARGUMENTS, **axis_arguments()}
+    value = {name: LaunchConfiguration(name).perform(context) for name in names}
+    try:
+        config = config_from(value)
+    except (ParameterError, ValueError) as error:
+        raise RuntimeError(f'vdp.launch.py: {str(error).splitlines()[0]}') from None
+    files = write_params_files(tempfile.mkdtemp(prefix='vdp-launch-'), config)
+    load = [ExecuteProcess(cmd=[sys.executable, '-c', BUSY_LOOP], output='log')
+            for _ in range(config.cpu_load)]
+    return load + nodes(config, files)
 
 
 def generate_launch_description():
     # The loop's Fast DDS settings, as vdp run gives them, unless the user has their own.
     dds = [] if DDS_PROFILES_VARIABLE in os.environ else \
         [SetEnvironmentVariable(DDS_PROFILES_VARIABLE, dds_profiles())]
+    arguments = {**RUN_ARGUMENTS, **axis_arguments()}
     return LaunchDescription(
         dds + [DeclareLaunchArgument(name, default_value=default, description=description)
-               for name, (default, description) in ARGUMENTS.items()]
+               for name, (default, description) in arguments.items()]
         + [OpaqueFunction(function=launch_setup)])

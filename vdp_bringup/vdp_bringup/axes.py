@@ -16,6 +16,8 @@ from functools import cache
 from typing import Any, NamedTuple
 
 from vdp_controllers.laws import GAIN_SETS, peak_feedforward_force
+from vdp_dpc import POLICIES
+from vdp_pidoc import MODES
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Axis, perturbation_classes
 from vdp_plant.perturbations.registry import BUILTIN
@@ -176,10 +178,12 @@ _LOOP_AXES = (
                  lambda value: one_of('gains', str(value), GAIN_SETS)),
             controllers=('fb', 'c', 'pidoc'), choices=GAIN_SETS,
             recorded=_controller_value('gains', 'cooper2017')),
-    RunAxis(Axis('mode', 'feedforward', "PIDOC's mode: feedforward or feedback", str),
+    RunAxis(Axis('mode', 'feedforward', "PIDOC's mode: feedforward or feedback",
+                 lambda value: one_of('mode', str(value), MODES)),
             holder='controller', controllers=('pidoc',), option=False,
             recorded=_controller_value('mode', 'feedforward')),
-    RunAxis(Axis('policy', 'conditioned', "DPC's policy: conditioned or a case's own", str),
+    RunAxis(Axis('policy', 'conditioned', "DPC's policy: conditioned, or per-case (the one "
+                 'trained for the case)', lambda value: one_of('policy', str(value), POLICIES)),
             holder='controller', controllers=('dpc',), option=False,
             recorded=_controller_value('policy', 'conditioned')),
     RunAxis(Axis('clock', 'lockstep', 'lockstep (each step waits for its command, default) or '

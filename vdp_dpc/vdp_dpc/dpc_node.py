@@ -7,6 +7,7 @@ from vdp_controllers.laws import desired_trajectory
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check, one_of
 
+from . import POLICIES
 from .checkpoint import (
     CheckpointError,
     is_conditioned,
@@ -16,8 +17,6 @@ from .checkpoint import (
 )
 from .conditioned import NumpyConditionedPolicy
 from .policy import NumpyPolicy
-
-POLICIES = ('conditioned', 'per-case')
 
 
 class DpcController(ControllerNode):

@@ -19,10 +19,9 @@ from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, main_for, message_type, pa
 from vdp_plant.topics import REFERENCE, RUN_INFO
 from vdp_plant.validation import one_of
 
+from . import MODES
 from .checkpoint import CheckpointError, load, shipped_checkpoint
 from .network import NumpyPidoc, ReferenceTrajectory
-
-MODES = ('feedforward', 'feedback')
 
 
 class PidocController(ControllerNode):

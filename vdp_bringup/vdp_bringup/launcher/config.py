@@ -19,7 +19,7 @@ from vdp_plant.validation import check, finite_number, one_of
 
 from ..axes import field_axes, run_axes
 from ..controllers import CONTROLLERS, EXTERNAL, check_plugins
-from .params_file import check_params_file
+from .params_file import check_params_file, typed
 
 ROLES = ('plant', 'controller', 'recorder')
 # Measured here (2 cores): the loop's rate and a bag's size per step, for the warnings.
@@ -204,17 +204,6 @@ class RunSettings:
         for role, extra in self.params.items():
             params[role].update(extra)
         return params
-
-
-def typed(ros_type: str, value):
-    """`value` as a parameter of `ros_type`: 40 is 40.0 for a double, as a user means it."""
-    if ros_type == 'double' and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if ros_type == 'double[]' and isinstance(value, list):
-        return [typed('double', item) for item in value]
-    if ros_type == 'integer' and isinstance(value, float) and value == int(value):
-        return int(value)
-    return value
 
 
 # RunConfig: RunSettings and a field for every built-in loop variable (axes.py), its default

@@ -46,12 +46,13 @@ def controller_ros_args(mu: float, lam: float) -> list[str]:
             '-p', 'use_sim_time:=true']
 
 
-def commands(config, params_file):
-    """{role: argv} of the processes of the run."""
+def commands(config, params_files):
+    """{role: argv} of the processes of the run, each given `params_files` in order (the
+    run's, then the user's as params_file.write_params_files typed them)."""
     spec = CONTROLLERS[config.controller]
-    ros_args = ['--ros-args', '--params-file', params_file]
-    for extra in config.params_files:
-        ros_args += ['--params-file', str(Path(extra).resolve())]
+    ros_args = ['--ros-args']
+    for path in params_files:
+        ros_args += ['--params-file', str(Path(path).resolve())]
     if config.composed:
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
         return with_rt_priority({'composed': [executable(*COMPOSED), *chosen, *ros_args]},

@@ -1,20 +1,23 @@
 """The run's parameters as a ROS parameter file, the one every node of the run reads."""
 
+from functools import cache
 from pathlib import Path
 
 import yaml
 
 from vdp_plant.errors import ParameterError
+from vdp_plant.perturbations import perturbation_settings
 from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
 from ..controllers import CONTROLLERS, NODE_CONTROLLERS
 
 
-def write_params_file(folder, config):
-    """The run's parameters as a ROS parameter file, one section per node."""
+def node_sections(config) -> dict[str, dict]:
+    """{node name: parameters} of every node of the run, each value in its declared type:
+    what `vdp run` writes into the run's parameter file and the launch file hands each node."""
     params = config.node_parameters()
-    document = {f'/{PLANT_NODE}': {'ros__parameters': params['plant']},
-                f'/{RECORDER_NODE}': {'ros__parameters': params['recorder']}}
+    types = node_parameter_types()
+    sections = {PLANT_NODE: params['plant'], RECORDER_NODE: params['recorder']}
     for controller in config.controllers():
         spec = CONTROLLERS[controller]
         values = dict(params['controller'])
@@ -27,8 +30,37 @@ def write_params_file(folder, config):
         if spec.knows_actuator:
             values.setdefault('delay_steps', int(config.delay_steps))
             values.setdefault('force_limit', float(config.force_limit))
-        document[f'/{spec.node_name}'] = {'ros__parameters': values}
+        sections[spec.node_name] = values
+    return {node: typed_section(types.get(node, {}), values) for node, values in sections.items()}
+
+
+def write_params_files(folder, config) -> list[str]:
+    """The run's parameters as a ROS parameter file, one section per node, and after it a
+    copy of each of the user's parameter files with its values read with the declared
+    types (40 for a double is 40.0): the files every node of the run reads, in order."""
+    document = {f'/{node}': {'ros__parameters': values}
+                for node, values in node_sections(config).items()}
     path = Path(folder, 'params.yaml')
+    path.write_text(yaml.safe_dump(document, sort_keys=True))
+    types = node_parameter_types()
+    return [str(path)] + [write_typed_copy(Path(folder, f'user_params_{i}.yaml'), user, types)
+                          for i, user in enumerate(config.params_files)]
+
+
+def typed_section(types: dict, values: dict) -> dict:
+    return {name: typed(types[name], value) if name in types else value
+            for name, value in values.items()}
+
+
+def write_typed_copy(path: Path, user_file: str, types: dict) -> str:
+    """A copy of the user's parameter file, each value of a known parameter in its type."""
+    document, _ = load_params_file(user_file)
+    for node, section in document.items():
+        if node in WILDCARDS:  # every node's: typed by whichever declares the name
+            known = {k: v for table in types.values() for k, v in table.items()}
+        else:
+            known = types.get(node.lstrip('/'), {})
+        section['ros__parameters'] = typed_section(known, section['ros__parameters'])
     path.write_text(yaml.safe_dump(document, sort_keys=True))
     return str(path)
 
@@ -48,28 +80,47 @@ _OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
                  'estimator_window': 'integer', 'estimator_forgetting': 'double',
                  'estimator_prior_weight': 'double'},
         'dpc': {'checkpoint': 'string', 'dt': 'double', 'policy': 'string'}}
-NODE_PARAMETERS = {
-    PLANT_NODE: {
-        **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
-                         'startup_timeout', 'resend_period', 'recorder_timeout', 'state_bound',
-                         'noise_std', 'disturbance_amplitude', 'disturbance_start',
-                         'disturbance_frequency', 'force_limit'), 'double'),
-        **dict.fromkeys(('integrator', 'active_controller', 'switch_at', 'disturbance',
-                         'clock'), 'string'),
-        'real_time_factor': 'double',
-        'noise_seed': 'integer', 'delay_steps': 'integer', 'wait_for_recorder': 'bool'},
-    RECORDER_NODE: {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
-                    'require_stats': 'string[]', 'close_timeout': 'double',
-                    'plant_timeout': 'double', 'compression': 'string',
-                    'require_controllers': 'integer', 'launch': 'string'},
-    **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
-                        **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
-                        **({'dt': 'double'} if spec.needs_dt else {})}
-       for spec in NODE_CONTROLLERS.values()},
-}
+# The plant's own parameters; those of its perturbations come from their declarations.
+_PLANT = {
+    **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
+                     'startup_timeout', 'resend_period', 'recorder_timeout', 'state_bound',
+                     'real_time_factor'), 'double'),
+    **dict.fromkeys(('integrator', 'active_controller', 'switch_at', 'clock'), 'string'),
+    'wait_for_recorder': 'bool'}
+_RECORDER = {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
+             'require_stats': 'string[]', 'close_timeout': 'double',
+             'plant_timeout': 'double', 'compression': 'string',
+             'require_controllers': 'integer', 'launch': 'string'}
+
+
+@cache
+def node_parameter_types() -> dict[str, dict[str, str]]:
+    """{node: {parameter: ROS type}} of every node a run can have, plugins' included
+    (found now, if they were not yet)."""
+    return {
+        PLANT_NODE: {**_PLANT, **{s.name: s.ros_type for s in perturbation_settings()}},
+        RECORDER_NODE: _RECORDER,
+        **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
+                            **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
+                            **({'dt': 'double'} if spec.needs_dt else {})}
+           for spec in NODE_CONTROLLERS.values()},
+    }
+
+
 COMMON_PARAMETERS = {'use_sim_time': 'bool'}  # rclpy's own, on every node
 WILDCARDS = ('/**', '**', '/*')
 _TYPES = {'double': float, 'integer': int, 'bool': bool, 'string': str}
+
+
+def typed(ros_type: str, value):
+    """`value` as a parameter of `ros_type`: 40 is 40.0 for a double, as a user means it."""
+    if ros_type == 'double' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if ros_type == 'double[]' and isinstance(value, list):
+        return [typed('double', item) for item in value]
+    if ros_type == 'integer' and isinstance(value, float) and value == int(value):
+        return int(value)
+    return value
 
 
 def type_error(kind, value):
@@ -115,9 +166,10 @@ def check_params_file(path):
         raise ParameterError(f'params_file: {path}: must map node names to ros__parameters')
     for node, (line, section) in key_lines(tree).items():
         name = node.lstrip('/')
-        if node not in WILDCARDS and name not in NODE_PARAMETERS:
+        types = node_parameter_types()
+        if node not in WILDCARDS and name not in types:
             raise ParameterError(f"params_file: {path} line {line}: unknown node {node!r}; "
-                                 f"the nodes are {', '.join(sorted(NODE_PARAMETERS))}")
+                                 f"the nodes are {', '.join(sorted(types))}")
         params = document[node].get('ros__parameters') \
             if isinstance(document[node], dict) else None
         if not isinstance(params, dict):
@@ -125,12 +177,12 @@ def check_params_file(path):
                                  'ros__parameters, a mapping')
         lines = key_lines(key_lines(section).get('ros__parameters', (line, None))[1])
         # A wildcard reaches every node, and each refuses what it does not have.
-        known = {**COMMON_PARAMETERS, **NODE_PARAMETERS.get(name, {})}
+        known = {**COMMON_PARAMETERS, **types.get(name, {})}
         for parameter, value in params.items():
             at = lines.get(parameter, (line,))[0]
             if parameter not in known:
                 raise ParameterError(f'params_file: {path} line {at}: {parameter!r} is not a '
                                      f'parameter of {node}')
-            why = type_error(known[parameter], value)
+            why = type_error(known[parameter], typed(known[parameter], value))
             if why:
                 raise ParameterError(f'params_file: {path} line {at}: {node} {parameter}: {why}')

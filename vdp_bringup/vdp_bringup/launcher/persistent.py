@@ -28,7 +28,7 @@ from ..controllers import WORKER
 from .config import RunConfig
 from .domains import domain_lease
 from .executables import commands, executable
-from .params_file import write_params_file
+from .params_file import write_params_files
 from .processes import dump_stacks
 from .result import RunResult, outcome
 from .start import keep_logs, prepare_bag_path, run_environment, run_timeout
@@ -113,7 +113,7 @@ class GraphWorker:
         config = replace(config, composed=True)
         started = time.monotonic()
         log = self.workdir / 'episode.log'
-        argv = commands(config, write_params_file(self.workdir, config))['composed']
+        argv = commands(config, write_params_files(self.workdir, config))['composed']
         stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
             code, teardown = self.episode(argv, log, timeout, interrupt)

@@ -22,7 +22,7 @@ from .config import RunConfig
 from .domains import domain_lease
 from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
 from .load import busy_processes
-from .params_file import write_params_file
+from .params_file import write_params_files
 from .processes import dump_stacks, stop, supervise
 from .result import RunResult, logs_folder, outcome
 
@@ -89,8 +89,7 @@ def run(config: RunConfig, interrupt: threading.Event | None = None,
             dump_stacks(role, proc, workdir)
     started = time.monotonic()
     try:
-        params_file = write_params_file(workdir, config)
-        argvs = commands(config, params_file)
+        argvs = commands(config, write_params_files(workdir, config))
         with domain_lease(config.domain_id) as domain_id, busy_processes(config.cpu_load):
             env = run_environment(domain_id)
             for role, argv in argvs.items():
