@@ -5,8 +5,8 @@ loop bit for bit."""
 
 import numpy as np
 import pytest
-
 from axis_samples import SAMPLES
+
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
 from vdp_bringup.launcher import RunConfig, run
