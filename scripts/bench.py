@@ -484,6 +484,7 @@ def bench_soak(args):
     for stage, (name, count, jobs, persistent) in enumerate(stages):
         graphs = GraphPool(jobs) if persistent else None
         (folder / f'stage{stage}').mkdir()
+        print(f'soak: {name}: {count} runs', file=sys.stderr, flush=True)
         started = time.perf_counter()
         try:
             results, exits = soak_runs(count, jobs, folder / f'stage{stage}', graphs)

@@ -200,3 +200,63 @@ def tagged_processes(tag):
         except psutil.Error:  # gone, or not ours to read
             continue
     return found
+
+
+# A workspace of the user's on top of the project's (plugins): shells with the project's
+# environment and the overlays sourced, as a user's shell has them.
+ROOT = __import__('pathlib').Path(__file__).resolve().parents[1]
+ENV = ROOT / 'scripts' / 'env.sh'
+
+
+def sourced(command, overlays=()):
+    """A bash command line: the project's environment and each overlay sourced, then
+    `command`."""
+    import shlex
+    return ' && '.join([f'source {shlex.quote(str(ENV))}'] + [
+        f'source {shlex.quote(str(o / "install" / "setup.bash"))}' for o in overlays]
+        + [command])
+
+
+def shell(command, overlays=(), timeout=300):
+    import subprocess
+    return subprocess.run(['bash', '-c', sourced(command, overlays)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def build_overlay(workspace):
+    """colcon build of the packages under workspace/src, on top of the project."""
+    import shlex
+    done = shell(f'cd {shlex.quote(str(workspace))} && colcon --log-base log build '
+                 '--base-paths src --event-handlers console_direct-')
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+@contextlib.contextmanager
+def local_cluster(log_folder, overlays=()):
+    """A Dask scheduler and one worker on localhost, started in shells with `overlays`
+    sourced (the workers import the plugins); yields the scheduler's address once the
+    worker has joined."""
+    import socket
+    import subprocess
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    address = f'tcp://127.0.0.1:{port}'
+    processes = []
+    try:
+        for name, command in (('scheduler', f'dask scheduler --host 127.0.0.1 --port {port} '
+                               '--no-dashboard'),
+                              ('worker', f'dask worker {address} --nthreads 1 --no-dashboard')):
+            with open(log_folder / f'{name}.log', 'w') as log:
+                processes.append(subprocess.Popen(
+                    ['bash', '-c', sourced(f'exec {command}', overlays)], stdout=log,
+                    stderr=subprocess.STDOUT, start_new_session=True))
+        from distributed import Client
+        with Client(address, timeout=60) as client:  # the worker has joined
+            client.wait_for_workers(1, timeout=60)
+        yield address
+    finally:
+        for proc in processes:
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in processes:
+            proc.wait(30)

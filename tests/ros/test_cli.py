@@ -169,11 +169,16 @@ def test_sigterm_ends_the_whole_bench_not_only_its_stage():
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'bench'), '--only', 'soak,loop',
                              '--soak-fresh', '30', '--soak-persistent', '0'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # set-up (a no-op here) and the first fresh runs
+    said = []  # its set-up's lines, then the soak's first: its handler is in by then
+    while not said or not said[-1].startswith('soak: fresh processes, one at a time'):
+        said.append(proc.stderr.readline())
+        assert said[-1], ''.join(said)  # it ended before the soak started
+    time.sleep(1.0)  # the first fresh runs under way
     assert proc.poll() is None
     proc.terminate()
     started = time.monotonic()
     out, err = proc.communicate(timeout=60)
+    err = ''.join(said) + err
     assert proc.returncode == 130, out + err
     assert time.monotonic() - started < 30
     assert 'bench: interrupted' in err and '# lockstep loop benchmark' not in out

@@ -3,41 +3,14 @@ temporary folder, built with colcon in an overlay on top of ros_ws/install, then
 swept beside built-ins, analysed and launched exactly like a built-in."""
 
 import csv
-import os
-import shlex
-import signal
-import socket
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import ROOT, build_overlay, local_cluster, shell
 from vdp_bringup.analysis.records import read_run
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
-
-ROOT = Path(__file__).resolve().parents[2]
-ENV = ROOT / 'scripts' / 'env.sh'
-
-
-def sourced(command, overlays=()):
-    """A bash command line: the project's environment and each overlay sourced, as a
-    user's shell has them, then `command`."""
-    return ' && '.join([f'source {shlex.quote(str(ENV))}'] + [
-        f'source {shlex.quote(str(o / "install" / "setup.bash"))}' for o in overlays]
-        + [command])
-
-
-def shell(command, overlays=(), timeout=300):
-    return subprocess.run(['bash', '-c', sourced(command, overlays)], capture_output=True,
-                          text=True, timeout=timeout)
-
-
-def build_overlay(workspace):
-    done = shell(f'cd {shlex.quote(str(workspace))} && colcon --log-base log build '
-                 '--base-paths src --event-handlers console_direct-')
-    assert done.returncode == 0, done.stdout + done.stderr
 
 
 @pytest.fixture(scope='module')
@@ -127,19 +100,7 @@ def test_a_run_switches_to_it_and_back(overlay, tmp_path):
 def test_a_cluster_whose_workers_have_the_overlay_sweeps_it(overlay, tmp_path):
     """A Dask scheduler and worker started in shells with the overlay sourced; the client's
     sweep of C and pd gets both bags back."""
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        port = probe.getsockname()[1]
-    address = f'tcp://127.0.0.1:{port}'
-    processes = []
-    try:
-        for name, command in (('scheduler', f'dask scheduler --host 127.0.0.1 --port {port} '
-                               '--no-dashboard'),
-                              ('worker', f'dask worker {address} --nthreads 1 --no-dashboard')):
-            with open(tmp_path / f'{name}.log', 'w') as log:
-                processes.append(subprocess.Popen(
-                    ['bash', '-c', sourced(f'exec {command}', [overlay])], stdout=log,
-                    stderr=subprocess.STDOUT, start_new_session=True))
+    with local_cluster(tmp_path, [overlay]) as address:
         runs = tmp_path / 'runs'
         done = shell(f'vdp sweep --mu 1 --lam 5 --controllers c,pd --t-end 2 --scheduler '
                      f'{address} --out {runs} --quiet', [overlay])
@@ -149,11 +110,6 @@ def test_a_cluster_whose_workers_have_the_overlay_sweeps_it(overlay, tmp_path):
         assert shell(f'vdp run --controller pd --t-end 2 --composed --bag {local}',
                      [overlay]).returncode == 0
         assert np.array_equal(read_run(runs / 'pd_mu1_lam5').force, read_run(local).force)
-    finally:
-        for proc in processes:
-            os.killpg(proc.pid, signal.SIGTERM)
-        for proc in processes:
-            proc.wait(30)
 
 
 def test_the_launch_file_and_composed_mode_take_it(overlay, tmp_path):

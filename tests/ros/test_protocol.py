@@ -135,7 +135,8 @@ def test_the_external_controller_is_refused_where_it_cannot_run(tmp_path):
             (['--controller-cmd', 'my_node'], 'controller_cmd: starts an external controller; '
              'give --controller external with it'),
             (['--controller', 'external', '--switch-at', '1:c'], 'switch_at: switching to or '
-             'from the external controller is not supported yet')):
+             'from the external controller is not supported; declare your node as a '
+             'controller of its own (docs/plugins.md) to switch to it')):
         done = subprocess.run([VDP, 'run', *args, '--bag', str(tmp_path / 'b')],
                               capture_output=True, text=True, timeout=60)
         assert done.returncode == 2 and done.stderr.strip().endswith(says), done.stderr

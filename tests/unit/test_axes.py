@@ -12,7 +12,7 @@ from vdp_bringup.axes import run_axes
 from vdp_bringup.cli.run import add_arguments, config_from
 from vdp_bringup.launcher import RunConfig
 from vdp_bringup.launcher.params_file import node_parameter_types, write_params_files
-from vdp_bringup.study import VARY_FIELDS, apply_variant, recorded_variant
+from vdp_bringup.study import apply_variant, recorded_variant
 from vdp_plant.errors import ParameterError
 
 
@@ -23,7 +23,7 @@ def launch_info(config):
 
 
 def test_every_axis_has_a_sample_here():
-    assert set(SAMPLES) == set(run_axes()) == set(VARY_FIELDS)
+    assert set(SAMPLES) == set(run_axes())
 
 
 @pytest.mark.parametrize('axis', sorted(SAMPLES))
@@ -96,3 +96,21 @@ def test_a_param_or_a_parameter_file_value_is_read_with_the_declared_type(tmp_pa
     typed = yaml.safe_load(open(copy))
     assert typed['/plant']['ros__parameters'] == {'force_limit': 40.0, 'delay_steps': 2}
     assert type(typed['/ff_controller']['ros__parameters']['lam']) is float
+
+
+def test_plugins_are_looked_for_when_first_asked_not_on_import():
+    """Importing the command line, the launcher, the sweep and the analysis finds no plugin
+    (an overlay's broken plugin must not break an import); building the command line
+    does, once."""
+    import subprocess
+    import sys
+    code = ('import vdp_bringup.cli, vdp_bringup.sweep, vdp_bringup.analysis.report, '
+            'vdp_bringup.launcher, vdp_bringup.cluster\n'
+            'from vdp_bringup.controllers import _registry\n'
+            'from vdp_plant.perturbations.registry import _discovered\n'
+            'print(_registry.cache_info().currsize, _discovered.cache_info().currsize)\n'
+            'vdp_bringup.cli.build_parser()\n'
+            'print(_registry.cache_info().currsize, _discovered.cache_info().currsize)\n')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.split() == ['0', '0', '1', '1']

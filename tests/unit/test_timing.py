@@ -108,3 +108,9 @@ def test_bad_timing_values_are_refused_in_one_line(field, value, message):
 def test_a_composed_value_that_is_no_yes_or_no_is_refused():
     with pytest.raises(ParameterError, match="^composed: must be true or false, got 'maybe'$"):
         apply_variant(RunConfig(bag='b'), (('composed', 'maybe'),))
+
+
+def test_the_clock_names_are_the_plants_strategies():
+    from vdp_plant.plant_clocks import STRATEGIES
+    from vdp_plant.timing import CLOCKS
+    assert tuple(STRATEGIES) == CLOCKS

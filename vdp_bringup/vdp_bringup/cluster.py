@@ -55,6 +55,7 @@ def run_task(config, stop_event: str):
     (RunResult, {file name: bytes} of the bag, {file name: bytes} of its logs folder, kept
     where a process hung)."""
     global _GRAPHS
+    from .launcher import run
     from .launcher.persistent import GraphPool
     stop = _StopFlag(stop_event)
     if stop.is_set():
@@ -64,7 +65,8 @@ def run_task(config, stop_event: str):
     folder = Path(tempfile.mkdtemp(prefix='vdp-task-'))
     try:
         local = replace(config, bag=str(folder / Path(config.bag).name))
-        result = _GRAPHS.run(local, stop)
+        # A timing study, or a node of the user's own, in processes of their own.
+        result = run(local, stop) if local.own_processes else _GRAPHS.run(local, stop)
         return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
     finally:
         shutil.rmtree(folder, ignore_errors=True)

@@ -26,7 +26,16 @@ from vdp_controllers.laws import LAWS, cooper2017_gains, make_control_law
 from vdp_controllers.plugin import law_parameters
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
-from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, json_message, message_type, stamp_from_ns
+from vdp_plant.protocol import (
+    LATCHED_QOS,
+    STEP_QOS,
+    json_message,
+    message_type,
+    stamp_from_ns,
+    state_message,
+    write_state,
+)
+from vdp_plant.run_info import REQUIRED_KEYS, missing_key
 from vdp_plant.timebase import time_grid
 from vdp_plant.topics import (
     CLOCK,
@@ -41,7 +50,7 @@ from vdp_plant.topics import (
 )
 from vdp_plant.validation import one_of
 
-from .analysis.records import RUN_INFO_KEYS, missing_key, read_run
+from .analysis.records import read_run
 from .controllers import CONTROLLERS, EXTERNAL
 from .launcher import RunConfig, run
 from .launcher.domains import domain_lease
@@ -93,9 +102,7 @@ class Probe(Node):
     def send_state(self, k, x=1.0, v=0.0, frame_id=''):
         clock = message_type(CLOCK)()
         stamp_from_ns(k * STEP_NS, clock.clock)
-        state = message_type(STATE)(name=['x'], position=[x], velocity=[v])
-        stamp_from_ns(k * STEP_NS, state.header.stamp)
-        state.header.frame_id = frame_id
+        state = write_state(state_message(effort=False), k * STEP_NS, x, v, frame_id=frame_id)
         self.clock_pub.publish(clock)
         self.state_pub.publish(state)
 
@@ -151,9 +158,9 @@ class Session:
 def controller_argv(name: str, command: str) -> list[str]:
     """How the controller is started: its executable, or the external node's command."""
     values = controller_ros_args(1.0, 5.0)
-    if name == EXTERNAL:
-        return [*shlex.split(command), *values]
     spec = CONTROLLERS[name]
+    if not spec.composable:  # a node of the user's own: its declared command, or the given
+        return [*shlex.split(getattr(spec, 'command', '') or command), *values]
     return [executable(spec.executable_package, spec.executable), *spec.arguments, *values]
 
 
@@ -166,7 +173,7 @@ def run_info_check(info) -> Check:
     if info is None:
         return Check('run info', False, f'no run info with role controller on {RUN_INFO} '
                      f'within {START_S:g} s of its start')
-    key = missing_key(info, ('node', *RUN_INFO_KEYS['controller']))
+    key = missing_key(info, ('node', *REQUIRED_KEYS['controller']))
     if key:
         return Check('run info', False, f'its run info lacks {key!r}: {json.dumps(info)}')
     return Check('run info', True, f"{info['node']}, controller {info['controller']!r}")

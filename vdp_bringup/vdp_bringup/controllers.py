@@ -14,9 +14,12 @@ refuses to go on with its one-line problem.
 """
 
 import importlib
+import shlex
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
 
-from vdp_controllers.plugin import find_plugins, law_parameters
+from vdp_controllers.plugin import ExternalNode, find_controller_plugins, law_parameters
 from vdp_controllers.plugin_node import plugin_node_class
 from vdp_plant.errors import ParameterError
 from vdp_plant.topics import MU_ESTIMATE, REFERENCE, controller_node
@@ -55,6 +58,11 @@ class ControllerSpec:
         """The executable's own arguments, before the ROS ones."""
         return ()
 
+    @property
+    def composable(self) -> bool:
+        """Whether its node class can join a composed process (a persistent graph)."""
+        return True
+
     def load_class(self) -> type:
         module, name = self.node_class.split(':')
         return getattr(importlib.import_module(module), name)
@@ -89,9 +97,26 @@ class ExternalSpec(ControllerSpec):
     topic contract (docs/protocol.md): started by the user, or by the launcher with
     `--controller-cmd`; its name and label are what its run info says."""
 
+    @property
+    def composable(self) -> bool:
+        return False
+
     def load_class(self) -> type:
-        raise ParameterError('composed: the external controller runs in a process of its '
+        raise ParameterError(f'composed: the {self.name} controller runs in a process of its '
                              'own; drop --composed')
+
+
+@dataclass(frozen=True)
+class DeclaredNodeSpec(ExternalSpec):
+    """An external node declared once (vdp_controllers.plugin.ExternalNode): a controller
+    like the others, started by the launcher with its command."""
+
+    command: str = ''
+    node: str = ''
+
+    @property
+    def node_name(self) -> str:
+        return self.node or controller_node(self.name)
 
 
 EXTERNAL = 'external'
@@ -117,11 +142,14 @@ def _plugins():
     """({name: PluginSpec} of the installed plugins that load, [one-line problem])."""
     taken = {**{name: spec.package for name, spec in BUILTIN.items()},
              EXTERNAL: 'vdp_bringup (a node of your own, docs/protocol.md)'}
-    found, problems = find_plugins(taken)
+    found, problems = find_controller_plugins(taken)
     specs = {}
     for name, plugin in found.items():
         try:
             law_class = plugin.load()
+            if isinstance(law_class, ExternalNode):
+                specs[name] = declared_node(name, plugin, law_class)
+                continue
             parameters = tuple((key, p.ros_type())
                                for key, p in law_parameters(law_class).items())
         except Exception as error:  # noqa: BLE001 - another package's code: say why, go on
@@ -136,16 +164,64 @@ def _plugins():
     return specs, problems
 
 
-PLUGINS, PLUGIN_PROBLEMS = _plugins()
-CONTROLLERS = {**BUILTIN, **PLUGINS, EXTERNAL: EXTERNAL_SPEC}
+def declared_node(name: str, plugin, node: 'ExternalNode') -> DeclaredNodeSpec:
+    try:
+        shlex.split(node.command)
+    except ValueError as error:
+        raise ParameterError(f'controller: the external node {name!r} of package '
+                             f'{plugin.package}: cannot split its command: {error}') from None
+    return DeclaredNodeSpec(name, plugin.package, '', False, command=node.command,
+                            node=node.node)
+
+
+@cache
+def _registry() -> tuple[dict, list[str]]:
+    """({name: spec} of every controller, [one-line plugin problem]), found once."""
+    plugins, problems = _plugins()
+    return {**BUILTIN, **plugins, EXTERNAL: EXTERNAL_SPEC}, problems
+
+
+class ControllerRegistry(Mapping):
+    """{name: ControllerSpec}: the built-ins, the plugins of `vdp.controllers` (looked for
+    when the registry is first asked, not when this module is imported), and `external`;
+    `nodes_only` leaves out the external, whose node the project does not start."""
+
+    def __init__(self, nodes_only: bool = False):
+        self.nodes_only = nodes_only
+
+    def _specs(self) -> dict:
+        specs = _registry()[0]
+        return {n: s for n, s in specs.items() if n != EXTERNAL} if self.nodes_only else specs
+
+    def __getitem__(self, name):
+        return self._specs()[name]
+
+    def __iter__(self):
+        return iter(self._specs())
+
+    def __len__(self):
+        return len(self._specs())
+
+
+CONTROLLERS = ControllerRegistry()
 # The controllers whose node the project starts: every one but the external.
-NODE_CONTROLLERS = {name: spec for name, spec in CONTROLLERS.items() if name != EXTERNAL}
+NODE_CONTROLLERS = ControllerRegistry(nodes_only=True)
+
+
+def __getattr__(name):
+    """PLUGINS and PLUGIN_PROBLEMS, found when first asked for."""
+    if name == 'PLUGINS':
+        return {n: s for n, s in _registry()[0].items() if isinstance(s, PluginSpec)}
+    if name == 'PLUGIN_PROBLEMS':
+        return list(_registry()[1])
+    raise AttributeError(name)
 
 
 def check_plugins() -> None:
     """A ParameterError (exit 2) with the first plugin problem, if there is one."""
-    if PLUGIN_PROBLEMS:
-        raise ParameterError(PLUGIN_PROBLEMS[0])
+    problems = _registry()[1]
+    if problems:
+        raise ParameterError(problems[0])
 
 
 def label(controller: str) -> str:

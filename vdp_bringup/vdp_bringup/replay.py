@@ -17,6 +17,7 @@ from std_msgs.msg import String
 from vdp_plant.bag import custom_data
 from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import LATCHED_QOS, json_message, message_type, qos_for
+from vdp_plant.run_info import stats_key
 from vdp_plant.topics import RUN_STATS, TOPIC_TYPES
 
 MATCH_SETTLE_S = 0.5  # after the writers see their readers, for the readers to see them
@@ -62,7 +63,7 @@ def replay(bag: str, rate: float = 1.0, topics: list[str] | None = None, wait_fo
             publishers[connection.topic].publish(bytes(raw))
             count += 1
         for key, value in custom_data(bag).items():
-            if key.startswith('vdp.stats.') and isinstance(value, dict):
+            if key.startswith(stats_key('')) and isinstance(value, dict):
                 stats.publish(json_message(value))
         for publisher in [*publishers.values(), stats]:
             publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))

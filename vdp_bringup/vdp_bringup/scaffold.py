@@ -1,7 +1,9 @@
-"""`vdp new-controller NAME --out DIR`: a minimal ament_python package of a controller
-plugin (vdp_controllers/plugin.py) that builds with colcon on top of the project's
-workspace and runs unchanged: its law, its entry point, package.xml, and a test that
-runs `vdp check-controller` on it."""
+"""`vdp new-controller NAME --out DIR` and `vdp new-perturbation NAME --out DIR`: a minimal
+ament_python package of a controller plugin (vdp_controllers/plugin.py) or of a
+perturbation plugin (vdp_plant/perturbations/) that builds with colcon on top of the
+project's workspace and runs unchanged: its class, its entry point, package.xml, and a
+test (`vdp check-controller` on the controller; the perturbation's bag over DDS against
+the loop computed directly with it, bit for bit)."""
 
 import keyword
 import re
@@ -63,11 +65,11 @@ PACKAGE_XML = '''<?xml version="1.0"?>
 <package format="3">
   <name>{package}</name>
   <version>0.1.0</version>
-  <description>The {name} controller of the van der Pol loop, a vdp-control plugin.</description>
+  <description>The {name} {kind} of the van der Pol loop, a vdp-control plugin.</description>
   <maintainer email="you@example.com">you</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>vdp_controllers</exec_depend>
+  <exec_depend>{depends}</exec_depend>
   <test_depend>vdp_bringup</test_depend>
   <test_depend>python3-pytest</test_depend>
 
@@ -91,10 +93,10 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
-    description='The {name} controller of the van der Pol loop, a vdp-control plugin.',
+    description='The {name} {kind} of the van der Pol loop, a vdp-control plugin.',
     license='Apache-2.0',
-    # The controller's name and its law: vdp run --controller {name}.
-    entry_points={{'vdp.controllers': ['{name} = {package}.law:{cls}']}},
+    # {entry_comment}
+    entry_points={{'{group}': ['{name} = {package}.{module}:{cls}']}},
 )
 '''
 
@@ -105,26 +107,121 @@ install_scripts=$base/lib/{package}
 '''
 
 
-def new_controller(name: str, out: str | Path) -> Path:
-    """Write the package of the controller `name` as out/NAME_controller; its path."""
+PERTURBATION = '''"""{label}: a constant offset on the measured x, as a miscalibrated sensor
+gives.  A sensor stage: the controller sees it, the plant's state does not (the true state
+is recorded beside it).
+
+Change `measure` (or make it an actuator or load stage with `act`) and `settings`;
+`vdp run --{name} 0.1`, `vdp sweep --vary {name}=0,0.1` and `ros2 launch ... {name}:=0.1`
+take it.
+"""
+
+from vdp_plant.perturbations import Perturbation, Setting
+from vdp_plant.validation import finite_number
+
+
+def _offset(value):
+    return finite_number('{name}', value)
+
+
+class {cls}(Perturbation):
+    name = '{name}'
+    stage = 'sensor'  # or 'actuator' (between the command and the plant) or 'load'
+    settings = (Setting('{name}', 0.0, 'offset added to the measured x (0: none)', _offset,
+                        title='{name}: offset on the measured x'),)
+
+    def __init__(self, {name}=0.0):
+        self.offset = _offset({name})
+
+    @property
+    def active(self):
+        return bool(self.offset)  # 0 changes nothing: the run is the ideal one
+
+    def measure(self, t, x, v):
+        return x + self.offset, v
+'''
+
+PERTURBATION_TEST = '''"""{name} over DDS: a run with it equals the loop computed directly
+with the same perturbation, bit for bit, and records the true state beside what the
+controller saw."""
+
+import subprocess
+
+import numpy as np
+
+from vdp_bringup.analysis.records import read_run
+from vdp_controllers.laws import make_control_law, resolve_gains
+from vdp_plant.closed_loop import simulate
+from vdp_plant.perturbations import Perturbations
+from vdp_plant.timebase import time_grid
+
+
+def test_{name}_over_dds_equals_the_loop_computed_directly(tmp_path):
+    bag = tmp_path / 'bag'
+    done = subprocess.run(['vdp', 'run', '--controller', 'c', '--t-end', '3', '--{name}', '0.1',
+                           '--bag', str(bag)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    record = read_run(bag)
+    law = make_control_law('c', 5.0, 1.0, resolve_gains('cooper2017', 1.0))
+    want = simulate(law, time_grid(0.01, 3.0), 1.0,
+                    perturbations=Perturbations.from_settings({{'{name}': 0.1}}))
+    for name in ('x', 'v', 'force'):
+        assert np.array_equal(getattr(record, name), np.array(getattr(want, name))), name
+    assert record.counts['/vdp/true_state'] == 301
+'''
+
+
+def _names(name: str, taken: dict[str, str], kind: str) -> None:
     if not NAME.match(name) or keyword.iskeyword(name):
         raise ParameterError(f'name: must be a lower-case Python name of 1-31 letters, digits '
                              f'and _, starting with a letter, got {name!r}')
-    from .controllers import CONTROLLERS
-    if name in CONTROLLERS:
-        raise ParameterError(f"name: {name!r} is taken by the controller of package "
-                             f"{CONTROLLERS[name].package}; choose another")
-    package = f'{name}_controller'
-    root = Path(out) / package
+    if name in taken:
+        raise ParameterError(f"name: {name!r} is taken by the {kind} of package "
+                             f"{taken[name]}; choose another")
+
+
+def write_package(root: Path, files: dict[str, str], values: dict[str, str]) -> Path:
+    """Write each of `files` ({path in the package: template}) under `root`, filled in."""
     if root.exists():
         raise ParameterError(f'out: {root} exists already; choose another folder')
-    values = {'name': name, 'package': package, 'label': name.upper(),
-              'cls': ''.join(part.capitalize() for part in name.split('_')) + 'Law'}
-    files = {'package.xml': PACKAGE_XML, 'setup.py': SETUP_PY, 'setup.cfg': SETUP_CFG,
-             f'resource/{package}': '', f'{package}/__init__.py': '',
-             f'{package}/law.py': LAW, f'test/test_{name}.py': TEST}
     for relative, template in files.items():
         path = root / relative
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(template.format(**values))
     return root
+
+
+def _package_files(package: str, module: str, source: str, test: str, name: str):
+    return {'package.xml': PACKAGE_XML, 'setup.py': SETUP_PY, 'setup.cfg': SETUP_CFG,
+            f'resource/{package}': '', f'{package}/__init__.py': '',
+            f'{package}/{module}.py': source, f'test/test_{name}.py': test}
+
+
+def new_controller(name: str, out: str | Path) -> Path:
+    """Write the package of the controller `name` as out/NAME_controller; its path."""
+    from .controllers import CONTROLLERS
+    _names(name, {n: spec.package for n, spec in CONTROLLERS.items()}, 'controller')
+    package = f'{name}_controller'
+    values = {'name': name, 'package': package, 'label': name.upper(), 'kind': 'controller',
+              'depends': 'vdp_controllers', 'group': 'vdp.controllers', 'module': 'law',
+              'entry_comment': f"The controller's name and its law: vdp run --controller {name}.",
+              'cls': ''.join(part.capitalize() for part in name.split('_')) + 'Law'}
+    return write_package(Path(out) / package,
+                         _package_files(package, 'law', LAW, TEST, name), values)
+
+
+def new_perturbation(name: str, out: str | Path) -> Path:
+    """Write the package of the perturbation `name` as out/NAME_perturbation; its path."""
+    from vdp_plant.perturbations import perturbation_classes
+
+    from .axes import run_axes
+    taken = {cls.name: 'vdp_plant' for cls in perturbation_classes()}
+    taken.update({axis: 'vdp_bringup (a loop variable)' for axis in run_axes()})
+    _names(name, taken, 'perturbation')
+    package = f'{name}_perturbation'
+    values = {'name': name, 'package': package, 'label': name, 'kind': 'perturbation',
+              'depends': 'vdp_plant', 'group': 'vdp.perturbations', 'module': 'perturbation',
+              'entry_comment': f'The perturbation and its class: vdp run --{name} VALUE.',
+              'cls': ''.join(part.capitalize() for part in name.split('_'))}
+    return write_package(Path(out) / package, _package_files(
+        package, 'perturbation', PERTURBATION, PERTURBATION_TEST, name), values)

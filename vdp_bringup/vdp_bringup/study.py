@@ -15,10 +15,6 @@ from .axes import Recorded, run_axes
 
 PAPER_LAMS = (1.0, 3.0, 5.0, 7.0, 9.0)
 PAPER_MUS = (1.0, 3.0, 5.0, 7.0, 9.0, 10.0)
-# The axes a sweep can vary beside the case, each with the controllers it means something
-# for (None: every controller), from the one table of loop variables (axes.py).
-VARY_FIELDS: dict[str, tuple | None] = {name: axis.controllers
-                                        for name, axis in run_axes().items()}
 
 Variant = tuple[tuple[str, Any], ...]
 
@@ -55,7 +51,8 @@ def paper_cases() -> list[Case]:
 def variant_for(controller: str, combo: Variant) -> Variant:
     """The part of a combination of axis values that means something for `controller`."""
     variant = tuple((axis, value) for axis, value in combo
-                    if VARY_FIELDS[axis] is None or controller in VARY_FIELDS[axis])
+                    if run_axes()[axis].controllers is None
+                    or controller in run_axes()[axis].controllers)
     if controller == 'pidoc' and str(dict(variant).get('mode', 'feedforward')) == 'feedforward':
         variant = tuple(p for p in variant if p[0] != 'gains')  # used in feedback mode only
     return variant

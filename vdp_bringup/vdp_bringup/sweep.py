@@ -18,11 +18,11 @@ from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
 
+from .axes import run_axes
 from .controllers import NODE_CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
 from .launcher.persistent import GraphPool
 from .study import (
-    VARY_FIELDS,
     Case,
     Variant,
     apply_variant,
@@ -57,7 +57,7 @@ class SweepSpec:
             one_of('controllers', controller, tuple(NODE_CONTROLLERS))
         time_grid(self.dt, self.t_end)
         for axis, values in self.vary.items():
-            one_of('vary', axis, tuple(VARY_FIELDS))
+            one_of('vary', axis, tuple(run_axes()))
             if not isinstance(values, list) or not values:
                 raise ParameterError(f'vary: {axis} needs a list of values, got {values!r}')
         for variant in self.variants:
@@ -65,7 +65,7 @@ class SweepSpec:
                 raise ParameterError(f'variants: each must map axes to one value each, got '
                                      f'{variant!r}')
             for axis in variant:
-                one_of('variants', axis, tuple(VARY_FIELDS))
+                one_of('variants', axis, tuple(run_axes()))
         for _, controller, case, variant in self.runs():
             config_for(controller, case, variant, self, 'check').validated()
         return self
@@ -216,8 +216,9 @@ class LocalRunner:
         self.graphs = None if fresh_processes else GraphPool(jobs)
 
     def submit(self, config):
-        # A timing study's run needs the processes it names, and no persistent graph's.
-        on_graph = self.graphs and not config.timing_study
+        # A timing study's run needs the processes it names, and no persistent graph's; a
+        # node of the user's own cannot be composed.
+        on_graph = self.graphs and not config.own_processes
         return self.pool.submit(self.graphs.run if on_graph else run, config, self.interrupt)
 
     as_completed = staticmethod(as_completed)

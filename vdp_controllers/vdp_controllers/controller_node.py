@@ -10,9 +10,16 @@ import time
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from vdp_plant.errors import ParameterError
-from vdp_plant.protocol import FAILED_ACK_TIMEOUT_S, STEP_QOS, LoopNode, RCLError, message_type
+from vdp_plant.protocol import (
+    FAILED_ACK_TIMEOUT_S,
+    STEP_QOS,
+    LoopNode,
+    RCLError,
+    message_type,
+    read_state,
+)
 from vdp_plant.timebase import seconds
-from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node, stamp_ns
+from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node
 from vdp_plant.validation import check, finite_number, one_of
 
 from .laws import GAIN_SETS, desired_trajectory, resolve_gains
@@ -63,7 +70,7 @@ class ControllerNode(LoopNode):
             return  # ended (a refused configuration): it answers no more, as if it had exited
         if msg.header.frame_id and msg.header.frame_id != self.get_name():
             return  # another controller is active for this step
-        ns = stamp_ns(msg.header.stamp)
+        ns, x, v = read_state(msg)
         if ns != self.last_ns:  # a resent state is answered with the same messages
             t = seconds(ns)
             if not self.accepts(t):
@@ -72,7 +79,7 @@ class ControllerNode(LoopNode):
             # compute_s times the control law alone, as the paper's computation time
             # does; filling the messages is the same ROS work for every controller.
             started = time.perf_counter()
-            force = self.force_law(t, msg.position[0], msg.velocity[0])
+            force = self.force_law(t, x, v)
             self.compute_s += time.perf_counter() - started
             self.fill_messages(msg.header.stamp, t, force)
             self.steps += 1

@@ -28,34 +28,31 @@ with it, exit 2.  See docs/plugins.md.
 """
 
 from dataclasses import dataclass
-from importlib.metadata import EntryPoint, entry_points
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from vdp_plant.errors import ParameterError
+from vdp_plant.plugins import Parameter, Plugin, find_plugins
 
 ENTRY_POINT_GROUP = 'vdp.controllers'
-# The ROS parameter type of a default value, for parameter files and their checks.
-ROS_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+__all__ = ['ENTRY_POINT_GROUP', 'ControlLaw', 'ExternalNode', 'Parameter', 'Plugin',
+           'find_controller_plugins', 'law_parameters']
 
 
 @dataclass(frozen=True)
-class Parameter:
-    """A parameter of a control law: its default (which gives its ROS type) and what it
-    means."""
+class ExternalNode:
+    """A controller node of the user's own, in any client library, that speaks the loop's
+    topic contract (docs/protocol.md), declared once so that its name goes wherever a
+    controller's does (vdp run, sweeps, the report, switching, vdp check-controller):
 
-    default: Any
-    description: str
+        entry_points={'vdp.controllers': ['mine = my_pkg.declare:MINE']}
+        MINE = ExternalNode('ros2 run my_pkg my_node', node='my_controller')
 
-    def ros_type(self) -> str:
-        if isinstance(self.default, (list, tuple)):
-            items = {ROS_TYPES.get(type(item)) for item in self.default}
-            if len(items) != 1 or None in items:
-                raise TypeError('a list default must hold items of one type')
-            return f'{items.pop()}[]'
-        if type(self.default) not in ROS_TYPES:
-            raise TypeError(f'default {self.default!r}: must be bool, int, float, str or a '
-                            'list of one of them')
-        return ROS_TYPES[type(self.default)]
+    The launcher starts `command` with `--ros-args -p mu:=.. -p lam:=.. -p use_sim_time:=true`
+    appended, in processes of its own (it cannot be composed).  `node` is the name the node
+    gives itself (the plant hands it the steps it is to answer by that name)."""
+
+    command: str
+    node: str = ''  # '': NAME_controller
 
 
 class ControlLaw:
@@ -75,37 +72,11 @@ class ControlLaw:
         return {}
 
 
-@dataclass(frozen=True)
-class Plugin:
-    name: str
-    target: str  # 'module:Class', the entry point's value
-    package: str  # the distribution that declares it
-
-    def load(self) -> type:
-        return EntryPoint(self.name, self.target, ENTRY_POINT_GROUP).load()
-
-
-def find_plugins(builtin: dict[str, str]) -> tuple[dict[str, Plugin], list[str]]:
+def find_controller_plugins(builtin: dict[str, str]) -> tuple[dict[str, Plugin], list[str]]:
     """({name: Plugin} of the entry points of ENTRY_POINT_GROUP, [one-line problem]):
     a name taken by a built-in (`builtin`: {name: package}) or by two packages is a
     problem, and is not a plugin."""
-    by_name = {}
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
-        package = entry.dist.name if entry.dist else '?'
-        by_name.setdefault(entry.name, {})[package] = entry.value  # one per package
-    found, problems = {}, []
-    for name, declared in sorted(by_name.items()):
-        packages = sorted(declared)
-        if name in builtin:
-            problems.append(f'controller: the plugin {name!r} of package {packages[0]} '
-                            f'clashes with the built-in {name!r} of {builtin[name]}; rename '
-                            'the plugin')
-        elif len(packages) > 1:
-            problems.append(f'controller: the plugin {name!r} is declared by two packages, '
-                            f'{packages[0]} and {packages[1]}; rename one')
-        else:
-            found[name] = Plugin(name, declared[packages[0]], packages[0])
-    return found, problems
+    return find_plugins(ENTRY_POINT_GROUP, 'controller', builtin)
 
 
 def law_parameters(law_class: type) -> dict[str, Parameter]:

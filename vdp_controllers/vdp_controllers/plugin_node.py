@@ -15,7 +15,7 @@ from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import run_nodes
 
 from .controller_node import ControllerNode
-from .plugin import ENTRY_POINT_GROUP, find_plugins, law_parameters
+from .plugin import ENTRY_POINT_GROUP, find_controller_plugins, law_parameters
 
 
 class PluginController(ControllerNode):
@@ -47,7 +47,7 @@ def plugin_node_class(name: str, law_class: type) -> type:
 
 def node_class_of(name: str) -> type:
     """The node class of the installed plugin `name` (its entry point, loaded)."""
-    plugins, problems = find_plugins({})
+    plugins, problems = find_controller_plugins({})
     if name not in plugins:
         clash = [p for p in problems if f'{name!r}' in p]
         raise ParameterError(clash[0] if clash else

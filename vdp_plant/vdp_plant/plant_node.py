@@ -20,6 +20,7 @@ from std_msgs.msg import String
 from .dynamics import INTEGRATORS, make_integrator
 from .handover import Handover, parse_switches
 from .perturbations import Perturbations, check_perturbation_plugins, perturbation_settings
+from .plant_clocks import STRATEGIES
 from .protocol import (
     FAILED_ACK_TIMEOUT_S,
     LATCHED_QOS,
@@ -33,9 +34,12 @@ from .protocol import (
     message_type,
     parse_json_message,
     stamp_from_ns,
+    state_message,
+    write_state,
 )
+from .run_info import RunStatus
 from .timebase import time_grid
-from .timing import CLOCKS, TIMING_FIELDS, WallClockTiming, timing_line
+from .timing import timing_line
 from .topics import (
     CLOCK,
     COMMAND,
@@ -45,7 +49,6 @@ from .topics import (
     RUN_INFO,
     RUN_STATUS,
     STATE,
-    TIMING,
     TRUE_STATE,
     stamp_ns,
 )
@@ -68,15 +71,12 @@ class PlantNode(LoopNode):
         self.declare_perturbations()
         self.step = make_integrator(integrator, self.mu, rtol, atol).step
         self.dt = self.grid.dt
-        self.tick_period = self.dt / self.real_time_factor  # on the wall clock
+        self.clock = STRATEGIES[self.clock_mode](self)  # lockstep or the wall clock
         self.k = 0
         self.x, self.v = x0, v0
         self.measured = (x0, v0)
         self.pending_force = None
         self.handshake_done = False  # step 0 has been left
-        # On the wall clock: the step timings, and the force of the newest command held.
-        self.timing = WallClockTiming() if self.clock_mode == 'wall' else None
-        self.held_force = None
         self.controller_announced = False  # a run info of role controller came
         self.desired_at_0 = False  # the desired trajectory for t = 0 came (see on_desired)
         self.recorder_ready = not self.wait_for_recorder
@@ -108,7 +108,7 @@ class PlantNode(LoopNode):
         self.clock_mode = one_of('clock', self.parameter(
             'clock', 'lockstep', 'lockstep: each step waits for its command; wall: a step every '
             'dt / real_time_factor of wall time, holding the newest command that has arrived'),
-            CLOCKS)
+            tuple(STRATEGIES))
         self.real_time_factor = check('real_time_factor', self.parameter(
             'real_time_factor', 1.0, 'on the wall clock, simulated seconds per wall second '
             '(10: ten times faster than real time)'))
@@ -145,9 +145,8 @@ class PlantNode(LoopNode):
         """The step topics beyond the loop's own that this plant publishes, announced in
         its run info for the recorder: the true state where the controller sees anything
         else, the timing on the wall clock."""
-        measured = self.perturbations.changes_measurement
-        return [topic for topic, published in ((TRUE_STATE, measured),
-                                               (TIMING, self.timing is not None)) if published]
+        measured = [TRUE_STATE] if self.perturbations.changes_measurement else []
+        return measured + list(self.clock.topics)
 
     def create_interfaces(self):
         """Publishers, subscriptions and the messages written in place each step."""
@@ -166,17 +165,9 @@ class PlantNode(LoopNode):
         self.create_subscription(message_type(RECORDER_PROGRESS), RECORDER_PROGRESS,
                                  self.on_recorder_progress, PROGRESS_QOS)
         self.clock_msg = message_type(CLOCK)()
-        # One-element arrays written in place each step (no setter validating a new list).
-        # The state's effort is the force the actuator applied over the step that led to
-        # it (0 at t_0): the bag holds the commanded and the applied force side by side.
-        self.state_msg = message_type(STATE)(name=['x'], position=[0.0], velocity=[0.0],
-                                             effort=[0.0])
-        self.true_state_msg = message_type(TRUE_STATE)(name=['x'], position=[0.0],
-                                                       velocity=[0.0])
-        if self.timing:
-            self.timing_pub = self.create_publisher(message_type(TIMING), TIMING, STEP_QOS)
-            self.timing_msg = message_type(TIMING)(name=list(TIMING_FIELDS),
-                                                   position=[0.0] * len(TIMING_FIELDS))
+        self.state_msg = state_message()
+        self.true_state_msg = state_message(effort=False)
+        self.clock.create_interfaces()
 
     def on_set_parameters(self, parameters):
         """Accept a new active controller, one that has announced itself; it takes effect
@@ -199,64 +190,18 @@ class PlantNode(LoopNode):
         stamp_from_ns(ns, self.clock_msg.clock)
         self.clock_pub.publish(self.clock_msg)
         if self.true_state_pub:
-            stamp_from_ns(ns, self.true_state_msg.header.stamp)
-            self.true_state_msg.position[0] = self.x
-            self.true_state_msg.velocity[0] = self.v
-            self.true_state_pub.publish(self.true_state_msg)
-        stamp_from_ns(ns, self.state_msg.header.stamp)
-        self.state_msg.position[0], self.state_msg.velocity[0] = self.measured
-        self.state_pub.publish(self.state_msg)
-        if self.timing:
-            self.timing.published(self.k, time.monotonic())
-            if self.k == 0:  # the handshake's placeholder: every recorded topic has step 0
-                self.publish_timing(0, (0.0, math.nan, 0.0, 0.0))
-
-    def publish_timing(self, k, values):
-        stamp_from_ns(self.grid.stamp_ns(k), self.timing_msg.header.stamp)
-        for i, value in enumerate(values):
-            self.timing_msg.position[i] = value
-        self.timing_pub.publish(self.timing_msg)
-
-    def report_timing(self, final=False):
-        """Publish the timing of every step whose command has arrived or never will."""
-        for k, values in self.timing.settled(final):
-            self.publish_timing(k, values)
+            self.true_state_pub.publish(write_state(self.true_state_msg, ns, self.x, self.v))
+        self.state_pub.publish(write_state(self.state_msg, ns, *self.measured))
+        self.clock.published(self.k)
 
     def on_command(self, msg):
-        if self.status:
-            return
-        if self.timing:
-            self.on_command_on_wall_clock(msg)
-            return
-        if stamp_ns(msg.header.stamp) != self.grid.stamp_ns(self.k):
-            return  # a resent or stale command: only the one for t_k counts
-        force = msg.wrench.force.x
-        if not self.handshake_done:
-            # The first command for t_0 counts, as for every step and as the recorder keeps
-            # it: a command resent during the handshake must not replace it.
-            if self.pending_force is None:
-                self.pending_force = force
-            if self.peers_ready():
-                self.leave_handshake()
-            return
-        self.last_progress = time.monotonic()
-        self.advance(force)
+        if not self.status:
+            self.clock.on_command(msg)
 
-    def on_command_on_wall_clock(self, msg):
-        """Hold the newest command; the ticks apply it.  The first one, for t_0, ends the
-        handshake like in lockstep."""
-        now = time.monotonic()
-        step, off_grid = divmod(stamp_ns(msg.header.stamp), self.grid.dt_ns)
-        if off_grid or not self.timing.arrived(step, now):
-            return  # off the grid, a second copy or an older command
-        self.held_force = msg.wrench.force.x
-        self.last_progress = now
-        if not self.handshake_done:
-            self.pending_force = self.held_force  # the first command for t_0: held from now
-            if self.peers_ready():
-                self.leave_handshake()
-        else:
-            self.report_timing()
+    def try_leave_handshake(self):
+        """The command for t_0 is in: leave step 0 if every peer is ready too."""
+        if self.peers_ready():
+            self.leave_handshake()
 
     def peers_ready(self):
         """The recorder, and every controller a switch will hand over to, have announced
@@ -303,21 +248,7 @@ class PlantNode(LoopNode):
         self.loop_started = self.last_progress = time.monotonic()
         self.destroy_subscription(self.desired_sub)
         self.desired_sub = None
-        if not self.timing:
-            self.advance(self.pending_force)
-            return
-        self.wall_timer(self.tick_period, self.on_tick)
-
-    def on_tick(self):
-        """On the wall clock: step k now, with whatever command is held."""
-        if self.status:
-            return
-        lag = time.monotonic() - self.loop_started - (self.k + 1) * self.tick_period
-        if self.k < self.grid.n_steps:  # else the last state's command has had its period
-            self.timing.tick(self.k, lag)
-        self.advance(self.held_force)
-        if not self.status:
-            self.report_timing()
+        self.clock.start()
 
     def advance(self, force):
         if self.k == self.grid.n_steps:
@@ -326,7 +257,7 @@ class PlantNode(LoopNode):
         t = self.grid.t(self.k)
         actuated = self.perturbations.actuate(t, self.dt, force)
         x, v = self.step(self.x, self.v, self.perturbations.load(t, self.dt, actuated), self.dt)
-        self.state_msg.effort[0] = actuated
+        self.state_msg.effort[0] = actuated  # of the step to the next state
         if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '
@@ -361,7 +292,7 @@ class PlantNode(LoopNode):
             self.end_run('failed', f'no command from the controller for step {self.k} '
                          f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
                          f'last step done: {self.k - 1}')
-        elif now - self.last_progress > self.resend_period and not self.timing:
+        elif now - self.last_progress > self.resend_period and self.clock.resends_stalled_steps:
             # A stalled step (a controller just switched to may not have had it): again.
             self.publish_step(resend=True)
 
@@ -369,19 +300,13 @@ class PlantNode(LoopNode):
         """Announce the end of the run, let every reader get it, then stop."""
         self.status = state
         self.watchdog.cancel()
-        status = {'state': state, 'steps': self.k + 1, 't': self.grid.t(self.k),
-                  'reason': reason}
-        timing = {}
-        if self.timing:
-            self.report_timing(final=True)
-            timing = self.timing.summary(self.tick_period)
-            # On the wall clock the commands after the last one to arrive never came.
-            status['commands'] = self.timing.held + 1
+        timing, commands = self.clock.finish()
+        status = RunStatus(state, self.k + 1, self.grid.t(self.k), reason, commands)
         if state == 'finished':
             loop_s = time.monotonic() - self.loop_started
             self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1, clock=self.clock_mode,
                                rt_priority=os.sched_getparam(0).sched_priority, **timing)
-        self.status_pub.publish(json_message(status))
+        self.status_pub.publish(json_message(status.to_dict()))
         if state == 'finished':
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '
                         f'{self.grid.n_steps / loop_s:.0f} steps/s from step 0'

@@ -41,6 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
 from .errors import ParameterError
+from .run_info import RunInfo, RunStats
 from .teardown import bounded_teardown, enable_stack_dumps, exit_now
 from .topics import (
     FINAL_STATES,
@@ -52,6 +53,7 @@ from .topics import (
     TOPIC_TYPES,
     parse_json,
     split_ns,
+    stamp_ns,
 )
 
 MESSAGE_CLASSES = {'rosgraph_msgs/msg/Clock': Clock, 'sensor_msgs/msg/JointState': JointState,
@@ -97,6 +99,32 @@ def stamp_from_ns(ns, stamp=None):
     stamp = stamp if stamp is not None else Time()
     stamp.sec, stamp.nanosec = split_ns(ns)
     return stamp
+
+
+def state_message(effort: bool = True):
+    """A state (or true state) message of the one joint x, its arrays of one element to be
+    written in place by write_state (a field setter validates every new list; an element
+    write does not).  The state's effort is the force the actuator applied over the step
+    that led to it (0 at t_0): the bag holds the commanded and the applied force side by
+    side."""
+    return JointState(name=['x'], position=[0.0], velocity=[0.0],
+                      effort=[0.0] if effort else [])
+
+
+def write_state(msg, ns, x, v, effort=None, frame_id=None):
+    """Write the state (x, v) at `ns` nanoseconds into a message from state_message()."""
+    stamp_from_ns(ns, msg.header.stamp)
+    msg.position[0], msg.velocity[0] = x, v
+    if effort is not None:
+        msg.effort[0] = effort
+    if frame_id is not None:
+        msg.header.frame_id = frame_id
+    return msg
+
+
+def read_state(msg) -> tuple[int, float, float]:
+    """(stamp in ns, x, v) of a state message."""
+    return stamp_ns(msg.header.stamp), msg.position[0], msg.velocity[0]
 
 
 def json_message(payload):
@@ -145,10 +173,10 @@ class LoopNode(Node):
 
     def announce(self, **extra):
         """Publish this node's role and effective parameters on the latched run info topic."""
-        info = {'role': self.role, 'node': self.get_fully_qualified_name(),
-                'version': __version__, 'parameters': self.parameters_dict(), **extra}
-        self._run_info_pub.publish(json_message(info))
-        self.get_logger().info(f'configuration: {json.dumps(info["parameters"], sort_keys=True)}')
+        info = RunInfo(self.role, self.get_fully_qualified_name(), __version__,
+                       self.parameters_dict(), extra)
+        self._run_info_pub.publish(json_message(info.to_dict()))
+        self.get_logger().info(f'configuration: {json.dumps(info.parameters, sort_keys=True)}')
 
     def wall_timer(self, period_s, callback):
         """A timer on the steady wall clock: timeouts must run on even when /clock stops
@@ -188,9 +216,9 @@ class LoopNode(Node):
     def publish_stats(self, **stats):
         """Publish this node's wall-clock timings once, for the recorder's metadata."""
         publisher = self.create_publisher(String, RUN_STATS, LATCHED_QOS)
-        publisher.publish(json_message({'role': self.role, 'node': self.get_fully_qualified_name(),
-                                        'clock_ns': self.get_clock().now().nanoseconds,
-                                        **stats}))
+        publisher.publish(json_message(RunStats(
+            self.role, self.get_fully_qualified_name(), self.get_clock().now().nanoseconds,
+            stats).to_dict()))
         publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
 
     def finish(self, exit_code=0, message=None, ack_timeout=ACK_TIMEOUT_S):

@@ -29,6 +29,7 @@ from .protocol import (
     qos_for,
     stamp_from_ns,
 )
+from .run_info import LAUNCH_KEY, RECORDER_KEY, STATUS_KEY, RunStatus, info_key, stats_key
 from .topics import (
     CLOCK,
     COMMAND,
@@ -92,7 +93,7 @@ class RecorderNode(LoopNode):
         # Last: a refused configuration leaves nothing on disk.
         self.writer = BagWriter(bag, compression)
         if launch:
-            self.writer.set_custom_data('vdp.launch', launch)
+            self.writer.set_custom_data(LAUNCH_KEY, launch)
         self.step_topics, self.last_stamp, self.counts = [], {}, {}
         self.infos = {}
         self.ready = False
@@ -164,7 +165,7 @@ class RecorderNode(LoopNode):
         if role == 'plant':
             self.record_announced(info)
         self.writer.write(topic, 0, raw)
-        self.writer.set_custom_data(f'vdp.{role}', info)
+        self.writer.set_custom_data(info_key(role), info)
         self.counts[topic] += 1
         if not self.ready:
             self.check_ready()
@@ -172,14 +173,14 @@ class RecorderNode(LoopNode):
     def on_status(self, topic, raw):
         status = json.loads(deserialize_message(raw, String).data)
         self.writer.write(topic, round(float(status.get('t', 0.0)) * 1e9), raw)
-        self.writer.set_custom_data('vdp.status', status)
+        self.writer.set_custom_data(STATUS_KEY, status)
         self.counts[topic] += 1
 
     def on_stats(self, msg):
         stats = parse_json_message(msg)
         if stats and 'role' in stats:
             self.stats[stats['role']] = stats
-            self.writer.set_custom_data(f"vdp.stats.{stats['role']}", stats)
+            self.writer.set_custom_data(stats_key(stats['role']), stats)
 
     def check_ready(self):
         """Announce readiness once step 0 is held on every step topic, and the run info of
@@ -201,10 +202,10 @@ class RecorderNode(LoopNode):
 
     def missing(self):
         """The step topics that do not yet hold what the final status promises."""
-        steps = int(self.final_status.get('steps', 0))
-        finished = self.final_status['state'] == 'finished'
+        status = RunStatus.from_dict(self.final_status)
+        steps, finished = status.steps, status.state == 'finished'
         # On the wall clock, the plant says how many commands came: the later ones never will.
-        answered = int(self.final_status.get('commands', steps))
+        answered = status.answered
         gaps = []
         for topic in self.step_topics:
             # A failed or diverged run may end before the command of its last state.
@@ -247,7 +248,7 @@ class RecorderNode(LoopNode):
             self.get_logger().warning(f'the run never started: removed {self.writer.path}')
             return
         complete = self.final_status is not None and not self.missing()
-        self.writer.set_custom_data('vdp.recorder', {'complete': complete, 'counts': self.counts})
+        self.writer.set_custom_data(RECORDER_KEY, {'complete': complete, 'counts': self.counts})
         self.writer.close()
 
 

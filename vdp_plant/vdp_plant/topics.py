@@ -36,6 +36,11 @@ STEP_TOPIC_TYPES: dict[str, str] = {
     MU_ESTIMATE: 'sensor_msgs/msg/JointState',  # name ['mu'], position [the estimate]
     TIMING: 'sensor_msgs/msg/JointState',  # name timing.TIMING_FIELDS, position their values
 }
+# The state's layout (sensor_msgs/JointState of the one joint x; /vdp/true_state too), as a
+# bag's columns name its fields (bag_columns.py); protocol.py writes and reads it.
+STATE_X, STATE_V = 'position.0', 'velocity.0'
+STATE_EFFORT = 'effort.0'  # the force the actuator applied over the step before the state
+STATE_ACTIVE = 'header.frame_id'  # the controller node that is to answer it ('': any)
 # The step topics a controller publishes, one message for each state it answers.
 CONTROLLER_STEP_TOPICS = (COMMAND, DESIRED, REFERENCE, MU_ESTIMATE)
 LATCHED_TOPIC_TYPES: dict[str, str] = {RUN_INFO: 'std_msgs/msg/String',

@@ -5,6 +5,9 @@ samples.  It is undefined where x_d = 0 and dominated by the samples next to
 those zeros, so the robust metrics below stand beside it.
 """
 
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -62,11 +65,50 @@ def control_effort(t: ArrayLike, force: ArrayLike) -> float:
     return float(np.sum(force[:-1] ** 2 * np.diff(t)))
 
 
+@dataclass(frozen=True)
+class RunMetrics(Mapping):
+    """Every metric of one run; read by attribute, or by name as a mapping
+    (`metrics['rms_last20']`, the tables' columns and the index's)."""
+
+    relerr: float  # the paper's relative error (eq. 20)
+    rms_last20: float  # RMS error of x over the last 20 s, / L
+    radius_err_last20: float  # of the phase-plane radius, / L
+    converge_time_1pct: float  # s, the error first within 1% of L for good
+    effort: float  # integral of F^2 over the run
+    converged: bool  # the paper's criterion: rms_last20 below CONVERGED_RMS
+
+    def __getitem__(self, name):
+        if name not in self._names():
+            raise KeyError(name)
+        return getattr(self, name)
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __len__(self):
+        return len(self._names())
+
+    @classmethod
+    def _names(cls):
+        return [f.name for f in fields(cls)]
+
+    def to_dict(self) -> dict:
+        return dict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping) -> 'RunMetrics':
+        """From a mapping with every metric; ParameterError naming the first one it lacks."""
+        lacking = next((name for name in cls._names() if name not in values), None)
+        if lacking:
+            raise ParameterError(f'metrics: lack {lacking!r}')
+        return cls(**{name: values[name] for name in cls._names()})
+
+
 # A run that diverged (the plant ended it past its state bound) has no error to measure:
 # it did not converge, and a study counts it so rather than leaving it out.
-DIVERGED_METRICS = {'relerr': float('nan'), 'rms_last20': float('inf'),
-                    'radius_err_last20': float('inf'), 'converge_time_1pct': float('nan'),
-                    'effort': float('nan'), 'converged': False}
+DIVERGED_METRICS = RunMetrics(relerr=float('nan'), rms_last20=float('inf'),
+                              radius_err_last20=float('inf'), converge_time_1pct=float('nan'),
+                              effort=float('nan'), converged=False)
 
 
 def converged(rms: float) -> bool:
@@ -83,7 +125,7 @@ def _checked(name, values, length):
 
 
 def run_metrics(t: ArrayLike, x: ArrayLike, v: ArrayLike, xd: ArrayLike, force: ArrayLike,
-                lam: float) -> dict[str, float | bool]:
+                lam: float) -> RunMetrics:
     """Every metric of one trajectory, by name; ParameterError for inputs that are not
     one finite trajectory of at least two increasing samples."""
     lam = finite_number('lam', lam, positive=True)
@@ -94,10 +136,10 @@ def run_metrics(t: ArrayLike, x: ArrayLike, v: ArrayLike, xd: ArrayLike, force: 
                        (('x', x), ('v', v), ('xd', xd), ('force', force)))
     with np.errstate(over='ignore', invalid='ignore'):
         rms = rms_error(t, x, xd, lam)
-        metrics = {'relerr': relative_error(x, xd, lam), 'rms_last20': rms,
-                   'radius_err_last20': radius_error(t, x, v, lam),
-                   'converge_time_1pct': convergence_time(t, x, xd, lam),
-                   'effort': control_effort(t, force), 'converged': converged(rms)}
+        metrics = RunMetrics(relerr=relative_error(x, xd, lam), rms_last20=rms,
+                             radius_err_last20=radius_error(t, x, v, lam),
+                             converge_time_1pct=convergence_time(t, x, xd, lam),
+                             effort=control_effort(t, force), converged=converged(rms))
     for name in ('rms_last20', 'radius_err_last20', 'effort'):
         if not np.isfinite(metrics[name]):
             raise ParameterError(f'{name}: overflows for samples this large '

@@ -38,7 +38,7 @@ def wall_clock_summary(record) -> dict:
     """timing_summary of a wall-clock run's steps from its bag (the timing stamped t_0 is
     the handshake's placeholder), with the states whose command never reached the bag."""
     steps = {name: values[1:] for name, values in record.timing.items()}
-    plant = record.run_info['plant']['parameters']
+    plant = record.plant_info.parameters
     tick_s = plant['dt'] / plant.get('real_time_factor', 1.0)
     return {**timing_summary(steps['latency_s'], steps['late'], steps['tick_lag_s'], tick_s),
             'unanswered_states': int(np.isnan(record.force).sum()), 'tick_s': tick_s}

@@ -9,6 +9,15 @@ import numpy as np
 from vdp_plant.actuator import applied_forces
 from vdp_plant.bag import custom_data
 from vdp_plant.bag_columns import read_columns
+from vdp_plant.errors import ParameterError
+from vdp_plant.run_info import (
+    LAUNCH_KEY,
+    REQUIRED_KEYS,
+    RunInfo,
+    RunStats,
+    RunStatus,
+    stats_key,
+)
 from vdp_plant.timebase import NS_PER_S
 from vdp_plant.timing import TIMING_FIELDS
 from vdp_plant.topics import (
@@ -19,6 +28,10 @@ from vdp_plant.topics import (
     RUN_INFO,
     RUN_STATUS,
     STATE,
+    STATE_ACTIVE,
+    STATE_EFFORT,
+    STATE_V,
+    STATE_X,
     TIMING,
     TRUE_STATE,
 )
@@ -51,11 +64,32 @@ class RunRecord:
     # (timing.py); {} in lockstep
     timing: dict
 
+    @property
+    def plant_info(self) -> RunInfo:
+        return RunInfo.from_dict(self.run_info.get('plant') or {'role': 'plant'})
+
+    @property
+    def controller_info(self) -> RunInfo:
+        return RunInfo.from_dict(self.run_info.get('controller') or {'role': 'controller'})
+
+    @property
+    def run_status(self) -> RunStatus:
+        return RunStatus.from_dict(self.status)
+
+    def stats(self, role: str) -> RunStats:
+        """The wall-clock stats the node of `role` sent (empty where it sent none)."""
+        return RunStats.from_dict(self.custom.get(stats_key(role)) or {'role': role})
+
+    @property
+    def launch(self) -> dict:
+        """How a timing study's run was started ({} for any other)."""
+        return self.custom.get(LAUNCH_KEY) or {}
+
 
 STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 POINT = ('points.0.positions.0', 'points.0.velocities.0', 'points.0.accelerations.0')
-FIELDS = {STATE: {*STAMP, 'position.0', 'velocity.0', 'effort.0', 'header.frame_id'},
-          TRUE_STATE: {*STAMP, 'position.0', 'velocity.0'},
+FIELDS = {STATE: {*STAMP, STATE_X, STATE_V, STATE_EFFORT, STATE_ACTIVE},
+          TRUE_STATE: {*STAMP, STATE_X, STATE_V},
           COMMAND: {*STAMP, 'wrench.force.x'},
           DESIRED: {*STAMP, *POINT}, REFERENCE: {*STAMP, *POINT},
           MU_ESTIMATE: {*STAMP, 'position.0'},
@@ -67,33 +101,17 @@ def stamps_of(columns: dict) -> np.ndarray:
         columns['header.stamp.nanosec'].astype(np.int64)
 
 
-# What the analysis reads of each role's run info (docs/protocol.md), beyond its role.
-RUN_INFO_KEYS = {'plant': ('parameters', 'parameters.mu'),
-                 'controller': ('controller', 'parameters', 'parameters.lam')}
-
-
-def missing_key(info: dict, keys) -> str | None:
-    """The first of `keys` ('parameters.lam': a key of a nested object) that `info` lacks."""
-    for key in keys:
-        head, _, tail = key.partition('.')
-        value = info.get(head) if not tail else (info.get(head) or {}).get(tail)
-        if value is None:
-            return key
-    return None
-
-
 def run_info_gap(run_info: dict) -> str | None:
     """What the analysis needs of the plant's and the controller's run info and a bag
     lacks, as a line naming the key ('the controller's run info lacks 'controller''), or
     None."""
-    for role, keys in RUN_INFO_KEYS.items():
-        info = run_info.get(role)
-        if info is None:
+    for role in REQUIRED_KEYS:
+        if role not in run_info:
             return f'no run info of the {role}'
-        key = missing_key(info, keys)
-        if key:
-            return (f"the {role}'s run info lacks {key!r} (docs/protocol.md says what a run "
-                    'info holds)')
+        try:
+            RunInfo.from_dict(run_info[role])
+        except ParameterError as error:
+            return str(error)
     return None
 
 
@@ -127,13 +145,13 @@ def read_run(path: str | Path) -> RunRecord:
     reference = {f'{key}p': aligned(REFERENCE, name) for key, name in zip('xva', POINT)}
     return RunRecord(
         t=stamps.astype(float) / 1e9,
-        x=np.asarray(states['position.0'], dtype=float),
-        v=np.asarray(states['velocity.0'], dtype=float),
+        x=np.asarray(states[STATE_X], dtype=float),
+        v=np.asarray(states[STATE_V], dtype=float),
         force=force, applied=applied_over_steps(force, measured, infos), **desired, **reference,
         mu_estimate=aligned(MU_ESTIMATE, 'position.0'),
-        x_measured=np.asarray(measured['position.0'], dtype=float),
-        v_measured=np.asarray(measured['velocity.0'], dtype=float),
-        active=list(measured.get('header.frame_id', [])),
+        x_measured=np.asarray(measured[STATE_X], dtype=float),
+        v_measured=np.asarray(measured[STATE_V], dtype=float),
+        active=list(measured.get(STATE_ACTIVE, [])),
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts=bag.counts,
@@ -149,8 +167,8 @@ def applied_over_steps(force: np.ndarray, states: dict, infos: dict) -> np.ndarr
     rule alone for a bag from before the effort was recorded)."""
     plant = (infos.get('plant') or {}).get('parameters') or {}
     applied = applied_forces(force, plant.get('delay_steps', 0), plant.get('force_limit', 0.0))
-    if 'effort.0' in states and len(applied):
-        applied[:-1] = np.asarray(states['effort.0'], dtype=float)[1:]
+    if STATE_EFFORT in states and len(applied):
+        applied[:-1] = np.asarray(states[STATE_EFFORT], dtype=float)[1:]
         if len(applied) > 1 and np.isnan(applied[-1]):
             applied[-1] = applied[-2]  # on the wall clock the last command may not have come
     return applied

@@ -1,6 +1,7 @@
 """The report of a sweep: the paper's Tables 1-4 and Figures 4-8 from the bags, as
 Markdown, CSV and PNG, with the paper's own Table 4 beside ours."""
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..axes import sized_axes
@@ -102,70 +103,57 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     return len(every_run), problems, files
 
 
-def report_markdown(run_dirs, runs, problems, tables, figures):
-    def table(name):
-        header, lines = tables[name]
-        return markdown_table(header, lines) if lines else '(no run)'
-    folders = ', '.join(f'`{folder}`' for folder in run_dirs)
-    parts = [
-        f"# vdp-control report: {' + '.join(Path(folder).name for folder in run_dirs)}",
-        f'{len(runs)} runs analysed from the bags in {folders}; nothing was simulated again.',
-        '## Average absolute relative error (the paper\'s Table 4, eq. relerr)',
-        table('table4_relative_error'),
-        f'Mean over the samples of |(x - x_d) / x_d| for the plant\'s realized trajectory; '
-        f'samples where |x_d| <= {ZERO_FRACTION:g} L (t = 0, where x_d = 0) are left out, '
-        'every other sample counts, so the samples next to the zeros of x_d dominate. '
-        '"PIDOC network" is the error of the network\'s own trajectory x_p, the number the '
-        'paper reports for PIDOC.',
-        '## Robust metrics',
-        table('robust_metrics'),
-        f'Converged: RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L.',
-        '## Computation time (the paper\'s Tables 1-3)',
-        table('computation_time'),
-        'Loop wall: the plant\'s wall time from step 0 to the end of the run; control '
-        'compute: time spent in the controller computing its control law (per step: the '
-        'MPC\'s solve, a network\'s inference); training: the PIDOC network\'s or the DPC '
-        'policy\'s training wall time from its checkpoint; total / FF relative to FF on '
-        'the same case, as the paper\'s Table 3.',
-        '## Against the paper',
-        table('paper_comparison'),
-        'The paper\'s verdicts are its text\'s: FF converges except at L = 1 and mu = 10, '
-        'PIDOC converges for every L at mu = 1 and fails for mu != 1, FB and C fail. Ours '
-        'use the RMS criterion above. For PIDOC, "our relerr" is the network\'s.',
-    ]
-    if 'robustness' in tables:
-        parts += [
-            '## Robustness and gains',
-            table('robustness'),
+@dataclass(frozen=True)
+class Section:
+    """A section of report.md: the table (its CSV's stem), the heading, what it says."""
+
+    table: str
+    title: str
+    description: str
+
+
+# In the order report.md gives them; a section whose table the study has no run for is left out.
+SECTIONS = (
+    Section('table4_relative_error', "Average absolute relative error (the paper's Table 4, "
+            'eq. relerr)',
+            "Mean over the samples of |(x - x_d) / x_d| for the plant's realized trajectory; "
+            f'samples where |x_d| <= {ZERO_FRACTION:g} L (t = 0, where x_d = 0) are left out, '
+            'every other sample counts, so the samples next to the zeros of x_d dominate. '
+            '"PIDOC network" is the error of the network\'s own trajectory x_p, the number the '
+            'paper reports for PIDOC.'),
+    Section('robust_metrics', 'Robust metrics',
+            f'Converged: RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L.'),
+    Section('computation_time', "Computation time (the paper's Tables 1-3)",
+            "Loop wall: the plant's wall time from step 0 to the end of the run; control "
+            'compute: time spent in the controller computing its control law (per step: the '
+            "MPC's solve, a network's inference); training: the PIDOC network's or the DPC "
+            "policy's training wall time from its checkpoint; total / FF relative to FF on "
+            "the same case, as the paper's Table 3."),
+    Section('paper_comparison', 'Against the paper',
+            "The paper's verdicts are its text's: FF converges except at L = 1 and mu = 10, "
+            'PIDOC converges for every L at mu = 1 and fails for mu != 1, FB and C fail. Ours '
+            'use the RMS criterion above. For PIDOC, "our relerr" is the network\'s.'),
+    Section('robustness', 'Robustness and gains',
             'Every run, the paper\'s setting ("nominal") and the variants a sweep added: sensor '
             'noise, force disturbances, a model mu that differs from the plant\'s, other gains '
-            '(FB and C with \'lqr\' against \'cooper2017\'), PIDOC with feedback. The tables '
+            "(FB and C with 'lqr' against 'cooper2017'), PIDOC with feedback. The tables "
             'above hold the nominal runs only. robustness.png plots the error against each '
-            'perturbation\'s size, one axis at a time.']
-    if 'converged_share' in tables:
-        parts += [
-            '## The robustness map: loops that are not ideal',
-            table('converged_share'),
-            'Each perturbation of the loop, relative to the case where the case sets its '
-            'scale: the controller\'s model of mu over the plant\'s (model_mu/mu), sensor '
-            'noise std, the delay in steps before a command acts, and the actuator\'s force '
-            'limit over the largest force the case\'s nominal feed-forward needs '
+            "perturbation's size, one axis at a time."),
+    Section('converged_share', 'The robustness map: loops that are not ideal',
+            "Each perturbation of the loop, relative to the case where the case sets its "
+            "scale: the controller's model of mu over the plant's (model_mu/mu), sensor "
+            "noise std, the delay in steps before a command acts, and the actuator's force "
+            "limit over the largest force the case's nominal feed-forward needs "
             '(force_limit/F_ff, from x_d alone). A cell is the share of the cases that '
             f'converged (RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L) and the '
             'worst RMS error / L among them; effort counts the force the actuator applied. '
-            'robustness_map_<axis>.png plots each case against one perturbation\'s size.']
-    if 'distribution' in tables:
-        parts += [
-            '## Distributions over repeated runs',
-            table('distribution'),
+            "robustness_map_<axis>.png plots each case against one perturbation's size."),
+    Section('distribution', 'Distributions over repeated runs',
             'Runs of the same case, controller and variant that differ only in their noise '
             'seed, as one row: the RMS error / L over the last 20 s, its mean, standard '
             'deviation and percentiles over the seeds, and the share of runs that converged. '
-            'distribution.png shows each group\'s errors.']
-    if 'timing' in tables:
-        parts += [
-            '## On the wall clock: latency, late steps and what they cost',
-            table('timing'),
+            "distribution.png shows each group's errors."),
+    Section('timing', 'On the wall clock: latency, late steps and what they cost',
             'Runs whose plant stepped on the wall clock, every dt / real_time_factor, '
             'holding the newest command that had arrived. Latency: from the publication of '
             'a state to the arrival at the plant of the command answering it, both on the '
@@ -174,8 +162,22 @@ def report_markdown(run_dirs, runs, problems, tables, figures):
             "plant's own tick ran; rate kept: the share of its target rate the plant kept "
             '(below 100%, the plant itself could not keep up). The last column is the '
             'lockstep run of the same case, controller and loop, where the sweep has it. '
-            'timing_<run>.png shows each '
-            "run's latency histogram and the age of the command each step held."]
+            "timing_<run>.png shows each run's latency histogram and the age of the command "
+            'each step held.'),
+)
+
+
+def report_markdown(run_dirs, runs, problems, tables, figures):
+    folders = ', '.join(f'`{folder}`' for folder in run_dirs)
+    parts = [
+        f"# vdp-control report: {' + '.join(Path(folder).name for folder in run_dirs)}",
+        f'{len(runs)} runs analysed from the bags in {folders}; nothing was simulated again.']
+    for section in SECTIONS:
+        if section.table in tables:
+            header, lines = tables[section.table]
+            parts += [f'## {section.title}',
+                      markdown_table(header, lines) if lines else '(no run)',
+                      section.description]
     parts += ['## Figures']
     parts += [f'![{name}]({name})' for name in figures]
     if problems:

@@ -19,7 +19,7 @@ from vdp_plant.errors import ParameterError
 
 from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
-from .metrics import DIVERGED_METRICS, run_metrics
+from .metrics import DIVERGED_METRICS, RunMetrics, run_metrics
 from .real_time import with_desired_filled, with_wall_clock
 from .records import read_run, run_info_gap
 
@@ -34,8 +34,8 @@ class AnalyzedRun:
     controller: str
     case: Case
     status: str
-    metrics: dict  # of the plant's realized trajectory
-    network_metrics: dict = None  # PIDOC: of the network's own trajectory (the paper's number)
+    metrics: RunMetrics  # of the plant's realized trajectory
+    network_metrics: RunMetrics = None  # PIDOC: of the network's own trajectory (the paper's)
     timing: dict = field(default_factory=dict)
     arrays: dict = field(default_factory=dict, repr=False)
     variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
@@ -88,30 +88,28 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
     gap = run_info_gap(record.run_info)
     if gap:
         raise BagProblem(f'{path.name}: {gap}')
-    status = record.status.get('state', 'unfinished')
+    status = record.run_status.state or 'unfinished'
     if status == 'diverged':
         return with_wall_clock(diverged_run(path.name, record), record)
     if status != 'finished':
         raise BagProblem(f"{path.name}: the run did not finish ({status}: "
-                         f"{record.status.get('reason', 'no final status')})")
-    controller_info = record.run_info['controller']
+                         f"{record.run_status.reason or 'no final status'})")
+    plant, controller = record.plant_info, record.controller_info
     if record.timing:  # on the wall clock a state may go unanswered: the plant held on
-        record = with_desired_filled(record, controller_info['parameters']['lam'])
+        record = with_desired_filled(record, controller.parameters['lam'])
     elif np.isnan(record.force).any() or np.isnan(record.xd).any():
         raise BagProblem(f'{path.name}: a step lacks its command or desired trajectory')
-    stats = {role: record.custom.get(f'vdp.stats.{role}', {}) for role in ('plant', 'controller')}
-    timing = {'loop_wall_s': stats['plant'].get('loop_wall_s', float('nan')),
-              'control_compute_s': stats['controller'].get('compute_s', float('nan')),
-              'control_steps': stats['controller'].get('steps', 0),
-              'checkpoint': controller_info.get('checkpoint', '')}
+    plant_stats, controller_stats = record.stats('plant').values, record.stats('controller').values
+    timing = {'loop_wall_s': plant_stats.get('loop_wall_s', float('nan')),
+              'control_compute_s': controller_stats.get('compute_s', float('nan')),
+              'control_steps': controller_stats.get('steps', 0),
+              'checkpoint': controller.extra.get('checkpoint', '')}
     try:
         run = analyze_arrays(
-            path.name, controller_info['controller'],
-            record.run_info['plant']['parameters']['mu'], controller_info['parameters']['lam'],
-            record.t, record.x, record.v, record.applied, record.xd, record.xp, record.vp,
-            status, timing, recorded_variant(record.run_info['plant']['parameters'],
-                                             controller_info['parameters'],
-                                             record.custom.get('vdp.launch') or {}))
+            path.name, controller.controller, plant.parameters['mu'],
+            controller.parameters['lam'], record.t, record.x, record.v, record.applied,
+            record.xd, record.xp, record.vp, status, timing,
+            recorded_variant(plant.parameters, controller.parameters, record.launch))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
     return with_wall_clock(run, record)
@@ -119,13 +117,12 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
 
 def diverged_run(name: str, record) -> AnalyzedRun:
     """A run the plant ended as diverged: in a study, a run that did not converge."""
-    controller_info = record.run_info['controller']
-    plant = record.run_info['plant']['parameters']
-    return AnalyzedRun(name, controller_info['controller'],
-                       Case(plant['mu'], controller_info['parameters']['lam']), 'diverged',
-                       dict(DIVERGED_METRICS),
-                       variant=recorded_variant(plant, controller_info['parameters'],
-                                                record.custom.get('vdp.launch') or {}))
+    plant, controller = record.plant_info, record.controller_info
+    return AnalyzedRun(name, controller.controller,
+                       Case(plant.parameters['mu'], controller.parameters['lam']), 'diverged',
+                       DIVERGED_METRICS,
+                       variant=recorded_variant(plant.parameters, controller.parameters,
+                                                record.launch))
 
 
 def find_bags(folder: str | Path) -> list[Path]:

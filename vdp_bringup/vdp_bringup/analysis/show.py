@@ -50,7 +50,7 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
             ('converged' if metrics['converged'] else 'not converged')
     except ParameterError as error:
         verdict = f'no metrics ({error})'
-    wall = record.custom.get('vdp.stats.plant', {}).get('loop_wall_s')
+    wall = record.stats('plant').values.get('loop_wall_s')
     timing = f', loop {wall:.2f} s wall' if wall is not None else ''
     if record.timing:  # on the wall clock: as the plant counted it, from the bag
         timing += f'; {timing_line(wall_clock_summary(record))}'

@@ -11,6 +11,7 @@ import signal
 import sys
 
 from vdp_plant.errors import VdpError
+from vdp_plant.perturbations import check_perturbation_plugins
 
 from ..controllers import check_plugins
 from . import (
@@ -19,6 +20,7 @@ from . import (
     cluster_certs,
     learned,
     new_controller,
+    new_perturbation,
     replay,
     run,
     show,
@@ -27,7 +29,8 @@ from . import (
 )
 
 VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
-         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller, check_controller)
+         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller, new_perturbation,
+         check_controller)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,11 +48,16 @@ def _terminate(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()  # its options come from the loop variables, plugins' too
+    except VdpError as error:
+        print(f'vdp: error: {error}', file=sys.stderr)
+        return error.exit_code
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, _terminate)  # stop the children as on Ctrl-C
     try:
         check_plugins()
+        check_perturbation_plugins()
         return args.handler(args)
     except VdpError as error:
         print(f'vdp {args.command}: error: {error}', file=sys.stderr)

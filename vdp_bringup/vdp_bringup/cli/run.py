@@ -69,9 +69,11 @@ def add_axis_arguments(parser):
             group.add_argument(axis.option_name, action='store_true', dest=axis.name,
                                help=axis.axis.help)
             continue
+        # A choice is argparse's to check (its 'invalid choice' line); the rest, the axis's.
+        kind = None if axis.choices else argument_type(axis.name, axis.parse)
         group.add_argument(axis.option_name, dest=axis.name, default=axis.axis.default,
-                           type=argument_type(axis.name, axis.parse), choices=axis.choices,
-                           metavar=axis.axis.metavar, help=axis.axis.help)
+                           type=kind, choices=axis.choices, metavar=axis.axis.metavar,
+                           help=axis.axis.help)
 
 
 def add_graph_arguments(parser):

@@ -5,9 +5,9 @@ import argparse
 from vdp_plant.arguments import argument_type, run_parameter, whole_number
 from vdp_plant.validation import check
 
-from ..axes import timing_axes
+from ..axes import run_axes, timing_axes
 from ..cluster_connection import scheduler_address
-from ..study import VARY_FIELDS, Case, axis_values, paper_cases
+from ..study import Case, axis_values, paper_cases
 from ..sweep import SweepSpec, load_grid, sweep
 from .run import add_compression_argument
 
@@ -22,18 +22,18 @@ def number_list(name):
 def vary_axis(text):
     """'noise_std=0,0.01' -> ('noise_std', ['0', '0.01'])."""
     axis, sep, values = text.partition('=')
-    if not sep or axis not in VARY_FIELDS or not values:
+    if not sep or axis not in run_axes() or not values:
         raise argparse.ArgumentTypeError(
-            f"must be AXIS=V1,V2 with AXIS one of {', '.join(VARY_FIELDS)}, got {text!r}")
+            f"must be AXIS=V1,V2 with AXIS one of {', '.join(run_axes())}, got {text!r}")
     return axis, values.split(',')
 
 
 def variant(text):
     """'model_mu_ratio=0.7,delay_steps=2' -> {'model_mu_ratio': '0.7', 'delay_steps': '2'}."""
     pairs = [item.partition('=') for item in text.split(',')]
-    if not all(sep and axis in VARY_FIELDS and value for axis, sep, value in pairs):
+    if not all(sep and axis in run_axes() and value for axis, sep, value in pairs):
         raise argparse.ArgumentTypeError(
-            f"must be AXIS=V[,AXIS=V...] with each AXIS one of {', '.join(VARY_FIELDS)}, "
+            f"must be AXIS=V[,AXIS=V...] with each AXIS one of {', '.join(run_axes())}, "
             f"got {text!r}")
     return {axis: value for axis, _, value in pairs}
 
@@ -49,7 +49,7 @@ def add_arguments(parser):
     timing = timing_axes()
     parser.add_argument('--vary', type=vary_axis, action='append', default=[],
                         metavar='AXIS=V1,V2', help='also vary '
-                        f"{', '.join(a for a in VARY_FIELDS if a not in timing)}, or for a "
+                        f"{', '.join(a for a in run_axes() if a not in timing)}, or for a "
                         f"timing study {', '.join(timing)} (repeatable; every combination "
                         'runs; a sweep with a timing study runs one run at a time); '
                         'noise_seed=0:100 is the seeds 0 to 99, a Monte Carlo study')

@@ -12,7 +12,7 @@ from typing import Any
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
 from vdp_plant.errors import ParameterError
-from vdp_plant.perturbations import perturbation_classes
+from vdp_plant.perturbations import check_perturbation_plugins, perturbation_classes
 from vdp_plant.timebase import TimeGrid, time_grid
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS
 from vdp_plant.validation import check, finite_number, one_of
@@ -59,6 +59,13 @@ class RunSettings:
         own, so that they do not load each other."""
         return self.clock == 'wall' or bool(self.cpu_load or self.rt_priority)
 
+    @property
+    def own_processes(self) -> bool:
+        """Whether the run needs processes of its own, no persistent graph: a timing study,
+        or a controller that is a node of the user's own (it cannot be composed)."""
+        return self.timing_study or not all(CONTROLLERS[c].composable
+                                            for c in self.controllers())
+
     def controllers(self):
         """The controllers of the run, side by side: the first is active at t = 0."""
         return list(dict.fromkeys([self.controller] + [c for _, c in self.switch_at]
@@ -90,6 +97,7 @@ class RunSettings:
     def validated(self) -> TimeGrid:
         """Check every field; raises ParameterError with a one-line message."""
         check_plugins()
+        check_perturbation_plugins()
         one_of('controller', self.controller, tuple(CONTROLLERS))
         one_of('integrator', self.integrator, INTEGRATORS)
         check('mu', self.mu)
@@ -137,13 +145,15 @@ class RunSettings:
             except ValueError as error:
                 raise ParameterError(f'controller_cmd: cannot split {self.controller_cmd!r}: '
                                      f'{error}') from None
-        if EXTERNAL not in self.controllers():
-            return
         if self.composed:
-            CONTROLLERS[EXTERNAL].load_class()  # refuses: it is not a node class of ours
-        if len(self.controllers()) > 1:
+            for controller in self.controllers():
+                if not CONTROLLERS[controller].composable:
+                    CONTROLLERS[controller].load_class()  # refuses: no node class of ours
+        if EXTERNAL in self.controllers() and len(self.controllers()) > 1:
+            # Its node name is the user's, unknown here: declare the node (docs/plugins.md).
             raise ParameterError(f'switch_at: switching to or from the {EXTERNAL} controller '
-                                 'is not supported yet')
+                                 'is not supported; declare your node as a controller of its '
+                                 'own (docs/plugins.md) to switch to it')
 
     def warnings(self, grid: TimeGrid) -> list[str]:
         """One-line warnings on a run that is not refused but may not be meant: longer than

@@ -12,7 +12,7 @@ from ament_index_python.packages import (
 
 from vdp_plant.errors import RunError
 
-from ..controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANT, RECORDER
+from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER, ExternalSpec
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 
@@ -49,7 +49,6 @@ def controller_ros_args(mu: float, lam: float) -> list[str]:
 def commands(config, params_files):
     """{role: argv} of the processes of the run, each given `params_files` in order (the
     run's, then the user's as params_file.write_params_files typed them)."""
-    spec = CONTROLLERS[config.controller]
     ros_args = ['--ros-args']
     for path in params_files:
         ros_args += ['--params-file', str(Path(path).resolve())]
@@ -58,19 +57,26 @@ def commands(config, params_files):
         return with_rt_priority({'composed': [executable(*COMPOSED), *chosen, *ros_args]},
                                 config.rt_priority)
     argvs = {'recorder': [executable(*RECORDER), *ros_args]}
-    if config.controller != EXTERNAL:
-        argvs['controller'] = [executable(spec.executable_package, spec.executable),
-                               *spec.arguments, *ros_args]
-    elif config.controller_cmd:  # a node of the user's: its model and amplitude as -p
-        values = config.node_parameters()['controller']
-        argvs['controller'] = [*shlex.split(config.controller_cmd),
-                               *controller_ros_args(values['mu'], values['lam'])]
-    for controller in config.controllers()[1:]:  # side by side, inactive until switched to
-        other = CONTROLLERS[controller]
-        argvs[f'controller_{controller}'] = [executable(other.executable_package, other.executable),
-                                             *other.arguments, *ros_args]
+    for i, controller in enumerate(config.controllers()):  # the first active, the others
+        argv = controller_argv(config, controller, ros_args)  # inactive until switched to
+        if argv:
+            argvs['controller' if i == 0 else f'controller_{controller}'] = argv
     argvs['plant'] = [executable(*PLANT), *ros_args]
     return with_rt_priority(argvs, config.rt_priority)
+
+
+def controller_argv(config, controller, ros_args):
+    """How a controller of the run starts: its executable with the run's parameter files,
+    or a node of the user's own with its command (declared, or --controller-cmd) and its
+    model and amplitude as -p; None where the user starts it."""
+    spec = CONTROLLERS[controller]
+    if not isinstance(spec, ExternalSpec):
+        return [executable(spec.executable_package, spec.executable), *spec.arguments, *ros_args]
+    command = getattr(spec, 'command', '') or config.controller_cmd
+    if not command:
+        return None
+    values = config.node_parameters()['controller']
+    return [*shlex.split(command), *controller_ros_args(values['mu'], values['lam'])]
 
 
 def with_rt_priority(argvs, priority):

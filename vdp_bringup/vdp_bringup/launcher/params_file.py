@@ -20,6 +20,8 @@ def node_sections(config) -> dict[str, dict]:
     sections = {PLANT_NODE: params['plant'], RECORDER_NODE: params['recorder']}
     for controller in config.controllers():
         spec = CONTROLLERS[controller]
+        if not spec.composable:
+            continue  # a node of the user's own: it gets its parameters as -p (executables.py)
         values = dict(params['controller'])
         if not spec.uses_gains:
             values.pop('gains', None)
@@ -103,7 +105,7 @@ def node_parameter_types() -> dict[str, dict[str, str]]:
         **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
                             **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
                             **({'dt': 'double'} if spec.needs_dt else {})}
-           for spec in NODE_CONTROLLERS.values()},
+           for spec in NODE_CONTROLLERS.values() if spec.composable},
     }
 
 

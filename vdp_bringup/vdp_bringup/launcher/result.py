@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
+from vdp_plant.run_info import RECORDER_KEY, STATUS_KEY, stats_key
 from vdp_plant.timing import timing_line
 from vdp_plant.topics import FINAL_STATES, STATE
 
@@ -49,7 +50,7 @@ def logs_folder(bag) -> Path:
 def wall_clock_timing(custom: dict) -> dict:
     """The plant's timing summary of a wall-clock run, from its bag's custom data; {} if
     none."""
-    stats = custom.get('vdp.stats.plant') or {}
+    stats = custom.get(stats_key('plant')) or {}
     return stats if 'latency_p50_s' in stats else {}
 
 
@@ -68,7 +69,7 @@ def bag_outcome(bag: str) -> tuple[dict, int]:
 def read_outcome(bag: str) -> tuple[dict | None, dict | None, int]:
     """(status dict, recorder dict, state count) from a bag's metadata; None where absent."""
     custom, states = bag_outcome(bag)
-    return custom.get('vdp.status'), custom.get('vdp.recorder'), states
+    return custom.get(STATUS_KEY), custom.get(RECORDER_KEY), states
 
 
 ERROR_LEVELS = ('[ERROR]', '[FATAL]')
@@ -136,7 +137,7 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
     codes = {role: proc.returncode for role, proc in processes.items()}
     returncodes = codes  # those that tell the verdict
     custom, steps = bag_outcome(config.bag)
-    status, recorder = custom.get('vdp.status'), custom.get('vdp.recorder')
+    status, recorder = custom.get(STATUS_KEY), custom.get(RECORDER_KEY)
     if status is None:  # no finalized bag: the plant's own count
         steps = plant_steps(logs) or steps
     warnings = []
