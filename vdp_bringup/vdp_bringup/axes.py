@@ -16,8 +16,11 @@ from functools import cache
 from typing import Any, NamedTuple
 
 from vdp_controllers.laws import GAIN_SETS, peak_feedforward_force
+from vdp_controllers.parameters import GAINS
+from vdp_dpc import PARAMETERS as DPC
 from vdp_dpc import POLICIES
 from vdp_pidoc import MODES
+from vdp_pidoc import PARAMETERS as PIDOC
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Axis, perturbation_classes
 from vdp_plant.perturbations.registry import BUILTIN
@@ -174,18 +177,18 @@ _LOOP_AXES = (
     RunAxis(Axis('force_limit_ratio', 0.0, 'the force limit over the largest force the '
                  "case's nominal feed-forward needs", _positive('force_limit_ratio')),
             holder=_set_force_limit_ratio, option=False),
-    RunAxis(Axis('gains', 'cooper2017', 'FB/C gains (default cooper2017)',
+    RunAxis(Axis('gains', GAINS['gains'].default, GAINS['gains'].description,
                  lambda value: one_of('gains', str(value), GAIN_SETS)),
             controllers=('fb', 'c', 'pidoc'), choices=GAIN_SETS,
-            recorded=_controller_value('gains', 'cooper2017')),
-    RunAxis(Axis('mode', 'feedforward', "PIDOC's mode: feedforward or feedback",
+            recorded=_controller_value('gains', GAINS['gains'].default)),
+    RunAxis(Axis('mode', PIDOC['mode'].default, PIDOC['mode'].description,
                  lambda value: one_of('mode', str(value), MODES)),
             holder='controller', controllers=('pidoc',), option=False,
-            recorded=_controller_value('mode', 'feedforward')),
-    RunAxis(Axis('policy', 'conditioned', "DPC's policy: conditioned, or per-case (the one "
-                 'trained for the case)', lambda value: one_of('policy', str(value), POLICIES)),
+            recorded=_controller_value('mode', PIDOC['mode'].default)),
+    RunAxis(Axis('policy', DPC['policy'].default, DPC['policy'].description,
+                 lambda value: one_of('policy', str(value), POLICIES)),
             holder='controller', controllers=('dpc',), option=False,
-            recorded=_controller_value('policy', 'conditioned')),
+            recorded=_controller_value('policy', DPC['policy'].default)),
     RunAxis(Axis('clock', 'lockstep', 'lockstep (each step waits for its command, default) or '
                  'wall (a step every dt / real-time factor of wall time, holding the newest '
                  'command that has arrived; latencies and late steps are recorded)',

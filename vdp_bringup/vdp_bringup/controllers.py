@@ -16,12 +16,16 @@ refuses to go on with its one-line problem.
 import importlib
 import shlex
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 
+from vdp_controllers.parameters import AMPC, COMMON, GAINS, MPC, STEP
 from vdp_controllers.plugin import ExternalNode, find_controller_plugins, law_parameters
 from vdp_controllers.plugin_node import plugin_node_class
+from vdp_dpc import PARAMETERS as DPC
+from vdp_pidoc import PARAMETERS as PIDOC
 from vdp_plant.errors import ParameterError
+from vdp_plant.parameters import PLANT_TIMEOUT
 from vdp_plant.topics import MU_ESTIMATE, REFERENCE, controller_node
 
 
@@ -35,6 +39,16 @@ class ControllerSpec:
     needs_dt: bool = False  # its model holds the force over the loop's step
     knows_actuator: bool = False  # it is told the loop's delay_steps and force_limit
     checkpoints: str = ''  # the module that loads its trained checkpoints, if it has any
+    # {name: Parameter} its node declares beside every controller's (and the gains'):
+    # the same table the node declares them from
+    parameters: dict = field(default_factory=dict, hash=False, compare=False)
+    description: str = ''  # for the command line's help
+
+    def parameter_table(self) -> dict:
+        """Every parameter its node declares: every controller's, the gains' where it has
+        them, its own."""
+        return {**COMMON, **PLANT_TIMEOUT, **(GAINS if self.uses_gains else {}),
+                **self.parameters}
 
     @property
     def executable(self) -> str:
@@ -73,7 +87,6 @@ class PluginSpec(ControllerSpec):
     """A controller of another package, its law found by its entry point."""
 
     law_class: type = None
-    parameters: tuple = ()  # ((name, ROS type), ...) of the law's own parameters
 
     @property
     def executable_package(self) -> str:
@@ -123,19 +136,25 @@ EXTERNAL = 'external'
 
 BUILTIN = {spec.name: spec for spec in (
     ControllerSpec('ff', 'vdp_controllers', 'vdp_controllers.ff_node:FeedforwardController',
-                   False),
-    ControllerSpec('fb', 'vdp_controllers', 'vdp_controllers.fb_node:FeedbackController', True),
-    ControllerSpec('c', 'vdp_controllers', 'vdp_controllers.c_node:CombinedController', True),
+                   False, description='feed-forward'),
+    ControllerSpec('fb', 'vdp_controllers', 'vdp_controllers.fb_node:FeedbackController', True,
+                   description='linearized feedback'),
+    ControllerSpec('c', 'vdp_controllers', 'vdp_controllers.c_node:CombinedController', True,
+                   description='combined'),
     ControllerSpec('pidoc', 'vdp_pidoc', 'vdp_pidoc.pidoc_node:PidocController', True,
-                   (REFERENCE,), checkpoints='vdp_pidoc.checkpoint'),
+                   (REFERENCE,), checkpoints='vdp_pidoc.checkpoint', parameters=PIDOC,
+                   description="the paper's physics-informed network"),
     ControllerSpec('mpc', 'vdp_controllers', 'vdp_controllers.mpc_node:MpcController', False,
-                   needs_dt=True),
+                   needs_dt=True, parameters=MPC, description='model-predictive'),
     ControllerSpec('ampc', 'vdp_controllers', 'vdp_controllers.ampc_node:AdaptiveMpcController',
-                   False, (MU_ESTIMATE,), needs_dt=True, knows_actuator=True),
+                   False, (MU_ESTIMATE,), needs_dt=True, knows_actuator=True,
+                   parameters={**MPC, **AMPC}, description='adaptive MPC'),
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
-                   checkpoints='vdp_dpc.checkpoint'),
+                   checkpoints='vdp_dpc.checkpoint', parameters=DPC,
+                   description='learned policy'),
 )}
-EXTERNAL_SPEC = ExternalSpec(EXTERNAL, 'vdp_bringup', '', False)
+EXTERNAL_SPEC = ExternalSpec(EXTERNAL, 'vdp_bringup', '', False,
+                             description='a node of your own: docs/protocol.md')
 
 
 def _plugins():
@@ -150,17 +169,17 @@ def _plugins():
             if isinstance(law_class, ExternalNode):
                 specs[name] = declared_node(name, plugin, law_class)
                 continue
-            parameters = tuple((key, p.ros_type())
-                               for key, p in law_parameters(law_class).items())
+            needs_dt = bool(getattr(law_class, 'holds_force_over_step', False))
+            parameters = {**law_parameters(law_class), **(STEP if needs_dt else {})}
         except Exception as error:  # noqa: BLE001 - another package's code: say why, go on
             problems.append(f'controller: the plugin {name!r} of package {plugin.package} '
                             f'cannot be loaded ({plugin.target}): '
                             f'{type(error).__name__}: {str(error).splitlines()[0]}')
             continue
         specs[name] = PluginSpec(
-            name, plugin.package, plugin.target, False,
-            needs_dt=bool(getattr(law_class, 'holds_force_over_step', False)),
-            law_class=law_class, parameters=parameters)
+            name, plugin.package, plugin.target, False, needs_dt=needs_dt,
+            parameters=parameters, description=f'a plugin of {plugin.package}',
+            law_class=law_class)
     return specs, problems
 
 
@@ -171,7 +190,7 @@ def declared_node(name: str, plugin, node: 'ExternalNode') -> DeclaredNodeSpec:
         raise ParameterError(f'controller: the external node {name!r} of package '
                              f'{plugin.package}: cannot split its command: {error}') from None
     return DeclaredNodeSpec(name, plugin.package, '', False, command=node.command,
-                            node=node.node)
+                            node=node.node, description=f'a node of {plugin.package}')
 
 
 @cache

@@ -53,7 +53,8 @@ def variant_for(controller: str, combo: Variant) -> Variant:
     variant = tuple((axis, value) for axis, value in combo
                     if run_axes()[axis].controllers is None
                     or controller in run_axes()[axis].controllers)
-    if controller == 'pidoc' and str(dict(variant).get('mode', 'feedforward')) == 'feedforward':
+    feedforward = run_axes()['mode'].axis.default  # PIDOC's own, without feedback gains
+    if controller == 'pidoc' and str(dict(variant).get('mode', feedforward)) == feedforward:
         variant = tuple(p for p in variant if p[0] != 'gains')  # used in feedback mode only
     return variant
 

@@ -31,6 +31,7 @@ from .study import (
     variant_for,
 )
 
+PAPER_CONTROLLERS = ('ff', 'fb', 'c', 'pidoc')  # the paper's, a sweep's default
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
                 'steps', 'wall_s', 'bag', 'warnings')
 GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'variants')
@@ -39,7 +40,7 @@ GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'varian
 @dataclass
 class SweepSpec:
     cases: list
-    controllers: list = field(default_factory=lambda: ['ff', 'fb', 'c', 'pidoc'])
+    controllers: list = field(default_factory=lambda: list(PAPER_CONTROLLERS))
     t_end: float = 50.0
     dt: float = 0.01
     vary: dict = field(default_factory=dict)  # {axis: [values]}, every combination is run

@@ -9,26 +9,20 @@ from vdp_plant.validation import check, whole_number
 
 from .mpc_node import MpcController
 from .mu_estimation import MuEstimator
+from .parameters import AMPC
 
 
 class AdaptiveMpcController(MpcController):
     controller = 'ampc'
 
     def make_force_law(self):
+        values = self.declare(AMPC)
         self.loop_knowledge = {
-            'delay_steps': whole_number('delay_steps', self.parameter(
-                'delay_steps', 0, "the loop's delay in steps (the plant's delay_steps)")),
-            'force_limit': check('force_limit', self.parameter(
-                'force_limit', 0.0, "the actuator's force limit (the plant's; 0: none)"))}
+            'delay_steps': whole_number('delay_steps', values['delay_steps']),
+            'force_limit': check('force_limit', values['force_limit'])}
         # checked by MuEstimator, in make_law
-        self.estimator_settings = {
-            'window': self.parameter('estimator_window', MuEstimator.window,
-                                     'steps of each regression of the mu estimator'),
-            'forgetting': self.parameter(
-                'estimator_forgetting', MuEstimator.forgetting, 'weight a step keeps of the '
-                "estimator's past regressions, in (0, 1]"),
-            'prior_weight': self.parameter('estimator_prior_weight', MuEstimator.prior_weight,
-                                           'weight of the model mu before any data')}
+        self.estimator_settings = {name: values[f'estimator_{name}']
+                                   for name in ('window', 'forgetting', 'prior_weight')}
         return super().make_force_law()
 
     def make_law(self, dt, settings):

@@ -23,6 +23,7 @@ from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node
 from vdp_plant.validation import check, finite_number, one_of
 
 from .laws import GAIN_SETS, desired_trajectory, resolve_gains
+from .parameters import COMMON, GAINS
 
 
 class ControllerNode(LoopNode):
@@ -32,13 +33,10 @@ class ControllerNode(LoopNode):
 
     def __init__(self, **node_options):
         super().__init__(controller_node(self.controller), **node_options)
-        self.lam = check('lam', self.parameter(
-            'lam', 5.0, 'amplitude L of the desired trajectory x_d = L sin t'))
-        self.mu = check('mu', self.parameter(
-            'mu', 1.0, "the controller's model of the plant's mu (>= 0)"))
-        self.step_delay = finite_number('step_delay', self.parameter(
-            'step_delay', 0.0, 'artificial delay per step, s (fault injection: a slow '
-            'controller)'), nonnegative=True)
+        common = self.declare(COMMON)
+        self.lam = check('lam', common['lam'])
+        self.mu = check('mu', common['mu'])
+        self.step_delay = finite_number('step_delay', common['step_delay'], nonnegative=True)
         self.force_law = self.make_force_law()
 
         self.command_pub = self.create_publisher(message_type(COMMAND), COMMAND, STEP_QOS)
@@ -129,17 +127,15 @@ def fill_trajectory_point(msg, stamp, values):
 
 def declare_gains(node):
     """Declare the FB gain parameters on `node` and return the resolved (Kp, Kd)."""
-    gains = one_of('gains', node.parameter(
-        'gains', 'cooper2017', "feedback gains: 'cooper2017' (the paper's Simulink LQR), "
-        "'lqr' (textbook LQR at the model's mu, with q and r) or 'manual' (kp, kd)"), GAIN_SETS)
-    kp = finite_number('kp', node.parameter('kp', 0.0, "Kp of eq. 15 when gains is 'manual'"))
-    kd = finite_number('kd', node.parameter('kd', 0.0, "Kd of eq. 15 when gains is 'manual'"))
-    q = node.parameter('q', [1.0, 1.0], "diagonal of the LQR state weight when gains is 'lqr'")
+    values = node.declare(GAINS)
+    gains = one_of('gains', values['gains'], GAIN_SETS)
+    kp = finite_number('kp', values['kp'])
+    kd = finite_number('kd', values['kd'])
+    q = values['q']
     if len(q) != 2:
         raise ParameterError(f'q: must be two numbers > 0 (the diagonal of Q), got {list(q)!r}')
     q = [finite_number('q', value, positive=True) for value in q]
-    r = finite_number('r', node.parameter('r', 1.0, "LQR control weight when gains is 'lqr'"),
-                      positive=True)
+    r = finite_number('r', values['r'], positive=True)
     node.gains = resolve_gains(gains, node.mu, kp, kd, q, r)
     node.get_logger().info(f'gains {gains}: Kp={node.gains.kp:.6g}, Kd={node.gains.kd:.6g}')
     return node.gains

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from vdp_plant.errors import ParameterError
-from vdp_plant.plugins import Parameter, Plugin, find_plugins
+from vdp_plant.parameters import Parameter
+from vdp_plant.plugins import Plugin, find_plugins
 
 ENTRY_POINT_GROUP = 'vdp.controllers'
 __all__ = ['ENTRY_POINT_GROUP', 'ControlLaw', 'ExternalNode', 'Parameter', 'Plugin',

@@ -15,6 +15,7 @@ from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import run_nodes
 
 from .controller_node import ControllerNode
+from .parameters import STEP
 from .plugin import ENTRY_POINT_GROUP, find_controller_plugins, law_parameters
 
 
@@ -24,10 +25,9 @@ class PluginController(ControllerNode):
     law_class = None
 
     def make_force_law(self):
-        values = {name: self.parameter(name, parameter.default, parameter.description)
-                  for name, parameter in law_parameters(self.law_class).items()}
+        values = self.declare(law_parameters(self.law_class))
         if getattr(self.law_class, 'holds_force_over_step', False):
-            values['dt'] = self.parameter('dt', 0.01, "the loop's step the law plans with, s")
+            values.update(self.declare(STEP))
         try:
             self.law = self.law_class(mu=self.mu, lam=self.lam, **values)
         except ValueError as error:  # the law's own check of its parameters

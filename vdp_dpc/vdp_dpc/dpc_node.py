@@ -7,7 +7,7 @@ from vdp_controllers.laws import desired_trajectory
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check, one_of
 
-from . import POLICIES
+from . import PARAMETERS, POLICIES
 from .checkpoint import (
     CheckpointError,
     is_conditioned,
@@ -23,15 +23,12 @@ class DpcController(ControllerNode):
     controller = 'dpc'
 
     def make_force_law(self):
-        kind = one_of('policy', self.parameter(
-            'policy', 'conditioned', "'conditioned': the one shipped policy for every (mu, "
-            "lam); 'per-case': the shipped policy trained for this (mu, lam)"), POLICIES)
+        values = self.declare(PARAMETERS)
+        kind = one_of('policy', values['policy'], POLICIES)
         shipped = shipped_conditioned() if kind == 'conditioned' else \
             shipped_checkpoint(self.mu, self.lam)
-        path = self.parameter('checkpoint', '', "DPC checkpoint; '' takes the shipped "
-                              'policy the policy parameter names') or shipped
-        dt = check('dt', self.parameter('dt', 0.01, "the loop's step, s: the policy was "
-                                        'trained with the force held over it'))
+        path = values['checkpoint'] or shipped
+        dt = check('dt', values['dt'])
         policy, meta = load(path)
         self.checkpoint = str(path)
         if meta['case']['dt'] != dt:

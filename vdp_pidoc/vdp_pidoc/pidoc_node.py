@@ -19,7 +19,7 @@ from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, main_for, message_type, pa
 from vdp_plant.topics import REFERENCE, RUN_INFO
 from vdp_plant.validation import one_of
 
-from . import MODES
+from . import MODES, PARAMETERS
 from .checkpoint import CheckpointError, load, shipped_checkpoint
 from .network import NumpyPidoc, ReferenceTrajectory
 
@@ -32,11 +32,9 @@ class PidocController(ControllerNode):
         self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
 
     def make_force_law(self):
-        path = self.parameter('checkpoint', '', "PIDOC checkpoint; '' takes the shipped "
-                              'network for (mu, lam)') or shipped_checkpoint(self.mu, self.lam)
-        self.mode = one_of('mode', self.parameter(
-            'mode', 'feedforward', "'feedforward' (the paper's PIDOC) or 'feedback' (plus the "
-            'FB law toward the network trajectory)'), MODES)
+        values = self.declare(PARAMETERS)
+        path = values['checkpoint'] or shipped_checkpoint(self.mu, self.lam)
+        self.mode = one_of('mode', values['mode'], MODES)
         gains = declare_gains(self)
         if self.mode == 'feedforward':
             self.gains = None  # declared for the command line's sake, but not used

@@ -1,39 +1,9 @@
 """What outside packages plug in through entry points, found one way for every kind: the
 controllers' laws (group `vdp.controllers`, vdp_controllers.plugin) and the perturbations
-(group `vdp.perturbations`, perturbations/registry.py).  A declared parameter is a
-`Parameter`: its default gives its ROS type."""
+(group `vdp.perturbations`, perturbations/registry.py)."""
 
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
-from typing import Any
-
-# The ROS parameter type of a default value, for parameter files and their checks.
-ROS_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """A parameter of a plugged-in class: its default (which gives its ROS type) and what
-    it means."""
-
-    default: Any
-    description: str
-
-    def ros_type(self) -> str:
-        return ros_type(self.default)
-
-
-def ros_type(default: Any) -> str:
-    """The ROS parameter type of `default`: 'double' for 1.0, 'integer[]' for [1, 2]."""
-    if isinstance(default, (list, tuple)):
-        items = {ROS_TYPES.get(type(item)) for item in default}
-        if len(items) != 1 or None in items:
-            raise TypeError('a list default must hold items of one type')
-        return f'{items.pop()}[]'
-    if type(default) not in ROS_TYPES:
-        raise TypeError(f'default {default!r}: must be bool, int, float, str or a '
-                        'list of one of them')
-    return ROS_TYPES[type(default)]
 
 
 @dataclass(frozen=True)

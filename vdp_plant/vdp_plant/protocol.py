@@ -41,6 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
 from .errors import ParameterError
+from .parameters import PLANT_TIMEOUT
 from .run_info import RunInfo, RunStats
 from .teardown import bounded_teardown, enable_stack_dumps, exit_now
 from .topics import (
@@ -155,6 +156,12 @@ class LoopNode(Node):
         self._declared.append(name)
         return self.declare_parameter(name, default, descriptor).value
 
+    def declare(self, parameters):
+        """Declare each of a table of parameters (parameters.Parameter, read-only) and
+        return {name: value}."""
+        return {name: self.parameter(name, parameter.default, parameter.description)
+                for name, parameter in parameters.items()}
+
     def parameters_dict(self):
         """The parameters this node declared through `parameter()`, by name."""
         return {name: self.get_parameter(name).value for name in sorted(self._declared)}
@@ -186,9 +193,7 @@ class LoopNode(Node):
     def watch_plant(self, on_status):
         """Follow the plant: `on_status(payload)` gets its final run status, and a plant that
         falls silent for `plant_timeout` after its first state ends this node with an error."""
-        timeout = float(self.parameter(
-            'plant_timeout', 6.0, 'wall seconds without a state from the plant before giving up '
-            "(longer than the plant's step_timeout)"))
+        timeout = float(self.declare(PLANT_TIMEOUT)['plant_timeout'])
         self._plant_timeout = timeout
         self._last_plant_activity = None
         self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)

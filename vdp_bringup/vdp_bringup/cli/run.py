@@ -43,9 +43,7 @@ def switch(text):
 def add_case_arguments(parser):
     """The case and the plant: what a run and a study share."""
     parser.add_argument('--controller', choices=sorted(CONTROLLERS), default='ff',
-                        help='ff (feed-forward), fb (feedback), c (combined), pidoc, mpc (model-'
-                        'predictive), dpc (learned policy), an installed plugin, or external '
-                        '(a node of your own: docs/protocol.md); default ff')
+                        help=f'{controller_help()}; default ff')
     parser.add_argument('--mu', type=run_parameter('mu'), default=1.0,
                         help='van der Pol nonlinearity (default 1)')
     parser.add_argument('--lam', type=run_parameter('lam'), default=5.0,
@@ -56,6 +54,12 @@ def add_case_arguments(parser):
                         metavar=('X', 'V'), help='initial state (default 1 0)')
     parser.add_argument('--integrator', choices=INTEGRATORS, default='rk4',
                         help='plant integrator (default rk4, as Simulink ode4)')
+
+
+def controller_help() -> str:
+    """Each controller with what it is: 'ff (feed-forward), fb (linearized feedback), ...'."""
+    return ', '.join(f'{name} ({spec.description})' if spec.description else name
+                     for name, spec in CONTROLLERS.items())
 
 
 def add_axis_arguments(parser):

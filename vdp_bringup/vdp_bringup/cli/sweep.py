@@ -7,8 +7,9 @@ from vdp_plant.validation import check
 
 from ..axes import run_axes, timing_axes
 from ..cluster_connection import scheduler_address
+from ..controllers import NODE_CONTROLLERS
 from ..study import Case, axis_values, paper_cases
-from ..sweep import SweepSpec, load_grid, sweep
+from ..sweep import PAPER_CONTROLLERS, SweepSpec, load_grid, sweep
 from .run import add_compression_argument
 
 NAME = 'sweep'
@@ -41,8 +42,8 @@ def variant(text):
 def add_arguments(parser):
     parser.add_argument('--grid', default='paper',
                         help="'paper' (the paper's 10 cases) or a YAML grid file")
-    parser.add_argument('--controllers', help='comma-separated, of ff,fb,c,pidoc,mpc,ampc,dpc; '
-                        'default ff,fb,c,pidoc')
+    parser.add_argument('--controllers', help='comma-separated, of '
+                        f"{','.join(NODE_CONTROLLERS)}; default {','.join(PAPER_CONTROLLERS)}")
     parser.add_argument('--mu', type=number_list('mu'), help='comma-separated mu values')
     parser.add_argument('--lam', type=number_list('lam'), help='comma-separated L values')
     parser.add_argument('--t-end', type=run_parameter('t_end'))

@@ -6,6 +6,7 @@ from pathlib import Path
 import yaml
 
 from vdp_plant.errors import ParameterError
+from vdp_plant.parameters import parameter_types
 from vdp_plant.perturbations import perturbation_settings
 from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
@@ -69,20 +70,9 @@ def write_typed_copy(path: Path, user_file: str, types: dict) -> str:
 
 # Every node's parameters and their ROS types, for checking a user's parameter file before
 # anything starts (a node refuses unknown names and wrong types too, but only once it
-# runs).  tests/ros/test_ros_ecosystem.py holds this to what the nodes declare.
-_CONTROLLER = {'lam': 'double', 'mu': 'double', 'plant_timeout': 'double',
-               'step_delay': 'double'}
-_GAINS = {'gains': 'string', 'kp': 'double', 'kd': 'double', 'q': 'double[]', 'r': 'double'}
-_MPC = {'dt': 'double', 'horizon': 'integer', 'hold_steps': 'integer', 'weight_x': 'double',
-        'weight_v': 'double',
-        'weight_force': 'double', 'force_bound': 'double', 'solver': 'string'}
-_OWN = {'pidoc': {'checkpoint': 'string', 'mode': 'string'},
-        'mpc': _MPC,
-        'ampc': {**_MPC, 'delay_steps': 'integer', 'force_limit': 'double',
-                 'estimator_window': 'integer', 'estimator_forgetting': 'double',
-                 'estimator_prior_weight': 'double'},
-        'dpc': {'checkpoint': 'string', 'dt': 'double', 'policy': 'string'}}
-# The plant's own parameters; those of its perturbations come from their declarations.
+# runs).  tests/ros/test_ros_ecosystem.py holds this to what the nodes declare.  The
+# controllers' come from the tables their nodes declare from (ControllerSpec.parameter_table);
+# the plant's own are below, those of its perturbations from their declarations.
 _PLANT = {
     **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
                      'startup_timeout', 'resend_period', 'recorder_timeout', 'state_bound',
@@ -102,9 +92,7 @@ def node_parameter_types() -> dict[str, dict[str, str]]:
     return {
         PLANT_NODE: {**_PLANT, **{s.name: s.ros_type for s in perturbation_settings()}},
         RECORDER_NODE: _RECORDER,
-        **{spec.node_name: {**_CONTROLLER, **(_GAINS if spec.uses_gains else {}),
-                            **_OWN.get(spec.name, {}), **dict(getattr(spec, 'parameters', ())),
-                            **({'dt': 'double'} if spec.needs_dt else {})}
+        **{spec.node_name: parameter_types(spec.parameter_table())
            for spec in NODE_CONTROLLERS.values() if spec.composable},
     }
 

@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from ..plugins import ros_type
+from ..parameters import ros_type
 
 # The stages, in the order a step applies them: the measurement, then the command's way to
 # the plant (what acts is recorded as the state's effort), then the load.

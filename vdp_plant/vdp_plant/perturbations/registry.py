@@ -8,7 +8,8 @@ from functools import cache
 from typing import Any
 
 from ..errors import ParameterError
-from ..plugins import find_plugins, ros_type
+from ..parameters import ros_type
+from ..plugins import find_plugins
 from .base import STAGES, Axis, Perturbation, Setting
 from .delay import Delay
 from .disturbance import Disturbance
