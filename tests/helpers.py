@@ -260,3 +260,22 @@ def local_cluster(log_folder, overlays=()):
             os.killpg(proc.pid, signal.SIGTERM)
         for proc in processes:
             proc.wait(30)
+
+
+def scaffolded_overlay(workspace, verb, name):
+    """A workspace outside the repository with the package `vdp VERB NAME` writes, built."""
+    made = shell(f'vdp {verb} {name} --out {workspace / "src"}')
+    assert made.returncode == 0, made.stderr
+    build_overlay(workspace)
+    return workspace
+
+
+def assert_switches_to_and_back(overlay, bag, name, node):
+    """A run of C that switches to the controller `name` (node `node`) at 1 s and back at
+    2 s answers each step by the node that was active."""
+    from vdp_bringup.analysis.records import read_run
+    done = shell(f'vdp run --controller c --switch-at 1:{name} --switch-at 2:c --t-end 3 '
+                 f'--bag {bag}', [overlay])
+    assert done.returncode == 0, done.stdout + done.stderr
+    frames = read_run(bag).active
+    assert [frames[0], frames[150], frames[250]] == ['c_controller', node, 'c_controller']

@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_overlay, local_cluster, shell
+from helpers import ROOT, assert_switches_to_and_back, build_overlay, local_cluster, shell
 from vdp_bringup.analysis.records import read_run
 
 SETUP = '''from setuptools import setup
@@ -69,13 +69,7 @@ def test_it_is_swept_beside_c_and_reported(overlay, tmp_path):
 
 
 def test_a_run_switches_to_it_and_back(overlay, tmp_path):
-    bag = tmp_path / 'switched'
-    done = shell(f'vdp run --controller c --switch-at 1:mine --switch-at 2:c --t-end 3 '
-                 f'--bag {bag}', [overlay])
-    assert done.returncode == 0, done.stdout + done.stderr
-    frames = read_run(bag).active
-    assert [frames[0], frames[150], frames[250]] == ['c_controller', 'my_controller',
-                                                     'c_controller']
+    assert_switches_to_and_back(overlay, tmp_path / 'switched', 'mine', 'my_controller')
 
 
 def test_check_controller_takes_its_name(overlay):

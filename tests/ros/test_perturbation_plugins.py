@@ -8,7 +8,7 @@ import csv
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_overlay, local_cluster, shell
+from helpers import ROOT, build_overlay, local_cluster, scaffolded_overlay, shell
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
 
@@ -16,11 +16,7 @@ from vdp_bringup.analysis.runs import analyze_bag
 @pytest.fixture(scope='module')
 def overlay(tmp_path_factory):
     """A workspace outside the repository with the scaffolded `bias` perturbation, built."""
-    workspace = tmp_path_factory.mktemp('overlay')
-    made = shell(f'vdp new-perturbation bias --out {workspace / "src"}')
-    assert made.returncode == 0, made.stderr
-    build_overlay(workspace)
-    return workspace
+    return scaffolded_overlay(tmp_path_factory.mktemp('overlay'), 'new-perturbation', 'bias')
 
 
 def test_the_scaffolds_own_test_holds_its_bag_to_the_direct_loop(overlay):

@@ -7,7 +7,14 @@ import csv
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_overlay, local_cluster, shell
+from helpers import (
+    ROOT,
+    assert_switches_to_and_back,
+    build_overlay,
+    local_cluster,
+    scaffolded_overlay,
+    shell,
+)
 from vdp_bringup.analysis.records import read_run
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
@@ -16,11 +23,7 @@ from vdp_plant.timebase import time_grid
 @pytest.fixture(scope='module')
 def overlay(tmp_path_factory):
     """A workspace outside the repository with the scaffolded `pd` controller, built."""
-    workspace = tmp_path_factory.mktemp('overlay')
-    made = shell(f'vdp new-controller pd --out {workspace / "src"}')
-    assert made.returncode == 0, made.stderr
-    build_overlay(workspace)
-    return workspace
+    return scaffolded_overlay(tmp_path_factory.mktemp('overlay'), 'new-controller', 'pd')
 
 
 def test_the_scaffolded_controller_runs_and_its_bag_is_its_law(overlay, tmp_path):
@@ -88,13 +91,7 @@ def test_a_sweep_with_two_built_ins_reports_it_in_every_table(overlay, tmp_path)
 
 
 def test_a_run_switches_to_it_and_back(overlay, tmp_path):
-    bag = tmp_path / 'switched'
-    done = shell(f'vdp run --controller c --switch-at 1:pd --switch-at 2:c --t-end 3 '
-                 f'--bag {bag}', [overlay])
-    assert done.returncode == 0, done.stdout + done.stderr
-    frames = read_run(bag).active
-    assert [frames[0], frames[150], frames[250]] == ['c_controller', 'pd_controller',
-                                                     'c_controller']
+    assert_switches_to_and_back(overlay, tmp_path / 'switched', 'pd', 'pd_controller')
 
 
 def test_a_cluster_whose_workers_have_the_overlay_sweeps_it(overlay, tmp_path):

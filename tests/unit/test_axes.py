@@ -34,6 +34,19 @@ def test_every_axis_set_on_a_run_is_read_back_as_its_variant(axis):
     assert recorded_variant(params['plant'], params['controller'], launch) == want
 
 
+@pytest.mark.parametrize('axis', sorted(a for a in SAMPLES if run_axes()[a].perturbation))
+def test_what_the_plant_announces_of_its_perturbations_is_the_same_variant(axis):
+    """The plant announces its active perturbations (its run info's `perturbations`), so
+    that a reader without a plugged-in one installed reads the same variant."""
+    from vdp_plant.perturbations import Perturbations
+    controller, value, want = SAMPLES[axis]
+    config = apply_variant(RunConfig(bag='b', controller=controller), ((axis, value),))
+    params, launch = launch_info(config)
+    announced = Perturbations.from_settings(params['plant']).variant()
+    assert announced == want
+    assert recorded_variant(params['plant'], params['controller'], launch, announced) == want
+
+
 @pytest.mark.parametrize('axis', sorted(SAMPLES))
 def test_a_nominal_run_records_no_variant_on_any_axis(axis):
     controller = SAMPLES[axis][0]

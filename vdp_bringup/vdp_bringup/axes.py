@@ -79,23 +79,11 @@ class RunAxis:
             if value is not None else 0.0
 
 
-def _controller_value(name: str, nominal: Any) -> Callable[[Recorded], Any]:
+def _recorded(where: str, name: str, nominal: Any) -> Callable[[Recorded], Any]:
+    """The value `name` of what a bag records `where` ('plant', 'controller', 'launch'),
+    None where it is `nominal`."""
     def recorded(run: Recorded):
-        value = run.controller.get(name, nominal)
-        return None if value == nominal else value
-    return recorded
-
-
-def _plant_value(name: str, nominal: Any) -> Callable[[Recorded], Any]:
-    def recorded(run: Recorded):
-        value = run.plant.get(name, nominal)
-        return None if value == nominal else value
-    return recorded
-
-
-def _launch_value(name: str, nominal: Any) -> Callable[[Recorded], Any]:
-    def recorded(run: Recorded):
-        value = run.launch.get(name, nominal)
+        value = getattr(run, where).get(name, nominal)
         return None if value == nominal else value
     return recorded
 
@@ -167,7 +155,7 @@ def _nonnegative(name):
 # study's (docs/real-time.md).
 _LOOP_AXES = (
     RunAxis(Axis('dt', PAPER_DT, 'loop step in s (default 0.01)', _positive('dt')),
-            recorded=_plant_value('dt', PAPER_DT)),
+            recorded=_recorded('plant', 'dt', PAPER_DT)),
     RunAxis(Axis('model_mu', None, "the controller's model of mu (default: the plant's --mu)",
                  _positive('model_mu'), title="controller's model mu / plant's mu",
                  robustness=True),
@@ -180,38 +168,38 @@ _LOOP_AXES = (
     RunAxis(Axis('gains', GAINS['gains'].default, GAINS['gains'].description,
                  lambda value: one_of('gains', str(value), GAIN_SETS)),
             controllers=('fb', 'c', 'pidoc'), choices=GAIN_SETS,
-            recorded=_controller_value('gains', GAINS['gains'].default)),
+            recorded=_recorded('controller', 'gains', GAINS['gains'].default)),
     RunAxis(Axis('mode', PIDOC['mode'].default, PIDOC['mode'].description,
                  lambda value: one_of('mode', str(value), MODES)),
             holder='controller', controllers=('pidoc',), option=False,
-            recorded=_controller_value('mode', PIDOC['mode'].default)),
+            recorded=_recorded('controller', 'mode', PIDOC['mode'].default)),
     RunAxis(Axis('policy', DPC['policy'].default, DPC['policy'].description,
                  lambda value: one_of('policy', str(value), POLICIES)),
             holder='controller', controllers=('dpc',), option=False,
-            recorded=_controller_value('policy', DPC['policy'].default)),
+            recorded=_recorded('controller', 'policy', DPC['policy'].default)),
     RunAxis(Axis('clock', 'lockstep', 'lockstep (each step waits for its command, default) or '
                  'wall (a step every dt / real-time factor of wall time, holding the newest '
                  'command that has arrived; latencies and late steps are recorded)',
                  lambda value: one_of('clock', str(value), CLOCKS)),
-            choices=CLOCKS, recorded=_plant_value('clock', 'lockstep'), timing=True),
+            choices=CLOCKS, recorded=_recorded('plant', 'clock', 'lockstep'), timing=True),
     RunAxis(Axis('real_time_factor', 1.0, 'on the wall clock, simulated seconds per wall '
                  'second (default 1; 10 runs ten times faster than real time)',
                  _positive('real_time_factor')),
-            recorded=_plant_value('real_time_factor', 1.0), timing=True),
+            recorded=_recorded('plant', 'real_time_factor', 1.0), timing=True),
     RunAxis(Axis('step_delay', 0.0, "the controller's injected compute time a step, s",
                  _nonnegative('step_delay')),
-            holder='controller', option=False, recorded=_controller_value('step_delay', 0.0),
+            holder='controller', option=False, recorded=_recorded('controller', 'step_delay', 0.0),
             timing=True),
     RunAxis(Axis('composed', False, 'all nodes in one process on one executor',
                  lambda value: parse_bool('composed', value)),
             recorded=_composed, timing=True),
     RunAxis(Axis('cpu_load', 0, 'start N busy processes beside the run (default 0)',
                  _whole('cpu_load'), metavar='N'),
-            recorded=_launch_value('cpu_load', 0), timing=True),
+            recorded=_recorded('launch', 'cpu_load', 0), timing=True),
     RunAxis(Axis('rt_priority', 0, 'run the plant, the controller and the recorder under '
                  'SCHED_FIFO at priority N (default 0: the normal scheduler)',
                  _whole('rt_priority'), metavar='N'),
-            recorded=_launch_value('rt_priority', 0), timing=True),
+            recorded=_recorded('launch', 'rt_priority', 0), timing=True),
 )
 # The perturbations' axes whose size on the robustness figures scales with the case.
 _RELATIVE = {'force_limit': (limit_ratio, 'force_limit/F_ff',

@@ -72,14 +72,21 @@ def apply_variant(config: Any, variant: Variant) -> Any:
     return config
 
 
-def recorded_variant(plant: dict, controller: dict, launch: dict | None = None) -> dict[str, Any]:
+def recorded_variant(plant: dict, controller: dict, launch: dict | None = None,
+                     perturbations: dict | None = None) -> dict[str, Any]:
     """{axis: value} of what a run changes from the paper's setting, from the parameters
     recorded in its run info and how the launcher started it (`launch`, the bag's
-    vdp.launch); {} for a nominal run."""
+    vdp.launch); {} for a nominal run.  `perturbations` is what the plant announced of its
+    active perturbations (its run info's `perturbations`), which a plugged-in one that is
+    not installed here is known by; without it (a bag from before), the perturbations'
+    axes are read from the plant's parameters."""
     recorded = Recorded(plant, controller, launch or {})
-    values = {name: axis.recorded(recorded) for name, axis in run_axes().items()
-              if axis.recorded}
-    return {name: value for name, value in values.items() if value is not None}
+    axes = run_axes()
+    if perturbations is not None:
+        axes = {name: axis for name, axis in axes.items() if not axis.perturbation}
+    values = {name: axis.recorded(recorded) for name, axis in axes.items() if axis.recorded}
+    return {**(perturbations or {}),
+            **{name: value for name, value in values.items() if value is not None}}
 
 
 def variant_label(variant: dict[str, Any]) -> str:

@@ -84,7 +84,8 @@ class PlantNode(LoopNode):
         self.status = None
         self.create_interfaces()
         self.reject_unknown_parameters()
-        self.announce(steps=self.grid.n_steps + 1, topics=self.published_topics())
+        self.announce(steps=self.grid.n_steps + 1, topics=self.published_topics(),
+                      perturbations=self.perturbations.variant())
         self.started = time.monotonic()
         self.last_progress = self.started
         self.watchdog = self.wall_timer(self.resend_period, self.on_watchdog)

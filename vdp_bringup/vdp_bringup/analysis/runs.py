@@ -109,7 +109,8 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
             path.name, controller.controller, plant.parameters['mu'],
             controller.parameters['lam'], record.t, record.x, record.v, record.applied,
             record.xd, record.xp, record.vp, status, timing,
-            recorded_variant(plant.parameters, controller.parameters, record.launch))
+            recorded_variant(plant.parameters, controller.parameters, record.launch,
+                             plant.extra.get('perturbations')))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
     return with_wall_clock(run, record)
@@ -122,7 +123,7 @@ def diverged_run(name: str, record) -> AnalyzedRun:
                        Case(plant.parameters['mu'], controller.parameters['lam']), 'diverged',
                        DIVERGED_METRICS,
                        variant=recorded_variant(plant.parameters, controller.parameters,
-                                                record.launch))
+                                                record.launch, plant.extra.get('perturbations')))
 
 
 def find_bags(folder: str | Path) -> list[Path]:

@@ -97,8 +97,9 @@ class Perturbations:
     """One run's perturbations, applied each step in their declared order; the inactive
     ones (zero noise, no limit) are left out, so an ideal loop computes what it always did."""
 
-    def __init__(self, perturbations=()):
+    def __init__(self, perturbations=(), settings: Mapping[str, Any] | None = None):
         self.items = [p for p in perturbations if p is not None and p.active]
+        self.settings = dict(settings or {})  # what they were built from, if known
         self._sensor = [p for p in self.items if p.stage == 'sensor']
         self._actuator = [p for p in self.items if p.stage == 'actuator']
         self._load = [p for p in self.items if p.stage == 'load']
@@ -107,7 +108,19 @@ class Perturbations:
     def from_settings(cls, settings: Mapping[str, Any]) -> 'Perturbations':
         """The chain of every known perturbation, from {setting: value} (defaults where
         absent), each value checked by its perturbation."""
-        return cls(p.from_settings(settings) for p in perturbation_classes())
+        return cls((p.from_settings(settings) for p in perturbation_classes()), settings)
+
+    def variant(self) -> dict[str, Any]:
+        """{axis: value} of the active perturbations, as a bag's variant shows them: the
+        plant announces it in its run info, so that a bag says its perturbations to a reader
+        that does not have a plugged-in one installed."""
+        variant = {}
+        for perturbation in self.items:
+            cls = type(perturbation)
+            values = cls.axes_from_settings(self.settings)
+            variant.update({axis.name: axis.text(values[axis.name])
+                            for axis in cls.declared_axes()})
+        return variant
 
     @property
     def changes_measurement(self) -> bool:
