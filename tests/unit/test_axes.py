@@ -127,3 +127,12 @@ def test_plugins_are_looked_for_when_first_asked_not_on_import():
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           check=True)
     assert done.stdout.split() == ['0', '0', '1', '1']
+
+
+def test_an_announced_variant_reads_back_in_the_order_the_perturbations_apply():
+    """A run info's JSON has its keys sorted; the variant lists the perturbations as they
+    apply (as the labels of the report have them), one not installed here last."""
+    plant = {'mu': 1.0}
+    announced = {'delay_steps': 2, 'mine': 0.3, 'noise_seed': 0, 'noise_std': 0.05}
+    assert list(recorded_variant(plant, {'mu': 0.7}, {}, announced)) == [
+        'noise_std', 'noise_seed', 'delay_steps', 'mine', 'model_mu']

@@ -85,7 +85,12 @@ def recorded_variant(plant: dict, controller: dict, launch: dict | None = None,
     if perturbations is not None:
         axes = {name: axis for name, axis in axes.items() if not axis.perturbation}
     values = {name: axis.recorded(recorded) for name, axis in axes.items() if axis.recorded}
-    return {**(perturbations or {}),
+    # The announced ones in the order they apply (a run info's JSON has its keys sorted);
+    # one not installed here after them.
+    order = {name: i for i, name in enumerate(run_axes())}
+    announced = sorted((perturbations or {}).items(),
+                       key=lambda item: order.get(item[0], len(order)))
+    return {**dict(announced),
             **{name: value for name, value in values.items() if value is not None}}
 
 
