@@ -46,6 +46,9 @@ def test_a_sweep_varies_it_on_persistent_graphs_and_the_report_shows_it(overlay,
     assert variants == [('C', 'bias=0.2'), ('C', 'nominal'), ('FF', 'bias=0.2'),
                         ('FF', 'nominal')]
     assert (report / 'robustness.png').exists()  # its axis has a title: a size
+    assert (report / 'robustness_map_bias.png').exists()  # and is a robustness axis
+    with open(report / 'converged_share.csv', newline='') as stream:
+        assert [r['perturbation'] for r in csv.DictReader(stream)] == ['nominal', 'bias=0.2']
 
 
 def test_a_parameter_file_and_the_launch_file_set_it(overlay, tmp_path):

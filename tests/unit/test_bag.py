@@ -103,3 +103,15 @@ def test_zstd_makes_a_run_of_states_several_times_smaller(tmp_path):
         sizes[compression] = sum(f.stat().st_size for f in (tmp_path / compression).glob('*.mcap'))
     assert sizes['zstd'] < sizes['lz4'] < sizes['none']
     assert sizes['zstd'] * 3 < sizes['none']
+
+
+def test_a_stamp_is_new_once_in_whatever_order_two_writers_deliver():
+    """The recorder's filter of resent messages: the command of step 99 (the controller
+    switched from) may arrive after step 100's (the one switched to); it is new, and kept.
+    A stamp seen before (a resend) is not, as long as it is among the recent ones."""
+    from vdp_plant.topics import NewStamps
+    stamps = NewStamps(keep=4)
+    assert [stamps.add(ns) for ns in (0, 0, 0, 1, 2)] == [True, False, False, True, True]
+    assert stamps.add(4) and stamps.add(3)  # out of order: 3 after 4 is new
+    assert not stamps.add(4) and not stamps.add(3) and stamps.last == 4
+    assert stamps.add(5) and not stamps.add(5)  # 1 is forgotten now; resends are recent

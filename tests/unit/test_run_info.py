@@ -8,7 +8,14 @@ import pytest
 
 from vdp_bringup.analysis.metrics import DIVERGED_METRICS, RunMetrics
 from vdp_plant.errors import ParameterError
-from vdp_plant.run_info import RunInfo, RunStats, RunStatus, info_key, stats_key
+from vdp_plant.run_info import (
+    RecorderSummary,
+    RunInfo,
+    RunStats,
+    RunStatus,
+    info_key,
+    stats_key,
+)
 
 CONTROLLER = {'role': 'controller', 'node': '/c_controller', 'version': '0.1.0',
               'parameters': {'lam': 5.0, 'mu': 1.0}, 'controller': 'c',
@@ -47,6 +54,9 @@ def test_a_status_and_stats_round_trip():
     assert RunStats.from_dict(stats).to_dict() == stats
     assert RunStats.from_dict(stats).values == {'loop_wall_s': 1.5, 'steps': 3}
     assert (info_key('plant'), stats_key('controller')) == ('vdp.plant', 'vdp.stats.controller')
+    summary = {'complete': True, 'counts': {'/vdp/state': 3}}
+    assert RecorderSummary.from_dict(summary).to_dict() == summary
+    assert RecorderSummary.from_dict({}).complete is False
 
 
 def test_metrics_are_a_record_read_by_name_too():

@@ -127,8 +127,9 @@ def _offset(value):
 class {cls}(Perturbation):
     name = '{name}'
     stage = 'sensor'  # or 'actuator' (between the command and the plant) or 'load'
+    # A title: a panel in the report's robustness.png; robustness: a robustness map.
     settings = (Setting('{name}', 0.0, 'offset added to the measured x (0: none)', _offset,
-                        title='{name}: offset on the measured x'),)
+                        title='{name}: offset on the measured x', robustness=True),)
 
     def __init__(self, {name}=0.0):
         self.offset = _offset({name})

@@ -29,7 +29,15 @@ from .protocol import (
     qos_for,
     stamp_from_ns,
 )
-from .run_info import LAUNCH_KEY, RECORDER_KEY, STATUS_KEY, RunStatus, info_key, stats_key
+from .run_info import (
+    LAUNCH_KEY,
+    RECORDER_KEY,
+    STATUS_KEY,
+    RecorderSummary,
+    RunStatus,
+    info_key,
+    stats_key,
+)
 from .topics import (
     CLOCK,
     COMMAND,
@@ -44,6 +52,7 @@ from .topics import (
     STATE,
     STEP_TOPIC_TYPES,
     TOPIC_TYPES,
+    NewStamps,
     parse_json,
 )
 from .validation import finite_number, one_of
@@ -94,7 +103,7 @@ class RecorderNode(LoopNode):
         self.writer = BagWriter(bag, compression)
         if launch:
             self.writer.set_custom_data(LAUNCH_KEY, launch)
-        self.step_topics, self.last_stamp, self.counts = [], {}, {}
+        self.step_topics, self.stamps, self.counts = [], {}, {}
         self.infos = {}
         self.ready = False
         self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
@@ -114,7 +123,7 @@ class RecorderNode(LoopNode):
         self.counts[topic] = 0
         if topic in STEP_TOPIC_TYPES:
             self.step_topics.append(topic)
-            self.last_stamp[topic] = -1
+            self.stamps[topic] = NewStamps()
         callback = (self.on_info if topic == RUN_INFO else self.on_status
                     if topic == RUN_STATUS else self.on_step_message)
         self.create_subscription(message_type(topic), topic,
@@ -137,18 +146,18 @@ class RecorderNode(LoopNode):
 
     def publish_progress(self):
         """The heartbeat: the stamp of the last state recorded."""
-        stamp_from_ns(max(self.last_stamp.get(STATE, 0), 0), self.progress_msg.clock)
+        stamp_from_ns(max(self.stamps[STATE].last if STATE in self.stamps else 0, 0),
+                      self.progress_msg.clock)
         self.progress_pub.publish(self.progress_msg)
 
     def on_step_message(self, topic, raw):
         if topic == STATE:
             self.plant_active()  # a resent state too: the plant is alive in a long handshake
         ns = cdr_stamp_ns(raw)
-        if ns <= self.last_stamp[topic]:
+        if not self.stamps[topic].add(ns):
             if not self.ready:  # the handshake's resent state 0: writers may be found since
                 self.check_ready()
             return  # resent (handshake or stalled step): already recorded
-        self.last_stamp[topic] = ns
         try:
             self.writer.write(topic, ns, raw)
         except OSError as error:
@@ -248,7 +257,7 @@ class RecorderNode(LoopNode):
             self.get_logger().warning(f'the run never started: removed {self.writer.path}')
             return
         complete = self.final_status is not None and not self.missing()
-        self.writer.set_custom_data(RECORDER_KEY, {'complete': complete, 'counts': self.counts})
+        self.writer.set_custom_data(RECORDER_KEY, RecorderSummary(complete, self.counts).to_dict())
         self.writer.close()
 
 

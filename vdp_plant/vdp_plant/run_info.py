@@ -130,3 +130,19 @@ class RunStats:
 
     def to_dict(self) -> dict[str, Any]:
         return {'role': self.role, 'node': self.node, 'clock_ns': self.clock_ns, **self.values}
+
+
+@dataclass(frozen=True)
+class RecorderSummary:
+    """The recorder's word on its bag, filed under RECORDER_KEY when it closes it: whether it
+    holds every step the final status promised, and the messages of each topic."""
+
+    complete: bool
+    counts: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, payload: Mapping) -> 'RecorderSummary':
+        return cls(bool(payload.get('complete', False)), dict(payload.get('counts') or {}))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'complete': self.complete, 'counts': self.counts}

@@ -3,6 +3,7 @@ the launcher and the offline analysis all agree on.  protocol.py adds the messag
 and QoS."""
 
 import json
+from collections import deque
 from typing import Any, Protocol
 
 from .timebase import NS_PER_S
@@ -72,6 +73,31 @@ class Stamp(Protocol):
 def stamp_ns(stamp: Stamp) -> int:
     """A stamp in integer nanoseconds."""
     return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+class NewStamps:
+    """Which messages of a step topic are new, by stamp: a resent message (the handshake's
+    state 0, a stalled step) repeats a stamp already recorded.  The stamps are remembered,
+    not only the last one: two writers of a topic (controllers side by side) deliver in no
+    order between them, and the command of the step before a switch may arrive after the
+    next controller's command of the step after it.  Resends are of the newest steps only,
+    so the last `keep` stamps are enough."""
+
+    def __init__(self, keep: int = 1024):
+        self.last = -1  # the newest stamp so far
+        self._recent: deque[int] = deque(maxlen=keep)
+        self._seen: set[int] = set()
+
+    def add(self, ns: int) -> bool:
+        """Whether `ns` is new; remembered if it is."""
+        if ns in self._seen:
+            return False
+        if len(self._recent) == self._recent.maxlen:
+            self._seen.discard(self._recent[0])
+        self._recent.append(ns)
+        self._seen.add(ns)
+        self.last = max(self.last, ns)
+        return True
 
 
 def split_ns(ns: int) -> tuple[int, int]:

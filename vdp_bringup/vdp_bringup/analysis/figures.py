@@ -100,7 +100,7 @@ def robustness_figure(path, runs):
             if any(a in r.variant for a in others):
                 continue  # one axis at a time, the others nominal
             lines.setdefault((r.controller, r.case), []).append(
-                (sized[axis].size(r.case, r.variant), r.metrics['rms_last20']))
+                (sized[axis].size(r.case, r.variant), r.metrics.rms_last20))
         for (controller, case), points in sorted(lines.items(), key=lambda item: str(item[0])):
             points.sort()
             ax.plot(*zip(*points), marker='o', label=f'{label(controller)} '
@@ -136,8 +136,8 @@ def robustness_map_figure(path, runs, axis):
         for r in runs:
             if r.controller == controller:
                 by_case.setdefault(r.case, []).append(
-                    (run_axes()[axis].size(r.case, r.variant), r.metrics['rms_last20'],
-                     bool(r.metrics['converged'])))
+                    (run_axes()[axis].size(r.case, r.variant), r.metrics.rms_last20,
+                     bool(r.metrics.converged)))
         for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
             points.sort()
             size, rms, ok = (np.array(column) for column in zip(*points))
@@ -164,7 +164,7 @@ def distribution_figure(path, groups):
     names = [f'{label(controller)} mu={case.mu:g} L={case.lam:g}\n{variant}'
              for case, controller, variant in groups]
     fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(groups)), 4.0))
-    ax.boxplot([[r.metrics['rms_last20'] for r in group] for group in groups.values()],
+    ax.boxplot([[r.metrics.rms_last20 for r in group] for group in groups.values()],
                whis=(5, 95), showmeans=True)
     ax.set_xticks(range(1, len(names) + 1), names, fontsize=6)
     ax.set_ylabel('RMS error / L, last 20 s')

@@ -89,7 +89,7 @@ def timing_table(runs):
 
 
 def wall_error(run):
-    return fmt(run.metrics['rms_last20']) if run.status == 'finished' else run.status
+    return fmt(run.metrics.rms_last20) if run.status == 'finished' else run.status
 
 
 def timing_figure(path, run):

@@ -46,8 +46,8 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
     try:
         metrics = run_metrics(record.t[:n], record.x[:n], record.v[:n], record.xd[:n],
                               record.applied[:n], lam)
-        verdict = f"RMS error / L (last 20 s) {metrics['rms_last20']:.4f}, " + \
-            ('converged' if metrics['converged'] else 'not converged')
+        verdict = f"RMS error / L (last 20 s) {metrics.rms_last20:.4f}, " + \
+            ('converged' if metrics.converged else 'not converged')
     except ParameterError as error:
         verdict = f'no metrics ({error})'
     wall = record.stats('plant').values.get('loop_wall_s')

@@ -90,11 +90,11 @@ def error_table(rows, controllers):
         header.append('PIDOC network')
     lines = []
     for row, cells in rows:
-        line = [row_label(row)] + [fmt(cells[c].metrics['relerr']) if c in cells else '-'
+        line = [row_label(row)] + [fmt(cells[c].metrics.relerr) if c in cells else '-'
                                    for c in controllers]
         if 'pidoc' in controllers:
             run = cells.get('pidoc')
-            line.append(fmt(run.network_metrics['relerr']) if run and run.network_metrics
+            line.append(fmt(run.network_metrics.relerr) if run and run.network_metrics
                         else '-')
         lines.append(line)
     return header, lines
@@ -103,9 +103,9 @@ def error_table(rows, controllers):
 def robust_table(rows, controllers):
     header = ['case', 'controller', 'RMS error / L (last 20 s)', 'radius error / L (last 20 s)',
               'time to 1% of L (s)', 'effort (int F^2 dt)', 'converged']
-    lines = [[row_label(row), label(c), fmt(m['rms_last20']),
-              fmt(m['radius_err_last20']), fmt(m['converge_time_1pct'], 2),
-              fmt(m['effort'], 1), 'yes' if m['converged'] else 'no']
+    lines = [[row_label(row), label(c), fmt(m.rms_last20),
+              fmt(m.radius_err_last20), fmt(m.converge_time_1pct, 2),
+              fmt(m.effort, 1), 'yes' if m.converged else 'no']
              for row, cells in rows for c in controllers if c in cells
              for m in [cells[c].metrics]]
     return header, lines
@@ -142,11 +142,11 @@ def comparison_table(rows, controllers):
                 continue
             run = cells[c]
             ours = run.network_metrics if c == 'pidoc' and run.network_metrics else run.metrics
-            theirs_ok, ours_ok = paper_converges(c, row), run.metrics['converged']
+            theirs_ok, ours_ok = paper_converges(c, row), run.metrics.converged
             verdict = ('both converge' if theirs_ok and ours_ok else 'both fail'
                        if not theirs_ok and not ours_ok else 'disagree')
             lines.append([row_label(row), label(c), fmt(PAPER_RELERR[row][c]),
-                          fmt(ours['relerr']), 'converges' if theirs_ok else 'fails',
+                          fmt(ours.relerr), 'converges' if theirs_ok else 'fails',
                           'converges' if ours_ok else 'fails', verdict])
     return header, lines
 
@@ -159,9 +159,9 @@ def robustness_table(runs):
     key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
                      if r.controller in ORDER else 9, relative_label(r.case, r.variant))
     lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
-              relative_label(r.case, r.variant), fmt(r.metrics['rms_last20']),
-              fmt(r.metrics['radius_err_last20']), fmt(r.metrics['effort'], 1),
-              'yes' if r.metrics['converged'] else 'no' if r.status == 'finished' else r.status]
+              relative_label(r.case, r.variant), fmt(r.metrics.rms_last20),
+              fmt(r.metrics.radius_err_last20), fmt(r.metrics.effort, 1),
+              'yes' if r.metrics.converged else 'no' if r.status == 'finished' else r.status]
              for r in sorted(runs, key=key)]
     return header, lines
 
@@ -183,9 +183,9 @@ def distribution_table(groups):
               'median', 'p95', 'converged share']
     lines = []
     for (case, controller, variant), group in groups.items():
-        errors = np.array([r.metrics['rms_last20'] for r in group])
+        errors = np.array([r.metrics.rms_last20 for r in group])
         p5, median, p95 = np.percentile(errors, [5, 50, 95])
-        converged = np.mean([bool(r.metrics['converged']) for r in group])
+        converged = np.mean([bool(r.metrics.converged) for r in group])
         lines.append([f'mu={case.mu:g}, L={case.lam:g}', label(controller), variant,
                       str(len(group)), fmt(float(errors.mean())), fmt(float(errors.std())),
                       fmt(float(p5)), fmt(float(median)), fmt(float(p95)),
@@ -216,9 +216,9 @@ def converged_share_table(runs):
         row = [name]
         for c in controllers:
             group = cells[name].get(c, [])
-            done = sum(bool(r.metrics['converged']) for r in group)
+            done = sum(bool(r.metrics.converged) for r in group)
             diverged = sum(r.status == 'diverged' for r in group)
-            worst = max((r.metrics['rms_last20'] for r in group if r.status != 'diverged'),
+            worst = max((r.metrics.rms_last20 for r in group if r.status != 'diverged'),
                         default=float('nan'))
             note = f'worst {fmt(worst)}' + (f', {diverged} diverged' if diverged else '')
             row.append(f'{done}/{len(group)} ({note})' if group else '-')

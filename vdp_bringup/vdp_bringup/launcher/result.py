@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
-from vdp_plant.run_info import RECORDER_KEY, STATUS_KEY, stats_key
+from vdp_plant.run_info import RECORDER_KEY, STATUS_KEY, RecorderSummary, RunStatus, stats_key
 from vdp_plant.timing import timing_line
 from vdp_plant.topics import FINAL_STATES, STATE
 
@@ -125,8 +125,8 @@ def culprit_reason(culprit, code, status, logs):
 def whole(status, recorder) -> bool:
     """Whether a bag is whole: the recorder closed it complete, with the plant's final
     status."""
-    return bool(status and status.get('state') in FINAL_STATES and recorder
-                and recorder.get('complete'))
+    return bool(status and RunStatus.from_dict(status).state in FINAL_STATES and recorder
+                and RecorderSummary.from_dict(recorder).complete)
 
 
 def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=frozenset(),
