@@ -226,3 +226,9 @@ def new_perturbation(name: str, out: str | Path) -> Path:
               'cls': ''.join(part.capitalize() for part in name.split('_'))}
     return write_package(Path(out) / package, _package_files(
         package, 'perturbation', PERTURBATION, PERTURBATION_TEST, name), values)
+
+
+def next_steps(out: str | Path, run: str) -> str:
+    """What to do with a written package: build it on top of the project, then `run`."""
+    return (f'build it on top of the project: source ros_ws/install/setup.bash; colcon build '
+            f'--base-paths {out}; source install/setup.bash; {run}')

@@ -11,9 +11,8 @@ def add_arguments(parser):
 
 
 def main(args):
-    from ..scaffold import new_controller
+    from ..scaffold import new_controller, next_steps
     root = new_controller(args.name, args.out)
-    print(f'new-controller: {root}; build it on top of the project: source '
-          f'ros_ws/install/setup.bash; colcon build --base-paths {args.out}; source '
-          f'install/setup.bash; vdp run --controller {args.name} --bag runs/{args.name}')
+    run = f'vdp run --controller {args.name} --bag runs/{args.name}'
+    print(f'new-controller: {root}; ' + next_steps(args.out, run))
     return 0

@@ -12,9 +12,8 @@ def add_arguments(parser):
 
 
 def main(args):
-    from ..scaffold import new_perturbation
+    from ..scaffold import new_perturbation, next_steps
     root = new_perturbation(args.name, args.out)
-    print(f'new-perturbation: {root}; build it on top of the project: source '
-          f'ros_ws/install/setup.bash; colcon build --base-paths {args.out}; source '
-          f'install/setup.bash; vdp run --controller c --{args.name} 0.1 --bag runs/{args.name}')
+    run = f'vdp run --controller c --{args.name} 0.1 --bag runs/{args.name}'
+    print(f'new-perturbation: {root}; ' + next_steps(args.out, run))
     return 0
