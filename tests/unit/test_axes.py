@@ -136,3 +136,11 @@ def test_an_announced_variant_reads_back_in_the_order_the_perturbations_apply():
     announced = {'delay_steps': 2, 'mine': 0.3, 'noise_seed': 0, 'noise_std': 0.05}
     assert list(recorded_variant(plant, {'mu': 0.7}, {}, announced)) == [
         'noise_std', 'noise_seed', 'delay_steps', 'mine', 'model_mu']
+
+
+def test_a_perturbations_key_must_be_a_plugged_in_perturbations_axis():
+    """RunConfig.perturbations holds the plugged-in perturbations' axes only: a built-in's
+    (a field) or another variable given there would be ignored, so it is refused."""
+    for name in ('noise_std', 'dt', 'friction'):
+        with pytest.raises(ParameterError, match=f"^perturbations: must be one of .*got '{name}'$"):
+            RunConfig(bag='b', perturbations={name: 0.1}).validated()

@@ -106,8 +106,10 @@ class RunSettings:
             raise ParameterError(f'x0: must be two numbers (x, dx/dt), got {self.x0!r}')
         for value in self.x0:
             check('x0', value)
-        for name in self.perturbations:
-            one_of('perturbations', name, tuple(run_axes()))
+        held_here = tuple(name for name, axis in run_axes().items()
+                          if axis.perturbation and not hasattr(self, name))
+        for name in self.perturbations:  # a plugged-in perturbation's; a built-in's is a field
+            one_of('perturbations', name, held_here)
         for axis in run_axes().values():
             value = self.axis_value(axis.name) if not callable(axis.holder) else None
             if value is not None:
