@@ -14,7 +14,6 @@ from .registry import (
     ENTRY_POINT_GROUP,
     Perturbations,
     check_perturbation_plugins,
-    perturbation_axes,
     perturbation_classes,
     perturbation_settings,
 )
@@ -22,4 +21,4 @@ from .registry import (
 __all__ = ['DISTURBANCES', 'ENTRY_POINT_GROUP', 'STAGES', 'Axis', 'Delay', 'Disturbance',
            'ForceLimit', 'Perturbation', 'Perturbations', 'Quantization', 'SensorNoise',
            'Setting', 'check_perturbation_plugins', 'disturbance_text', 'parse_disturbance',
-           'perturbation_axes', 'perturbation_classes', 'perturbation_settings']
+           'perturbation_classes', 'perturbation_settings']

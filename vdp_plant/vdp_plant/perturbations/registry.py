@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import ParameterError
 from ..parameters import ros_type
 from ..plugins import find_plugins
-from .base import STAGES, Axis, Perturbation, Setting
+from .base import STAGES, Perturbation, Setting
 from .delay import Delay
 from .disturbance import Disturbance
 from .force_limit import ForceLimit
@@ -85,12 +85,6 @@ def check_perturbation_plugins() -> None:
 def perturbation_settings() -> tuple[Setting, ...]:
     """Every perturbation's settings: the plant's parameters of its perturbations."""
     return tuple(s for cls in perturbation_classes() for s in cls.settings)
-
-
-def perturbation_axes() -> dict[str, tuple[Axis, type[Perturbation]]]:
-    """{axis name: (axis, its perturbation class)}, in the order they apply."""
-    return {axis.name: (axis, cls) for cls in perturbation_classes()
-            for axis in cls.declared_axes()}
 
 
 class Perturbations:
