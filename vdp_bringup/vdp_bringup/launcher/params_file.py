@@ -6,7 +6,7 @@ from pathlib import Path
 import yaml
 
 from vdp_plant.errors import ParameterError
-from vdp_plant.parameters import parameter_types
+from vdp_plant.parameters import PLANT_TIMEOUT, parameter_types
 from vdp_plant.perturbations import perturbation_settings
 from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
@@ -81,8 +81,8 @@ _PLANT = {
     'wait_for_recorder': 'bool'}
 _RECORDER = {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
              'require_stats': 'string[]', 'close_timeout': 'double',
-             'plant_timeout': 'double', 'compression': 'string',
-             'require_controllers': 'integer', 'launch': 'string'}
+             'compression': 'string', 'require_controllers': 'integer', 'launch': 'string',
+             **parameter_types(PLANT_TIMEOUT)}
 
 
 @cache
