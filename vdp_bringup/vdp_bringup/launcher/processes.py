@@ -112,8 +112,9 @@ def supervise(processes, main_role, timeout, peaks, grace_s, interrupt=None, on_
     if code == 2:  # it refused its configuration: the others would wait for it forever
         stop(processes)
         return main_role
-    if code < 0:
-        culprit = culprit or main_role  # killed: the others learn nothing from it
+    if code < 0:  # killed: no final status will come, so the others are stopped at once
+        stop(processes, on_hang=on_hang)  # the recorder closes its bag on SIGINT
+        return culprit or main_role
     straggler = follow_main(processes, main_role, code, peaks, on_hang)
     return culprit or straggler
 
