@@ -255,9 +255,11 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     rows, todo = plan(spec, out)
     if not scheduler:
-        jobs = 1 if any(config.timing_study for _, config in todo) else \
-            min(jobs or os.cpu_count() or 1, max(len(todo), 1))
-        runner = LocalRunner(jobs, fresh_processes)
+        # A timing study's runs, one at a time, each in processes of its own: not even an
+        # idle persistent graph beside them (docs/real-time.md).
+        timing = any(config.timing_study for _, config in todo)
+        jobs = 1 if timing else min(jobs or os.cpu_count() or 1, max(len(todo), 1))
+        runner = LocalRunner(jobs, fresh_processes or timing)
 
     def ordered():
         """The index rows so far, in the sweep's order."""
