@@ -22,7 +22,12 @@ class Lease(int):
 @contextmanager
 def domain_lease(domain_id=None):
     """A ROS domain id (a Lease) no other run on this host holds, held until the block
-    ends and any process given its lock has ended."""
+    ends and any process given its lock has ended.  A Lease given by its holder (a test
+    that must know the run's domain beforehand) is used as it is: taking it again would
+    leave a moment in which another run could take it."""
+    if isinstance(domain_id, Lease):
+        yield domain_id
+        return
     folder = Path(tempfile.gettempdir(), 'vdp-ros-domains')
     folder.mkdir(exist_ok=True)
     candidates = [domain_id] if domain_id is not None else \
