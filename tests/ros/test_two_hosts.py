@@ -4,20 +4,18 @@ Fast DDS on UDP alone (shared memory would bypass the network).  Every packet st
 inside the namespaces this test makes: their only interfaces are loopback and the veth."""
 
 import os
-import shutil
 import subprocess
 import tempfile
 
 import pytest
 
 from helpers import network_hosts, step_payloads, veth_bytes
+from skips import is_root_with_ip, skip_unless
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.executables import commands
 from vdp_bringup.launcher.params_file import write_params_files
 
-pytestmark = pytest.mark.skipif(
-    os.geteuid() != 0 or shutil.which('ip') is None,
-    reason='needs root and iproute2 to make network namespaces')
+pytestmark = skip_unless(is_root_with_ip(), 'netns')
 
 SUBNET = '10.213.7.'  # exists only on the veth pair inside the two namespaces
 
