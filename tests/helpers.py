@@ -22,22 +22,59 @@ def raw_messages(bag):
     return dict(topics)
 
 
+def rewritten_bag(source, target, edit_run_info):
+    """A copy of the bag `source` at `target`, each run info message's JSON object passed
+    through `edit_run_info(info) -> info`: a bag such as another program would record."""
+    import json
+
+    from vdp_plant.bag import TYPESTORE, BagWriter, custom_data
+    from vdp_plant.topics import RUN_INFO
+    writer = BagWriter(target)
+    with Reader(source) as reader:
+        for connection in reader.connections:
+            writer.add_topic(connection.topic, connection.msgtype,
+                             connection.ext.offered_qos_profiles[0])
+        for connection, time_ns, raw in reader.messages():
+            if connection.topic == RUN_INFO:
+                message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+                message.data = json.dumps(edit_run_info(json.loads(message.data)))
+                raw = TYPESTORE.serialize_cdr(message, connection.msgtype)
+            writer.write(connection.topic, time_ns, bytes(raw))
+    for key, value in custom_data(source).items():
+        writer.set_custom_data(key, value)
+    writer.close()
+
+
 def step_payloads(bag):
     """The per-step topics' payloads: what two runs of the same loop must share exactly."""
     return {topic: messages for topic, messages in raw_messages(bag).items()
             if topic not in ('/vdp/run_info', '/vdp/run_status')}
 
 
-def interrupt_when(proc, ready, settle_s, timeout=60):
-    """Wait until `ready()` while `proc` runs, let it run `settle_s` more, then Ctrl-C its
-    process group (as a terminal would); returns its (stdout, stderr)."""
+# How a command is interrupted: Ctrl-C in a terminal signals its whole process group;
+# `timeout`, systemd or a batch system send SIGTERM to the command alone.
+INTERRUPTIONS = {'ctrl-c': (signal.SIGINT, True), 'sigterm': (signal.SIGTERM, False)}
+
+
+def interrupt_when(proc, ready, settle_s, timeout=60, how='ctrl-c'):
+    """Wait until `ready()` while `proc` runs, let it run `settle_s` more, then interrupt
+    it `how` INTERRUPTIONS says; returns its (stdout, stderr)."""
     deadline = time.monotonic() + timeout
-    while not ready():
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.1)
-    time.sleep(settle_s)
-    os.killpg(proc.pid, signal.SIGINT)
-    return proc.communicate(timeout=60)
+    try:
+        while not ready():
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.1)
+        time.sleep(settle_s)
+        sig, whole_group = INTERRUPTIONS[how]
+        if whole_group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+        return proc.communicate(timeout=60)
+    except BaseException:  # a failed test leaves nothing running (`proc` leads its group)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        raise
 
 
 def ros2_command(root):
@@ -54,9 +91,13 @@ def ros2_command(root):
     sources = Path(root).parent / 'shared' / 'ros2-tools'
     if not (sources / 'install').exists():
         return None
+    import fcntl
     target = Path(root) / '.venv' / 'ros2-tools'
-    subprocess.run(['bash', str(sources / 'install'), sys.executable, str(target)],
-                   check=True, capture_output=True, timeout=600)
+    target.parent.mkdir(exist_ok=True)
+    with open(target.parent / 'ros2-tools.lock', 'w') as lock:  # tests side by side
+        fcntl.flock(lock, fcntl.LOCK_EX)  # install once: the others wait for it
+        subprocess.run(['bash', str(sources / 'install'), sys.executable, str(target)],
+                       check=True, capture_output=True, timeout=600)
     return str(target / 'ros2')
 
 
@@ -98,35 +139,39 @@ def veth_bytes(ns, dev, direction):
 
 
 @contextlib.contextmanager
-def recorder_progress(domain_id):
-    """A function giving the stamp (ns) of the last state that the recorder of the run in
-    ROS domain `domain_id` says it holds (its heartbeat), -1 before the first: a test waits
-    on it instead of sleeping a time that assumes the loop's rate."""
+def listening(domain_id, topic, on_message, qos=None):
+    """A subscriber of this test process to `topic` in ROS domain `domain_id` (localhost
+    discovery, as a run's processes have it), calling `on_message(msg, arrival)` on a
+    thread of its own with the steady-clock time of arrival.  Best effort by default: a
+    listener must never slow the loop's writers down."""
     import threading
 
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from vdp_plant.protocol import PROGRESS_QOS, message_type
-    from vdp_plant.topics import RECORDER_PROGRESS
+    from vdp_plant.protocol import message_type
+    # As a run's processes have it, for the whole block: Fast DDS reads it when it first
+    # needs the participant, not at rclpy.init (a listener whose variable was restored
+    # at once was seen to discover nobody).  A run started in the block inherits it: the
+    # launcher's own setting is checked where no listener is (test_wall_clock.py).
     saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # as a run's processes have it
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    latest = {'ns': -1}
-
-    def on_progress(msg):
-        latest['ns'] = max(latest['ns'], msg.clock.sec * 10**9 + msg.clock.nanosec)
-    node = rclpy.create_node('test_recorder_progress', context=context)
-    node.create_subscription(message_type(RECORDER_PROGRESS), RECORDER_PROGRESS, on_progress,
-                             PROGRESS_QOS)
+    rclpy.init(context=context, domain_id=int(domain_id))
+    node = rclpy.create_node(f"test_listener_{topic.strip('/').replace('/', '_')}",
+                             context=context)
+    node.create_subscription(
+        message_type(topic), topic, lambda msg: on_message(msg, time.monotonic()),
+        qos or QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.BEST_EFFORT))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
-        yield lambda: latest['ns']
+        yield node
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -138,11 +183,47 @@ def recorder_progress(domain_id):
             os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
 
 
+@contextlib.contextmanager
+def recorder_progress(domain_id):
+    """A function giving the stamp (ns) of the last state that the recorder of the run in
+    ROS domain `domain_id` says it holds (its heartbeat), -1 before the first: a test waits
+    on it instead of sleeping a time that assumes the loop's rate."""
+    from vdp_plant.protocol import PROGRESS_QOS
+    from vdp_plant.topics import RECORDER_PROGRESS
+    latest = {'ns': -1}
+
+    def on_progress(msg, _):
+        latest['ns'] = max(latest['ns'], msg.clock.sec * 10**9 + msg.clock.nanosec)
+    with listening(domain_id, RECORDER_PROGRESS, on_progress, PROGRESS_QOS):
+        yield lambda: latest['ns']
+
+
+@contextlib.contextmanager
+def state_arrivals(domain_id):
+    """{state stamp (ns): steady-clock time it reached this process} of the run in ROS
+    domain `domain_id`, filled as the plant publishes: the pace seen from outside."""
+    from vdp_plant.topics import STATE
+    arrivals = {}
+
+    def on_state(msg, arrival):
+        arrivals.setdefault(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, arrival)
+    with listening(domain_id, STATE, on_state):
+        yield arrivals
+
+
 def free_domain():
-    """A ROS domain id free now, for a run the test must reach from outside."""
+    """A ROS domain id free now, for a run in another process that the test must reach
+    (a run in this one is given a held lease: `held_domain`)."""
     from vdp_bringup.launcher.domains import domain_lease
     with domain_lease() as domain_id:
         return int(domain_id)
+
+
+def held_domain():
+    """A ROS domain lease held for the block: RunConfig(domain_id=lease) runs in it, and
+    the test reaches the run there, with no moment in which another run could take it."""
+    from vdp_bringup.launcher.domains import domain_lease
+    return domain_lease()
 
 
 def bar_count(proc):
@@ -183,6 +264,17 @@ class RaisingConfig(RunConfig):
         with open(self.attempts, 'a') as stream:
             stream.write('attempt\n')
         raise RuntimeError('this worker cannot start the run')
+
+
+@dataclass
+class CountingConfig(RunConfig):
+    """A run as it is, counting its attempts in the file `attempts` where it runs."""
+    attempts: str = ''
+
+    def validated(self):
+        with open(self.attempts, 'a') as stream:
+            stream.write('attempt\n')
+        return super().validated()
 
 
 TAG_VARIABLE = 'VDP_TEST_TAG'

@@ -16,7 +16,7 @@ from vdp_bringup.sweep import SweepSpec
 from vdp_controllers.laws import make_control_law, resolve_gains
 from vdp_controllers.mpc import MpcLaw
 from vdp_controllers.mu_estimation import MuEstimator
-from vdp_plant.actuator import Actuator, applied_forces
+from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import SensorNoise
@@ -42,8 +42,9 @@ def test_a_delayed_saturated_loop_equals_the_direct_loop_bit_for_bit(bag_path, c
     assert_bag_is_the_direct_loop(record, want)
     assert record.applied[:2].tolist() == [0.0, 0.0] and np.max(np.abs(record.applied)) == 20.0
     assert np.max(np.abs(record.force)) > 20.0  # it was commanded more than it got
-    # the last state's applied force, which no state records, by the actuator's rule
-    assert record.applied[-1] == applied_forces(record.force, 2, 20.0)[-1]
+    # What acts over each step, the last one's included (no state records it), from the
+    # commands alone: the one computed two steps before, clipped to the limit.
+    assert_array_equal(record.applied[2:], np.clip(record.force[:-2], -20.0, 20.0))
     parameters = record.run_info['plant']['parameters']
     assert (parameters['delay_steps'], parameters['force_limit']) == (2, 20.0)
 

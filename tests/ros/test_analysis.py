@@ -115,3 +115,51 @@ def test_a_monte_carlo_sweep_is_reported_as_distributions(tmp_path):
     assert row['runs'] == '3' and float(row['mean RMS error / L']) == \
         pytest.approx(np.mean(errors), abs=1e-4)
     assert float(row['converged share']) == 1.0
+
+
+@pytest.fixture(scope='module')
+def one_bag(tmp_path_factory):
+    config = RunConfig(bag=str(tmp_path_factory.mktemp('one') / 'ff'), controller='ff',
+                       t_end=0.5)
+    assert run(config).ok
+    return config.bag
+
+
+def without(path):
+    """A run info edit: the key at `path` ('parameters.lam') of the controller's removed."""
+    *parents, key = path.split('.')
+
+    def edit(info):
+        if info.get('role') == 'controller':
+            inner = info
+            for parent in parents:
+                inner = inner[parent]
+            del inner[key]
+        return info
+    return edit
+
+
+@pytest.mark.parametrize('key', ['controller', 'parameters', 'parameters.lam'])
+def test_a_controller_run_info_without_a_key_the_analysis_needs_is_refused(tmp_path, one_bag,
+                                                                          key):
+    """docs/protocol.md: the analysis and `vdp show` refuse such a bag in one line naming the
+    key (the bag itself is otherwise the run's, message for message)."""
+    import subprocess
+    from pathlib import Path
+
+    from helpers import rewritten_bag, step_payloads
+    rewritten_bag(one_bag, tmp_path / 'copy', lambda info: info)  # the copy alone is fine
+    assert step_payloads(tmp_path / 'copy') == step_payloads(one_bag)
+    assert load_runs(tmp_path)[1] == []
+    folder = tmp_path / 'runs'
+    folder.mkdir()
+    rewritten_bag(one_bag, folder / 'edited', without(key))
+    said = (f"edited: the controller's run info lacks {key!r} (docs/protocol.md says what a "
+            "run info holds)")
+    assert load_runs(folder) == ([], [said])
+    vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
+    shown = subprocess.run([str(vdp), 'show', str(folder / 'edited')], capture_output=True,
+                           text=True, timeout=120)
+    assert shown.returncode == 2
+    assert shown.stderr.strip() == f"vdp show: error: bag: {folder / 'edited'}: " + \
+        said.removeprefix('edited: ')

@@ -9,8 +9,9 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 from mcap.reader import make_reader
 
-from helpers import interrupt_when
+from helpers import INTERRUPTIONS, free_domain, interrupt_when, recorder_progress
 from vdp_bringup.analysis.records import read_run
+from vdp_plant.bag import custom_data
 
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
@@ -113,16 +114,20 @@ def test_plant_honours_ros_args_and_names_the_missing_peers():
         'role controller, no /vdp/desired for t=0) and recorder (no run info)' in result.stderr
 
 
-def test_ctrl_c_stops_every_process_and_leaves_a_readable_bag(tmp_path):
-    bag = tmp_path / 'b'
-    proc = subprocess.Popen([VDP, 'run', '--t-end', '200', '--bag', str(bag)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=plain_env(), start_new_session=True)
-    out, err = interrupt_when(proc, lambda: list(bag.glob('*.mcap')), settle_s=3.0)
+@pytest.mark.parametrize('how', sorted(INTERRUPTIONS))
+def test_ctrl_c_or_sigterm_stops_every_process_and_leaves_a_readable_bag(tmp_path, how):
+    bag, domain = tmp_path / 'b', free_domain()
+    with recorder_progress(domain) as recorded:  # interrupted once the loop is under way
+        proc = subprocess.Popen([VDP, 'run', '--t-end', '1000', '--domain-id', str(domain),
+                                 '--bag', str(bag)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=plain_env(),
+                                start_new_session=True)
+        out, err = interrupt_when(proc, lambda: recorded() > 10**9, settle_s=0.5, how=how)
     assert proc.returncode == 130, out + err
     assert out.startswith('interrupted: ')
     record = read_run(bag)
-    assert 0 < record.counts['/vdp/state'] < 20001
+    assert 0 < record.counts['/vdp/state'] < 100001
+    assert custom_data(bag)['vdp.recorder']['complete'] is False  # closed, marked so
     left = subprocess.run(['pgrep', '-f', str(bag)], capture_output=True, text=True).stdout
     assert left == ''
 
@@ -191,6 +196,7 @@ def test_a_failed_run_exits_1_with_its_cause(tmp_path):
     assert result.stdout.startswith('diverged: ') and 'diverged at t=' in result.stdout
 
 
+@pytest.mark.alone  # it holds every ROS domain of the host
 def test_every_ros_domain_taken_is_a_run_time_error_exit_1(tmp_path):
     from contextlib import ExitStack
 

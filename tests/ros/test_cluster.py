@@ -2,26 +2,39 @@
 processes started here (random free ports, stopped at the end), on localhost or with the
 workers in two network namespaces joined by a veth pair."""
 
+import contextlib
 import csv
+import functools
+import json
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
 import sys
-import time
 import urllib.request
 from contextlib import contextmanager
 from pathlib import Path
 
+import psutil
 import pytest
 
-from helpers import RaisingConfig, interrupt_when, network_hosts, step_payloads, veth_bytes
+from helpers import (
+    CountingConfig,
+    RaisingConfig,
+    interrupt_when,
+    network_hosts,
+    step_payloads,
+    veth_bytes,
+    wait_for,
+)
+from skips import is_root_with_ip, skip_unless
 from vdp_bringup.cluster import ClusterRunner
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, index_row, sweep
+from vdp_plant.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
@@ -117,23 +130,32 @@ def local_sweep(tmp_path_factory):
     return out
 
 
-def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_sweep):
-    with cluster(tmp_path) as address:
-        rows = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
-        assert [row['status'] for row in rows] == ['finished'] * 8
-        assert_same_sweep(tmp_path / 'runs', local_sweep)
-        # Skip finished: a second sweep runs nothing and keeps the index.
-        again = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
-        assert {row['reason'] for row in again} == {'kept from an earlier sweep'}
-        # The analysis on the same cluster gives the local analysis's tables.
-        for flag in ([], ['--scheduler', address]):
-            report = tmp_path / f"report{len(flag)}"
-            done = subprocess.run([VDP, 'analyze', str(tmp_path / 'runs'), '--out',
-                                   str(report), *flag], capture_output=True, text=True)
-            assert done.returncode == 0, done.stderr
-        for table in ('table4_relative_error.csv', 'robust_metrics.csv', 'robustness.csv'):
-            assert (tmp_path / 'report0' / table).read_text() == \
-                (tmp_path / 'report2' / table).read_text()
+@pytest.fixture(scope='module')
+def shared_cluster(tmp_path_factory):
+    """One scheduler and two workers for the tests that leave them as they found them
+    (their persistent graphs carry over, as they do from one sweep to the next)."""
+    with cluster(tmp_path_factory.mktemp('shared-cluster')) as address:
+        yield address
+
+
+def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_sweep,
+                                                               shared_cluster):
+    address = shared_cluster
+    rows = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
+    assert [row['status'] for row in rows] == ['finished'] * 8
+    assert_same_sweep(tmp_path / 'runs', local_sweep)
+    # Skip finished: a second sweep runs nothing and keeps the index.
+    again = sweep(SPEC, tmp_path / 'runs', progress=False, scheduler=address)
+    assert {row['reason'] for row in again} == {'kept from an earlier sweep'}
+    # The analysis on the same cluster gives the local analysis's tables.
+    for flag in ([], ['--scheduler', address]):
+        report = tmp_path / f"report{len(flag)}"
+        done = subprocess.run([VDP, 'analyze', str(tmp_path / 'runs'), '--out',
+                               str(report), *flag], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    for table in ('table4_relative_error.csv', 'robust_metrics.csv', 'robustness.csv'):
+        assert (tmp_path / 'report0' / table).read_text() == \
+            (tmp_path / 'report2' / table).read_text()
 
 
 def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
@@ -147,8 +169,10 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         killed = [kill_a_busy_worker(address) for _ in range(2)]
+        assert None not in killed, 'no worker was found running a task'
+        for orphans in killed:
+            assert_the_graph_ends_and_holds_its_domain_until_then(orphans)
         stdout, stderr = proc.communicate(timeout=300)
-        assert killed == [True, True], 'no worker was found running a task'
         assert proc.returncode == 0, stderr
     rows = index(tmp_path / 'runs')
     assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
@@ -158,65 +182,135 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
 
 
-def test_a_task_that_raises_is_retried_once_then_reported(tmp_path):
+def submitted(address, config):
+    """The index row of `config` run as one task on the cluster at `address`."""
+    row = {'name': Path(config.bag).name, 'bag': config.bag}
+    runner = ClusterRunner(address)
+    try:
+        return index_row(row, runner.collect, runner.submit(config))
+    finally:
+        runner.close()
+
+
+def test_a_task_that_raises_is_retried_once_then_reported(tmp_path, shared_cluster):
     attempts = tmp_path / 'attempts'
-    row = {'name': 'ff_mu1_lam5', 'bag': str(tmp_path / 'ff_mu1_lam5')}
-    with cluster(tmp_path) as address:
-        runner = ClusterRunner(address)
-        try:
-            future = runner.submit(RaisingConfig(bag=row['bag'], attempts=str(attempts)))
-            done = index_row(row, runner.collect, future)
-        finally:
-            runner.close()
+    bag = tmp_path / 'ff_mu1_lam5'
+    done = submitted(shared_cluster, RaisingConfig(bag=str(bag), attempts=str(attempts)))
     assert done['status'] == 'failed' and done['reason'] == 'this worker cannot start the run'
     assert attempts.read_text().splitlines() == ['attempt', 'attempt']  # once, then once more
-    assert not Path(row['bag']).exists()
+    assert not bag.exists()
+
+
+FAILING_BY_THEMSELVES = {
+    'diverged': ({'controller': 'ff', 't_end': 20.0, 'params': {'plant': {'state_bound': 3.0}}},
+                 'diverged at t='),
+    'refused': ({'controller': 'mpc', 'params': {'controller': {'horizon': 0}}},
+                'horizon: must be a whole number of steps >= 1, got 0'),
+    'timed out': ({'controller': 'ff', 't_end': 50.0, 'timeout': 3.0,
+                   'params': {'controller': {'step_delay': 0.01}}},
+                  'the run did not end within its 3 s limit'),
+}
+
+
+@pytest.mark.parametrize('how', sorted(FAILING_BY_THEMSELVES))
+def test_a_run_that_fails_by_itself_is_reported_and_not_retried(tmp_path, shared_cluster, how):
+    fields, says = FAILING_BY_THEMSELVES[how]
+    attempts = tmp_path / 'attempts'
+    done = submitted(shared_cluster, CountingConfig(bag=str(tmp_path / 'b'),
+                                                    attempts=str(attempts), **fields))
+    assert says in done['reason'], done
+    assert done['status'] != 'finished'
+    assert attempts.read_text().splitlines() == ['attempt']  # once: its result is the answer
 
 
 def kill_a_busy_worker(address, timeout=60):
-    """SIGKILL a worker process while it is 1 s into a run; whether it found one."""
+    """SIGKILL a worker process while it is 1 s into a run; the processes it had started
+    (its graph), or None where it found no busy worker."""
     script = f'''
-import os, signal, sys, time
+import json, os, signal, sys, time
+import psutil
 from distributed import Client
 client = Client({address!r}, timeout=30)
 pids = client.run(os.getpid)
 deadline = time.monotonic() + {timeout}
+def graph_of(pid):  # a child holding a ROS domain's lock: the worker's persistent graph
+    for child in psutil.Process(pid).children(recursive=True):
+        try:
+            if any('vdp-ros-domains' in f.path for f in child.open_files()):
+                return child
+        except psutil.Error:
+            pass
 while time.monotonic() < deadline:
     busy = [w for w, keys in client.processing().items() if keys]
-    if busy:
+    if busy and graph_of(pids[busy[0]]):  # its graph started: the run is under way
         time.sleep(1.0)
+        children = [p.pid for p in psutil.Process(pids[busy[0]]).children(recursive=True)]
         os.kill(pids[busy[0]], signal.SIGKILL)
-        print('killed', busy[0])
+        print(json.dumps(children))
         sys.exit(0)
     time.sleep(0.05)
 sys.exit(1)
 '''
-    return subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
-                          timeout=timeout + 30).returncode == 0
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=timeout + 30)
+    return json.loads(done.stdout) if done.returncode == 0 else None
 
 
-def test_ctrl_c_stops_the_runs_on_the_cluster_and_keeps_the_index(tmp_path):
-    with cluster(tmp_path) as address:
-        proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,2,3,4,5', '--controllers', 'ff,c',
-                                 '--t-end', '200', '--quiet', '--scheduler', address,
-                                 '--out', str(tmp_path / 'runs')], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, start_new_session=True)
-        # Ctrl-C once the first run is in the index (runs of 20,000 steps, a few s each):
-        # the next run on that worker has just started.
-        first = lambda: (tmp_path / 'runs' / 'index.csv').exists()  # noqa: E731
-        _, stderr = interrupt_when(proc, first, 0.5, timeout=120)
-        assert proc.returncode == 130, stderr
-        assert stderr.strip().splitlines()[-1] == 'vdp sweep: interrupted'
-        rows = index(tmp_path / 'runs')
-        statuses = [row['status'] for row in rows]
-        # Two workers: the runs under way were stopped and came back, closed and marked
-        # incomplete; those not started never start.
-        assert 'interrupted' in statuses and len(rows) < 10
-        assert set(statuses) <= {'finished', 'interrupted'}
-        bags = sorted(p.name for p in (tmp_path / 'runs').iterdir() if p.is_dir())
-        assert bags == sorted(row['name'] for row in rows)
-        time.sleep(3.0)
-        assert not busy_workers(address)  # nothing runs on after the sweep was stopped
+def held_domains(pid):
+    """The ROS domains whose lock files process `pid` holds open."""
+    found = set()
+    for fd in Path(f'/proc/{pid}/fd').iterdir():
+        with contextlib.suppress(OSError):
+            target = os.readlink(fd)
+            if Path(target).parent.name == 'vdp-ros-domains':
+                found.add(int(Path(target).stem))
+    return found
+
+
+def assert_the_graph_ends_and_holds_its_domain_until_then(orphans):
+    """docs/cluster.md: a graph process that outlives its killed worker ends its episode
+    and then ends, and no other run on the host gets its domain before it has."""
+    graphs = {pid: held_domains(pid) for pid in orphans if psutil.pid_exists(pid)}
+    graphs = {pid: domains for pid, domains in graphs.items() if domains}
+    assert graphs, f'none of {orphans} outlived its worker holding a domain'
+    for pid, domains in graphs.items():
+        for domain in domains:
+            with pytest.raises(ParameterError, match='is held by another run'):
+                with domain_lease(domain):
+                    pass
+        wait_for(functools.partial(ended, pid), 60)
+
+
+def ended(pid):
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_ctrl_c_stops_the_runs_on_the_cluster_and_keeps_the_index(tmp_path, shared_cluster):
+    address = shared_cluster
+    proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,2,3,4,5', '--controllers', 'ff,c',
+                             '--t-end', '200', '--quiet', '--scheduler', address,
+                             '--out', str(tmp_path / 'runs')], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # Ctrl-C once the first run is in the index (runs of 20,000 steps, a few s each):
+    # the next run on that worker has just started.
+    first = lambda: (tmp_path / 'runs' / 'index.csv').exists()  # noqa: E731
+    _, stderr = interrupt_when(proc, first, 0.5, timeout=120)
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1] == 'vdp sweep: interrupted'
+    rows = index(tmp_path / 'runs')
+    statuses = [row['status'] for row in rows]
+    # Two workers: the runs under way were stopped and came back, closed and marked
+    # incomplete; those not started never start.
+    assert 'interrupted' in statuses and len(rows) < 10
+    assert set(statuses) <= {'finished', 'interrupted'}
+    bags = sorted(p.name for p in (tmp_path / 'runs').iterdir() if p.is_dir())
+    assert bags == sorted(row['name'] for row in rows)
+    # Nothing runs on after the sweep was stopped (the client waited for every task
+    # to answer; the scheduler may take a moment to say so).
+    wait_for(lambda: busy_workers(address) == 0, 10)
 
 
 def busy_workers(address):
@@ -292,8 +386,7 @@ def test_analyze_with_a_dead_scheduler_exits_2_before_writing(tmp_path):
 SUBNET = '10.213.9.'
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or shutil.which('ip') is None,
-                    reason='needs root and iproute2 to make network namespaces')
+@skip_unless(is_root_with_ip(), 'netns')
 def test_workers_on_two_network_hosts_send_the_bags_back(tmp_path, local_sweep):
     with network_hosts(SUBNET, ('a', 'b')) as spaces:
         inside = {name: ('ip', 'netns', 'exec', ns) for name, (ns, _, _) in spaces.items()}
@@ -311,3 +404,17 @@ def test_workers_on_two_network_hosts_send_the_bags_back(tmp_path, local_sweep):
         smallest = min(sum(f.stat().st_size for f in bag.iterdir())
                        for bag in (tmp_path / 'runs').iterdir() if bag.is_dir())
         assert veth_bytes(*spaces['b'][:2], 'tx') > smallest
+
+
+def test_a_sweep_without_a_scheduler_imports_nothing_of_dask(tmp_path):
+    """docs/cluster.md: without --scheduler no scheduler is needed, nor Dask itself."""
+    script = ('import sys\nfrom vdp_bringup.cli import main\n'
+              f"code = main(['sweep', '--mu', '1', '--controllers', 'ff', '--t-end', '0.5', "
+              f"'--quiet', '--out', {str(tmp_path / 'runs')!r}])\n"
+              "dask = sorted(m for m in sys.modules\n"
+              "              if m.split('.')[0] in ('dask', 'distributed'))\n"
+              'print(code, dask)\n')
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.stdout.strip().splitlines()[-1] == '0 []', done.stdout + done.stderr
+    assert (tmp_path / 'runs' / 'ff_mu1_lam5').is_dir()

@@ -14,13 +14,15 @@ import numpy as np
 import pytest
 
 from helpers import (
+    INTERRUPTIONS,
     TAG_VARIABLE,
-    free_domain,
+    held_domain,
     interrupt_when,
     recorder_progress,
     step_payloads,
     tagged_processes,
 )
+from skips import skip, skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
@@ -30,13 +32,17 @@ from vdp_plant.bag import custom_data, salvageable_messages
 
 ROOT = Path(__file__).resolve().parents[2]
 
+# docs/faults.md: who notices each fault, after how long (the defaults: the plant's
+# step_timeout 5 s and recorder_timeout 1.5 s, the peers' plant_timeout 6 s; a dead
+# process the launcher sees at once), and that the run then ends within that + 3 s.
+STEP_TIMEOUT_S, RECORDER_TIMEOUT_S, PLANT_TIMEOUT_S, ENDS_WITHIN_S = 5.0, 1.5, 6.0, 3.0
+
 
 def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
     """Run `config`, send `sig` to the `role` process once the recorder says it holds
     `after_states` states (whatever the loop's rate); returns (result, seconds from the
     signal to the end of the run, the pids)."""
     pids, killed = {}, {}
-    config = replace(config, domain_id=free_domain())
 
     def killer(recorded):
         deadline = time.monotonic() + 60
@@ -44,7 +50,8 @@ def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
             time.sleep(0.01)
         os.kill(pids[role], sig)
         killed['at'] = time.monotonic()
-    with recorder_progress(config.domain_id) as recorded:
+    with held_domain() as domain, recorder_progress(domain) as recorded:
+        config = replace(config, domain_id=domain)
         thread = threading.Thread(target=killer, args=(recorded,))
         thread.start()
         result = run(config, on_start=pids.update)
@@ -64,6 +71,7 @@ def assert_no_gap(record):
     assert np.isfinite(record.force[:n - 2]).all()
 
 
+@pytest.mark.alone  # bounds in wall seconds
 def test_controller_killed_mid_run(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=200.0,
                        params={'plant': {'step_timeout': 1.0}})
@@ -71,7 +79,7 @@ def test_controller_killed_mid_run(bag_path):
     assert result.status == 'failed'
     assert 'no command from the controller for step' in result.reason
     assert 'last step done' in result.reason and 'controller exited with code -9' in result.reason
-    assert after_kill < 15
+    assert after_kill <= 1.0 + ENDS_WITHIN_S  # its step_timeout + 3 s
     record = read_run(config.bag)
     assert 0 < len(record.t) < 20001
     # Every step up to the kill: the states have no gap and each has its command, except
@@ -86,11 +94,12 @@ def test_controller_killed_mid_run(bag_path):
     assert_gone(pids)
 
 
+@pytest.mark.alone
 def test_recorder_killed_mid_run(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=200.0)
     # Long enough for the MCAP writer to have completed chunks (about 2,400 steps each).
     result, after_kill, pids = run_and_kill(config, 'recorder', after_states=6000)
-    assert after_kill < 10
+    assert after_kill <= ENDS_WITHIN_S  # a dead recorder is seen at once
     assert result.status == 'failed'
     # The plant's own count of the steps it did, and no INFO line quoted as a reason.
     assert result.reason.startswith(f'plant: stopped before the end of the run: {result.steps} '
@@ -104,28 +113,32 @@ def test_recorder_killed_mid_run(bag_path):
 
 
 PEER_FAULTS = [
-    ('controller', signal.SIGSTOP, 'no command from the controller for step'),
-    ('controller', signal.SIGKILL, 'no command from the controller for step'),
+    ('controller', signal.SIGSTOP, 'no command from the controller for step', STEP_TIMEOUT_S),
+    ('controller', signal.SIGKILL, 'no command from the controller for step', STEP_TIMEOUT_S),
     # The plant's heartbeat check (recorder_timeout), not the launcher, ends this run.
-    ('recorder', signal.SIGSTOP, 'the recorder stopped answering: no heartbeat from it for'),
-    ('recorder', signal.SIGKILL, 'recorder exited with code -9'),
-    ('plant', signal.SIGSTOP, 'the plant fell silent'),
-    ('plant', signal.SIGKILL, 'plant exited with code -9'),
+    ('recorder', signal.SIGSTOP, 'the recorder stopped answering: no heartbeat from it for',
+     RECORDER_TIMEOUT_S),
+    ('recorder', signal.SIGKILL, 'recorder exited with code -9', 0.0),
+    ('plant', signal.SIGSTOP, 'the plant fell silent', PLANT_TIMEOUT_S),
+    ('plant', signal.SIGKILL, 'plant exited with code -9', 0.0),
 ]
 
 
-@pytest.mark.parametrize('role, sig, says', PEER_FAULTS,
-                         ids=[f'{role}-{sig.name}' for role, sig, _ in PEER_FAULTS])
-def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, sig, says):
+@pytest.mark.alone
+@pytest.mark.parametrize('role, sig, says, noticed_after', PEER_FAULTS,
+                         ids=[f'{role}-{sig.name}' for role, sig, *_ in PEER_FAULTS])
+def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, sig, says,
+                                                                noticed_after):
     """SIGSTOP stands for a process stuck in a system call or a debugger; SIGKILL for a
-    crash.  The run ends by itself (measured: within step_timeout, 5 s, + 3 s; the bound
-    here is generous), says which peer stopped answering, leaves no process behind, and a
-    live recorder's bag is closed and readable."""
+    crash.  The run ends by itself within the bound docs/faults.md gives, says which peer
+    stopped answering, leaves no process behind, and a live recorder's bag is closed and
+    readable."""
     config = RunConfig(bag=bag_path(), controller='c', t_end=200.0)
     result, after_signal, pids = run_and_kill(config, role, after_states=3000, sig=sig)
     assert result.status == 'failed'
     assert says in result.reason, result.reason
-    assert after_signal <= 20.0, result.reason
+    print(f'ended {after_signal:.2f} s after the signal')
+    assert after_signal <= noticed_after + ENDS_WITHIN_S, result.reason
     assert_gone(pids)
     if role != 'recorder':
         record = read_run(config.bag)
@@ -174,7 +187,8 @@ def test_same_parameters_give_identical_payloads_under_cpu_load(bag_path):
     assert step_payloads(first.bag) == step_payloads(second.bag)
 
 
-def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
+@pytest.mark.parametrize('how', sorted(INTERRUPTIONS))
+def test_ctrl_c_or_sigterm_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path, how):
     out = tmp_path / 'runs'
     spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff'], t_end=1.0)
     sweep(spec, out, jobs=1, progress=False)  # one finished bag first
@@ -186,7 +200,7 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
                             env=dict(os.environ, **{TAG_VARIABLE: tag}))
     out_text, err_text = interrupt_when(
         proc, lambda: any((out / name).exists() for name in ('fb_mu1_lam5', 'c_mu1_lam5')),
-        settle_s=2.0)
+        settle_s=2.0, how=how)
     assert proc.returncode == 130, out_text + err_text
     assert read_run(out / 'ff_mu1_lam5').counts['/vdp/state'] == 101  # kept as it was
     interrupted = [name for name in ('fb_mu1_lam5', 'c_mu1_lam5') if (out / name).exists()]
@@ -210,6 +224,7 @@ def test_ctrl_c_on_a_sweep_stops_every_run_and_keeps_finished_bags(tmp_path):
     assert sorted(rows) == sorted(f'{c}_mu1_lam{lam}' for c in ('ff', 'fb', 'c') for lam in (5, 3))
 
 
+@pytest.mark.alone
 def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=50.0, timeout=3.0,
                        params={'controller': {'step_delay': 0.01}})
@@ -220,14 +235,14 @@ def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
     assert read_run(config.bag).counts['/vdp/state'] > 0  # what was recorded is kept
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason='mounting a small tmpfs needs root')
+@skip_unless(os.geteuid() == 0, 'tmpfs')
 def test_a_full_disk_ends_the_run_with_the_bag_readable_to_its_last_chunk(tmp_path):
     disk = tmp_path / 'tiny'
     disk.mkdir()
     mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=4m', 'tmpfs', str(disk)],
                              capture_output=True, text=True)
     if mounted.returncode:
-        pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip()}')
+        skip('tmpfs', mounted.stderr.strip())
     try:
         # Uncompressed, so that 200 s of steps are more than the disk holds.
         config = RunConfig(bag=str(disk / 'bag'), controller='ff', t_end=200.0,

@@ -8,7 +8,8 @@ import csv
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_overlay, local_cluster, scaffolded_overlay, shell
+from helpers import ROOT, build_overlay, held_domain, local_cluster, scaffolded_overlay, shell
+from skips import skip
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
 
@@ -62,11 +63,12 @@ def test_a_parameter_file_and_the_launch_file_set_it(overlay, tmp_path):
     assert analyze_bag(by_file).variant == {'bias': 0.2}
     ros2 = ros2_command(ROOT)
     if ros2 is None:
-        pytest.skip('no ros2 command: ../shared/ros2-tools is absent (a clone of its own)')
+        skip('ros2-tools')
     launched = tmp_path / 'launched'
-    done = shell(f'ROS_DOMAIN_ID=78 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {ros2} launch '
-                 f'vdp_bringup vdp.launch.py controller:=c t_end:=2.0 bias:=0.2 '
-                 f'bag:={launched}', [overlay], timeout=120)
+    with held_domain() as domain:  # `ros2 launch` takes no lease: this test holds it
+        done = shell(f'ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {ros2} '
+                     f'launch vdp_bringup vdp.launch.py controller:=c t_end:=2.0 bias:=0.2 '
+                     f'bag:={launched}', [overlay], timeout=120)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert np.array_equal(read_run(launched).force, read_run(by_file).force)
 

@@ -81,3 +81,50 @@ def test_perturbation_sweep_and_its_robustness_table(tmp_path):
         assert len(list(csv.reader(stream))) == 3  # header, L = 5, mu = 1: nominal runs only
     with pytest.raises(ParameterError, match="vary: must be one of noise_std"):
         SweepSpec(cases=[Case(1.0, 5.0)], vary={'friction': [1]}).validated()
+
+
+def direct_law(controller, model_mu):
+    """The law a controller runs with its model of mu off the plant's (mu 1, L 5)."""
+    from vdp_dpc.checkpoint import load, shipped_conditioned
+    from vdp_dpc.conditioned import NumpyConditionedPolicy
+
+    from vdp_controllers.laws import desired_trajectory
+    from vdp_controllers.mpc import MpcLaw
+    if controller == 'fb':
+        return make_control_law('fb', 5.0, model_mu, resolve_gains('cooper2017', model_mu))
+    if controller == 'mpc':
+        return MpcLaw(5.0, model_mu, 0.01)
+    policy = NumpyConditionedPolicy(load(shipped_conditioned())[0], model_mu, 5.0)
+    return lambda t, x, v: policy(x, v, *desired_trajectory(t, 5.0))
+
+
+@pytest.mark.parametrize('controller', ['fb', 'mpc', 'dpc'])
+def test_model_mu_is_the_model_every_law_with_one_computes_with(bag_path, controller):
+    """docs/robustness.md: model_mu reaches FB, the MPC and the conditioned DPC (C, the
+    AMPC, FF and PIDOC's feedback have tests of their own): each bag is the direct loop of
+    the law built with mu 1.4 on the plant of mu 1."""
+    config = RunConfig(bag=bag_path(), controller=controller, t_end=1.0, model_mu=1.4)
+    result = run(config)
+    assert result.ok, result.summary()
+    record = read_run(config.bag)
+    want = simulate(direct_law(controller, 1.4), time_grid(0.01, 1.0), 1.0)
+    assert np.array_equal(record.force, want.force) and np.array_equal(record.x, want.x)
+    assert record.run_info['controller']['parameters']['mu'] == 1.4
+
+
+def test_model_mu_is_the_model_of_pidocs_feedback(bag_path):
+    """mode 'feedback' on a plant of mu 3 that PIDOC models as mu 1 (its network is then
+    mu 1's): F = a_p - 1 (1 - x_p^2) v_p + x_p - kd (v_p - v) - kp (x_p - x)."""
+    config = RunConfig(bag=bag_path(), controller='pidoc', mu=3.0, t_end=1.0, model_mu=1.0,
+                       params={'controller': {'mode': 'feedback'}})
+    result = run(config)
+    assert result.ok, result.summary()
+    record = read_run(config.bag)
+    gains = resolve_gains('cooper2017', 1.0)
+    kp, kd = gains.kp, gains.kd
+    xp, vp, ap, x, v = record.xp, record.vp, record.ap, record.x, record.v
+    want = ap - 1.0 * (1.0 - xp ** 2) * vp + xp - kd * (vp - v) - kp * (xp - x)
+    assert np.max(np.abs(record.force - want)) <= 1e-9
+    plants = ap - 3.0 * (1.0 - xp ** 2) * vp + xp - kd * (vp - v) - kp * (xp - x)
+    assert np.max(np.abs(record.force - plants)) > 1e-3  # the model made a difference
+    assert record.run_info['controller']['checkpoint'].endswith('pidoc_mu1_lam5.pt')

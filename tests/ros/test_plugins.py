@@ -11,19 +11,59 @@ from helpers import (
     ROOT,
     assert_switches_to_and_back,
     build_overlay,
+    held_domain,
     local_cluster,
     scaffolded_overlay,
     shell,
 )
+from skips import skip
 from vdp_bringup.analysis.records import read_run
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 
+# A second plugin in the same overlay: a parameter of every type docs/plugins.md names,
+# and a law that plans with the loop's step (holds_force_over_step: the node passes dt).
+TYPED_LAW = '''
+from vdp_controllers.laws import desired_trajectory
+from vdp_controllers.plugin import ControlLaw, Parameter
+
+
+class TypedLaw(ControlLaw):
+    holds_force_over_step = True
+    parameters = {
+        'gain': Parameter(4.0, 'a float'),
+        'every': Parameter(2, 'an int: a new force every this many steps'),
+        'sign': Parameter('plus', "a str: 'plus' or 'minus'"),
+        'clip': Parameter(False, 'a bool: the force within +-10 N'),
+        'weights': Parameter([1.0, 0.5], 'a list of floats: on the position and velocity errors'),
+    }
+
+    def __init__(self, mu, lam, gain, every, sign, clip, weights, dt):
+        if sign not in ('plus', 'minus'):
+            raise ValueError(f"sign: must be 'plus' or 'minus', got {sign!r}")
+        self.lam, self.gain, self.every, self.clip, self.weights = lam, gain, every, clip, weights
+        self.sign, self.dt, self.held = 1.0 if sign == 'plus' else -1.0, dt, 0.0
+
+    def force(self, t, x, v):
+        if round(t / self.dt) % self.every == 0:
+            xd, vd, _ = desired_trajectory(t, self.lam)
+            wx, wv = self.weights
+            self.held = self.sign * self.gain * (wx * (xd - x) + wv * (vd - v))
+            if self.clip:
+                self.held = max(-10.0, min(10.0, self.held))
+        return self.held
+'''
+
 
 @pytest.fixture(scope='module')
 def overlay(tmp_path_factory):
-    """A workspace outside the repository with the scaffolded `pd` controller, built."""
-    return scaffolded_overlay(tmp_path_factory.mktemp('overlay'), 'new-controller', 'pd')
+    """A workspace outside the repository with the scaffolded `pd` controller and the
+    `typed` one (scaffolded, its law replaced by TYPED_LAW), built once."""
+    workspace = tmp_path_factory.mktemp('overlay')
+    made = shell(f'vdp new-controller typed --out {workspace / "src"}')
+    assert made.returncode == 0, made.stderr
+    (workspace / 'src' / 'typed_controller' / 'typed_controller' / 'law.py').write_text(TYPED_LAW)
+    return scaffolded_overlay(workspace, 'new-controller', 'pd')
 
 
 def test_the_scaffolded_controller_runs_and_its_bag_is_its_law(overlay, tmp_path):
@@ -46,14 +86,40 @@ def test_the_scaffolded_controller_runs_and_its_bag_is_its_law(overlay, tmp_path
     assert stats['law_steps'] == stats['steps'] == 501
 
 
-def load_law_from(overlay):
-    """The PdLaw class from the overlay's sources (not on this process's path)."""
+def load_law_from(overlay, name='pd'):
+    """The law class of plugin `name` from the overlay's sources (not on this process's
+    path)."""
     import importlib.util
-    path = overlay / 'src' / 'pd_controller' / 'pd_controller' / 'law.py'
-    spec = importlib.util.spec_from_file_location('pd_law_under_test', path)
+    path = overlay / 'src' / f'{name}_controller' / f'{name}_controller' / 'law.py'
+    spec = importlib.util.spec_from_file_location(f'{name}_law_under_test', path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.PdLaw
+    return getattr(module, f'{name.capitalize()}Law')
+
+
+def test_parameters_of_every_type_and_the_step_reach_the_law(overlay, tmp_path):
+    bag = tmp_path / 'typed'
+    done = shell(f'vdp run --controller typed --t-end 2 --dt 0.02 --param controller.every=3 '
+                 f'--param controller.sign=minus --param controller.clip=true '
+                 f'--param "controller.weights=[2.0, 0.25]" --bag {bag}', [overlay])
+    assert done.returncode == 0, done.stdout + done.stderr
+    record = read_run(bag)
+    parameters = record.run_info['controller']['parameters']
+    assert {key: parameters[key] for key in ('gain', 'every', 'sign', 'clip', 'weights', 'dt')} \
+        == {'gain': 4.0, 'every': 3, 'sign': 'minus', 'clip': True, 'weights': [2.0, 0.25],
+            'dt': 0.02}
+    assert (type(parameters['every']), type(parameters['clip'])) == (int, bool)  # as declared
+    law = load_law_from(overlay, 'typed')(mu=1.0, lam=5.0, gain=4.0, every=3, sign='minus',
+                                          clip=True, weights=[2.0, 0.25], dt=0.02)
+    direct = simulate(law.force, time_grid(0.02, 2.0), 1.0, 1.0, 0.0)
+    assert np.array_equal(record.force, direct.force) and np.array_equal(record.x, direct.x)
+    assert len(set(record.force[:9])) == 3  # held over 3 steps: the node's dt is the loop's
+    assert np.max(np.abs(record.force)) == 10.0  # clipped
+    refused = shell(f'vdp run --controller typed --param controller.every=1.5 '
+                    f'--bag {tmp_path / "b"}', [overlay])
+    assert refused.returncode == 2 and refused.stdout.startswith('refused: '), \
+        refused.stdout + refused.stderr
+    assert "every" in refused.stdout and not (tmp_path / 'b').exists()
 
 
 def test_the_scaffolds_own_test_passes_the_contract_check(overlay):
@@ -116,11 +182,12 @@ def test_the_launch_file_and_composed_mode_take_it(overlay, tmp_path):
     assert composed.returncode == 0, composed.stdout + composed.stderr
     ros2 = ros2_command(ROOT)
     if ros2 is None:
-        pytest.skip('no ros2 command: ../shared/ros2-tools is absent (a clone of its own)')
+        skip('ros2-tools')
     bag = tmp_path / 'launched'
-    launched = shell(f'ROS_DOMAIN_ID=77 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {ros2} launch '
-                     f'vdp_bringup vdp.launch.py controller:=pd t_end:=2.0 bag:={bag}',
-                     [overlay], timeout=120)
+    with held_domain() as domain:  # `ros2 launch` takes no lease: this test holds it
+        launched = shell(f'ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST '
+                         f'{ros2} launch vdp_bringup vdp.launch.py controller:=pd t_end:=2.0 '
+                         f'bag:={bag}', [overlay], timeout=120)
     assert launched.returncode == 0, launched.stdout[-2000:] + launched.stderr[-2000:]
     assert read_run(bag).counts['/vdp/state'] == 201
     assert read_run(bag).run_info['controller']['controller'] == 'pd'

@@ -13,16 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import free_domain
+from helpers import free_domain, held_domain, listening, state_arrivals, wait_for
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import cooper2017_gains, make_control_law
 from vdp_plant.bag import custom_data
 from vdp_plant.closed_loop import simulate
+from vdp_plant.parameters import PLANT_TIMEOUT
 from vdp_plant.timebase import time_grid
+from vdp_plant.topics import RUN_INFO
 
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
+PLANT_TIMEOUT_S = PLANT_TIMEOUT['plant_timeout'].default
 
 
 def example_node():
@@ -36,6 +39,14 @@ def node_file(tmp_path, source, name='my_controller.py'):
     path = tmp_path / name
     path.write_text(source)
     return path
+
+
+def start_node(tmp_path, source, domain):
+    """The node of `source`, started by hand in ROS domain `domain`, as a user would."""
+    return subprocess.Popen([sys.executable, str(node_file(tmp_path, source))],
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                                     ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def direct_c(t_end):
@@ -52,18 +63,18 @@ def assert_is_the_direct_loop(bag, t_end):
 
 
 def test_the_example_started_by_the_user_gives_the_direct_loop(tmp_path):
-    """Started 8 s after the loop: later than the peers' plant_timeout (6 s), which counts
-    from the plant's first state, resent all along the handshake."""
-    domain = free_domain()
+    """Started once the loop's first state is older than the peers' plant_timeout (6 s),
+    which counts from the plant's first state, resent all along the handshake."""
+    domain = free_domain()  # `vdp run` in a process of its own takes it
     bag = tmp_path / 'mine'
-    loop = subprocess.Popen([VDP, 'run', '--controller', 'external', '--domain-id', str(domain),
-                             '--t-end', '5', '--bag', str(bag)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(8.0)
-    node = subprocess.Popen([sys.executable, str(node_file(tmp_path, example_node()))],
-                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain),
-                                     ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    with state_arrivals(domain) as arrivals:
+        loop = subprocess.Popen([VDP, 'run', '--controller', 'external', '--domain-id',
+                                 str(domain), '--t-end', '5', '--bag', str(bag)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for(lambda: arrivals, 60, loop)
+        first_state = min(arrivals.values())
+        wait_for(lambda: time.monotonic() > first_state + PLANT_TIMEOUT_S + 0.5, 60, loop)
+    node = start_node(tmp_path, example_node(), domain)
     out, err = loop.communicate(timeout=120)
     node_out = node.communicate(timeout=30)[0]
     assert loop.returncode == 0, out + err + node_out
@@ -105,11 +116,20 @@ OMISSIONS = [
 
 @pytest.mark.parametrize('what, change, says', OMISSIONS, ids=[o[0] for o in OMISSIONS])
 def test_a_node_that_leaves_out_a_piece_is_told_which(tmp_path, what, change, says):
+    """The node is up before the loop starts, so that in the plant's 3 s it has sent all
+    it ever sends: what the plant then names missing is what the node leaves out."""
     source = change(example_node())
     assert source != example_node(), 'the example no longer has the piece this test removes'
-    result = run(RunConfig(bag=str(tmp_path / 'b'), controller='external', t_end=1.0,
-                           controller_cmd=f'{sys.executable} {node_file(tmp_path, source)}',
-                           params={'plant': {'startup_timeout': 3.0}}))
+    with held_domain() as domain:
+        node = start_node(tmp_path, source, domain)
+        try:
+            with listening(domain, RUN_INFO, lambda *_: None) as probe:
+                wait_for(lambda: 'my_controller' in probe.get_node_names(), 60, node)
+            result = run(RunConfig(bag=str(tmp_path / 'b'), controller='external', t_end=1.0,
+                                   domain_id=domain, params={'plant': {'startup_timeout': 3.0}}))
+        finally:
+            node.kill()
+            node.communicate(timeout=30)
     assert result.status == 'failed'
     assert says in result.reason, result.reason
 

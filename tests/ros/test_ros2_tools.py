@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from helpers import ros2_command, step_payloads
+from skips import skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.controllers import BUILTIN as CONTROLLERS  # the project's own
 from vdp_bringup.launcher import RunConfig, run
@@ -20,8 +21,7 @@ from vdp_plant.timebase import time_grid
 
 ROOT = Path(__file__).resolve().parents[2]
 ROS2 = ros2_command(ROOT)
-pytestmark = pytest.mark.skipif(
-    ROS2 is None, reason='no ros2 on PATH and no ../shared/ros2-tools to install it from')
+pytestmark = skip_unless(ROS2 is not None, 'ros2-tools')
 
 
 def ros2_daemons():
@@ -94,29 +94,28 @@ def test_ros2_run_of_each_node_gives_the_direct_loop(domain, tmp_path):
 def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
     """A slowed run with C on standby: `ros2 topic echo --once` prints a state, and
     `ros2 param set /plant active_controller c_controller` hands over within the run."""
-    with domain_lease() as domain_id:
-        pass  # a free domain, for the run to hold and the tools to join
-    domain = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
-                  ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    config = RunConfig(bag=str(tmp_path / 'live'), controller='ff', standby=('c',),
-                       t_end=50.0, domain_id=domain_id,
-                       params={'controller': {'step_delay': 0.002}})
-    results = []
-    runner = threading.Thread(target=lambda: results.append(run(config)))
-    runner.start()
-    try:
-        echo = ros2(domain, 'topic', 'echo', '--no-daemon', '--once', '/vdp/state',
-                    'sensor_msgs/msg/JointState', timeout=60)
-        assert echo.returncode == 0, echo.stderr
-        assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
-        assert 'frame_id: ff_controller' in echo.stdout
-        # Without the daemon, with time to discover the plant's parameter services.
-        switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '3', '--timeout',
-                        '10', '/plant', 'active_controller', 'c_controller')
-        assert switched.returncode == 0 and 'Set parameter successful' in switched.stdout, \
-            switched.stdout + switched.stderr
-    finally:
-        runner.join(timeout=120)
+    with domain_lease() as domain_id:  # held all along: the run's, which the tools join
+        domain = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+                      ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        config = RunConfig(bag=str(tmp_path / 'live'), controller='ff', standby=('c',),
+                           t_end=50.0, domain_id=domain_id,
+                           params={'controller': {'step_delay': 0.002}})
+        results = []
+        runner = threading.Thread(target=lambda: results.append(run(config)))
+        runner.start()
+        try:
+            echo = ros2(domain, 'topic', 'echo', '--no-daemon', '--once', '/vdp/state',
+                        'sensor_msgs/msg/JointState', timeout=60)
+            assert echo.returncode == 0, echo.stderr
+            assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
+            assert 'frame_id: ff_controller' in echo.stdout
+            # Without the daemon, with time to discover the plant's parameter services.
+            switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '3', '--timeout',
+                            '10', '/plant', 'active_controller', 'c_controller')
+            assert switched.returncode == 0 and 'Set parameter successful' in switched.stdout, \
+                switched.stdout + switched.stderr
+        finally:
+            runner.join(timeout=120)
     assert results and results[0].ok, results and results[0].summary()
     active = read_run(config.bag).active
     first_c = active.index('c_controller')

@@ -3,15 +3,24 @@ direct loop fed the commands it records as applied gives the same trajectory, bi
 bit), late steps are counted the same by the plant and by the analysis, a timing study
 sweeps and reports, and bad values are refused in one line."""
 
+import contextlib
 import csv
+import itertools
+import os
 import shutil
+import statistics
 import subprocess
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 from numpy.testing import assert_array_equal
 
+from helpers import TAG_VARIABLE, held_domain, state_arrivals, wait_for
+from skips import skip, skip_unless
 from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
@@ -24,7 +33,8 @@ from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
-from vdp_plant.timing import timing_line
+
+pytestmark = pytest.mark.alone  # wall-clock runs: the machine must be theirs
 
 SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
                 'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
@@ -51,41 +61,137 @@ def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path,
     assert_array_equal(record.applied[:-1], want.applied)  # the plant's recorded effort
 
 
+def summary_from_the_recorded_steps(timing, tick_s):
+    """The run's figures counted here from the per-step values its bag records (not by
+    vdp_plant.timing): what the plant's and the analysis's summaries must both say."""
+    late = timing['late'][1:].astype(bool)  # t_0's message is a placeholder
+    latency = timing['latency_s'][1:]
+    arrived = sorted(latency[~np.isnan(latency)])
+    runs = [len(list(group)) for flag, group in itertools.groupby(late) if flag]
+    scheduled = len(late) * tick_s
+    return {'timed_steps': len(late), 'late_steps': int(np.count_nonzero(late)),
+            'late_share': np.count_nonzero(late) / len(late),
+            'longest_late_run': max(runs, default=0), 'unanswered': len(latency) - len(arrived),
+            'latency_p50_s': statistics.median(arrived),
+            'latency_p99_s': statistics.quantiles(arrived, n=100, method='inclusive')[98],
+            'latency_max_s': arrived[-1],
+            'tick_lag_p99_s': statistics.quantiles(timing['tick_lag_s'][1:], n=100,
+                                                   method='inclusive')[98],
+            'pace': scheduled / (scheduled + max(timing['tick_lag_s'][-1], 0.0))}
+
+
 def test_late_steps_are_counted_the_same_by_the_plant_and_the_analysis(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=2.0, clock='wall',
                        params={'controller': {'step_delay': 0.02}})
     result = run(config)
     assert result.ok, result.summary()
-    plant = result.timing
-    analysed = analyze_bag(config.bag)
-    assert {key: analysed.wall_clock[key] for key in SUMMARY_KEYS} == \
-        {key: plant[key] for key in SUMMARY_KEYS}
+    record = read_run(config.bag)
+    counted = summary_from_the_recorded_steps(record.timing, 0.01)
+    plant, analysed = result.timing, analyze_bag(config.bag)
+    for summary in (plant, analysed.wall_clock):
+        assert {key: summary[key] for key in SUMMARY_KEYS} == pytest.approx(counted, rel=1e-12)
     # twice as slow as the loop: about half the steps hold an older command
     assert plant['timed_steps'] == 200 and plant['late_steps'] >= 50
     assert plant['longest_late_run'] >= 2
-    record = read_run(config.bag)
-    assert int(record.timing['late'][1:].sum()) == plant['late_steps']
-    assert f"late {plant['late_share']:.2%} of steps" in result.summary()
-    assert timing_line(plant) in summary_line(config.bag, record)  # vdp show, from the bag
+    said = (f"late {counted['late_share']:.2%} of steps ({counted['late_steps']}, longest run "
+            f"{counted['longest_late_run']})")
+    assert said in result.summary()
+    assert said in summary_line(config.bag, record)  # vdp show, from the bag
     assert analysed.variant == {'clock': 'wall', 'step_delay': 0.02}
 
 
-def test_an_idle_fast_controller_at_100_hz_has_no_late_step(bag_path):
+def test_an_idle_fast_controller_at_100_hz_answers_every_step(bag_path):
     result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall'))
     assert result.ok, result.summary()
-    # A bound that only a broken loop misses: an idle machine gives no late step at all.
-    assert result.timing['late_share'] < 0.02 and result.timing['unanswered'] == 0
+    # How many are late is a measurement (scripts/bench --only realtime), not a test's.
     assert result.timing['timed_steps'] == 300
+    assert result.timing['unanswered'] == 0  # a fast law: no command is ever overtaken
 
 
-def test_real_time_priority_runs_the_plant_under_sched_fifo(bag_path):
-    probe = subprocess.run(['chrt', '-f', '10', 'true'], capture_output=True, check=False)
+@pytest.mark.parametrize('t_end, factor', [(5.0, 1.0), (20.0, 4.0)])
+def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, factor):
+    """Seen from outside: the states reach a listener one tick of dt / real_time_factor
+    apart, behind that schedule by just what the plant recorded as its ticks' lag.  (5 s of
+    wall time each: a listener may take up to Fast DDS's 3 s announcement period to be
+    discovered, and measures from the first state it gets.)"""
+    with held_domain() as domain, state_arrivals(domain) as arrivals:
+        config = RunConfig(bag=bag_path(), controller='ff', t_end=t_end, clock='wall',
+                           real_time_factor=factor, domain_id=domain)
+        result = run(config)
+    assert result.ok, result.summary()
+    lag = read_run(config.bag).timing['tick_lag_s']
+    seen = sorted((round(ns / 1e7), at) for ns, at in arrivals.items() if ns > 0)
+    (first, first_at), (last, last_at) = seen[0], seen[-1]
+    assert last - first >= 0.3 * t_end / 0.01, (first, last)  # over 1.5 s of wall time at least
+    scheduled = (last - first) * 0.01 / factor + lag[last] - lag[first]
+    assert last_at - first_at == pytest.approx(scheduled, abs=0.1), (first, last)
+
+
+def test_real_time_priority_runs_every_node_of_the_run_under_sched_fifo(bag_path):
+    probe = subprocess.run(['chrt', '-f', '10', 'true'], capture_output=True, text=True,
+                           check=False)
     if probe.returncode:
-        pytest.skip('SCHED_FIFO is not permitted on this machine')
-    result = run(RunConfig(bag=bag_path(), controller='ff', t_end=1.0, clock='wall',
-                           rt_priority=10))
+        skip('sched-fifo', probe.stderr.strip())
+    pids, policies = {}, {}
+
+    def policy(pid):  # chrt sets it, then runs the node: SCHED_FIFO 10 within moments
+        deadline, seen = time.monotonic() + 3.0, None
+        while time.monotonic() < deadline and seen != (os.SCHED_FIFO, 10):
+            with contextlib.suppress(ProcessLookupError):
+                seen = os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority
+            time.sleep(0.01)
+        return seen
+
+    def look():
+        wait_for(lambda: pids, 60)
+        policies.update({role: policy(pid) for role, pid in pids.items()})
+    looker = threading.Thread(target=look)
+    looker.start()
+    result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall',
+                           rt_priority=10), on_start=pids.update)
+    looker.join()
     assert result.ok, result.summary()
     assert result.timing['rt_priority'] == 10
+    assert policies == dict.fromkeys(('plant', 'controller', 'recorder'),
+                                     (os.SCHED_FIFO, 10))
+
+
+class ProcessWatch:
+    """Samples, on a thread of its own, this test's processes (TAG_VARIABLE) while a sweep
+    runs: the most runs alive at once (one ROS domain each), the discovery ranges the runs'
+    processes had, and, for each busy process of a CPU load, the share of a core it had
+    used by its last sample."""
+
+    def __init__(self, tag):
+        self.tag, self.most_runs, self.busy_share, self.discovery = tag, 0, {}, set()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.watch)
+
+    def watch(self):
+        while not self.stop.wait(0.02):
+            domains = set()
+            for proc in psutil.process_iter(['pid', 'cmdline', 'environ', 'create_time']):
+                environment = proc.info['environ'] or {}
+                if environment.get(TAG_VARIABLE) != self.tag:
+                    continue
+                if BUSY_LOOP in ' '.join(proc.info['cmdline'] or []):
+                    with contextlib.suppress(psutil.Error):
+                        used, alive = sum(proc.cpu_times()[:2]), time.time() - proc.info[
+                            'create_time']
+                        if alive > 0.2:
+                            self.busy_share[proc.pid] = used / alive
+                elif 'ROS_DOMAIN_ID' in environment:
+                    domains.add(environment['ROS_DOMAIN_ID'])
+                    self.discovery.add(environment.get('ROS_AUTOMATIC_DISCOVERY_RANGE'))
+            self.most_runs = max(self.most_runs, len(domains))
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *_):
+        self.stop.set()
+        self.thread.join()
 
 
 def busy_loops():
@@ -100,10 +206,22 @@ def busy_loops():
     return found
 
 
-def test_a_timing_study_sweeps_clock_and_load_and_reports_wall_beside_lockstep(tmp_path):
+def test_a_timing_study_sweeps_clock_and_load_and_reports_wall_beside_lockstep(tmp_path,
+                                                                              monkeypatch):
+    """Two jobs, yet one run at a time (docs/real-time.md: a timing run's figures are its
+    own); the load of a cpu_load run is a process that keeps a core busy, and ends with it."""
     spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['ff'], t_end=2.0,
                      vary={'clock': ['lockstep', 'wall']}, variants=[{'cpu_load': 1}])
-    rows = sweep(spec, tmp_path / 'runs', progress=False)
+    tag = f'timing-study-{os.getpid()}-{time.monotonic_ns()}'
+    monkeypatch.setenv(TAG_VARIABLE, tag)
+    with ProcessWatch(tag) as watched:
+        rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
+    assert watched.most_runs == 1
+    # docs/faults.md: every launched run discovers its peers on this host only (no listener
+    # of this test's is in its domain, so the setting is the launcher's own).
+    assert watched.discovery == {'LOCALHOST'}
+    assert len(watched.busy_share) == 2, watched.busy_share  # one per cpu_load run
+    assert min(watched.busy_share.values()) > 0.2, watched.busy_share  # a sleeper: ~0
     assert [r['name'] for r in rows] == ['ff_mu1_lam5_clocklockstep', 'ff_mu1_lam5_clockwall',
                                          'ff_mu1_lam5_clocklockstep_cpu_load1',
                                          'ff_mu1_lam5_clockwall_cpu_load1']
@@ -135,14 +253,14 @@ def test_bad_clock_values_get_one_line_and_exit_2(tmp_path, args, message):
     assert not (tmp_path / 'b').exists()
 
 
-@pytest.mark.skipif(shutil.which('setpriv') is None, reason='no setpriv (util-linux)')
+@skip_unless(shutil.which('setpriv') is not None, 'setpriv')
 def test_a_real_time_priority_the_machine_does_not_grant_is_refused_in_one_line(tmp_path):
     # Without CAP_SYS_NICE (and no rtprio limit) SCHED_FIFO is not permitted.
     result = subprocess.run(['setpriv', '--bounding-set=-sys_nice', 'vdp', 'run', '--clock',
                              'wall', '--rt-priority', '10', '--bag', str(tmp_path / 'b')],
                             capture_output=True, text=True, timeout=60)
     if result.returncode and 'setpriv' in result.stderr:
-        pytest.skip(f'setpriv cannot drop CAP_SYS_NICE here: {result.stderr.strip()}')
+        skip('setpriv', result.stderr.strip())
     assert result.returncode == 2, result.stderr
     line = result.stderr.strip().splitlines()[-1]
     assert line.startswith('vdp run: error: rt_priority: SCHED_FIFO 10 is not permitted here'), \

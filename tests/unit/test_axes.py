@@ -4,6 +4,7 @@ same variant; values are checked by their axis; the command line, the sweep and 
 parameter files are derived from it."""
 
 import argparse
+import math
 
 import pytest
 from axis_samples import SAMPLES
@@ -144,3 +145,17 @@ def test_a_perturbations_key_must_be_a_plugged_in_perturbations_axis():
     for name in ('noise_std', 'dt', 'friction'):
         with pytest.raises(ParameterError, match=f"^perturbations: must be one of .*got '{name}'$"):
             RunConfig(bag='b', perturbations={name: 0.1}).validated()
+
+
+@pytest.mark.parametrize('mu, lam', [(1.0, 5.0), (3.0, 3.0), (2.0, 0.5)])
+def test_force_limit_ratio_is_a_multiple_of_the_cases_peak_feedforward_force(mu, lam):
+    """docs/robustness.md: N times the largest |F| the nominal feed-forward needs.  Along
+    x_d = L sin t that force is -mu L cos t (1 - L^2 sin^2 t); its largest size is mu L at
+    sin t = 0 or, where L > 1, mu L (L^2 u^2 - 1) sqrt(1 - u^2) at u^2 = (1 + 2 L^2) / 3 L^2
+    (where its derivative in u = sin t vanishes): 32 sqrt 2 N at mu 1, L 5."""
+    u2 = (1 + 2 * lam**2) / (3 * lam**2)
+    peak = mu * lam * max(1.0, (lam**2 * u2 - 1) * math.sqrt(1 - u2) if lam > 1 else 0.0)
+    config = apply_variant(RunConfig(bag='b', controller='c', mu=mu, lam=lam),
+                           (('force_limit_ratio', '1.5'),))
+    # rel 1e-5: laws.peak_feedforward_force samples one period at 2,001 points
+    assert config.force_limit == pytest.approx(1.5 * peak, rel=1e-5)

@@ -2,6 +2,7 @@
 block that hangs ends the process with the code it was given, after one WARN line and
 every thread's stack, whether the hang leaves the GIL free or holds it."""
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -20,11 +21,12 @@ HANGS = {
 
 def run_teardown(hang, code):
     script = textwrap.dedent(f'''
-        import ctypes, threading
+        import ctypes, threading, time
         from vdp_plant.teardown import bounded_teardown
+        entered = time.monotonic()
         with bounded_teardown('tester', {code}):
             {HANGS[hang]}
-        print('teardown done')
+        print(f'teardown done in {{time.monotonic() - entered:.3f}} s')
         ''')
     started = time.monotonic()
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
@@ -46,12 +48,14 @@ def test_a_hung_teardown_ends_the_process_with_its_code(hang, code):
     if hang == 'gil':
         assert 'in native code holding the GIL' in warning[0]
     else:  # where: the script's own line, the standard library's wait frames left out
-        assert 'hung at <string>:5 in <module>;' in warning[0]
+        assert 'hung at <string>:6 in <module>;' in warning[0]
     assert 'most recent call first' in done.stderr  # every thread's stack
     assert 'teardown done' not in done.stdout
 
 
 def test_a_teardown_that_ends_in_time_leaves_the_process_alone():
-    done, wall = run_teardown('none', 5)
-    assert done.returncode == 0 and done.stdout == 'teardown done\n' and done.stderr == ''
-    assert wall < TEARDOWN_LIMIT_S  # nothing waited for the bound
+    done, _ = run_teardown('none', 5)
+    assert done.returncode == 0 and done.stderr == '', done.stderr
+    # the block's own time, not the interpreter's start: nothing waited for the bound
+    (seconds,) = re.fullmatch(r'teardown done in (\S+) s\n', done.stdout).groups()
+    assert float(seconds) < TEARDOWN_LIMIT_S

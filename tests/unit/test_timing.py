@@ -64,7 +64,14 @@ def test_the_summary_counts_as_numpy_does():
     assert summary['late_steps'] == late.sum() and summary['unanswered'] == 2
     assert summary['late_share'] == pytest.approx(late.mean())
     assert summary['pace'] == pytest.approx(0.5 / (0.5 + lag[-1]))  # 500 ticks of 1 ms
-    assert 'late ' in timing_line(summary) and ' ms' in timing_line(summary)
+
+
+def test_the_timing_line_says_each_figure():
+    summary = {'latency_p50_s': 0.00123, 'latency_p99_s': 0.0345, 'latency_max_s': 0.1,
+               'late_share': 0.125, 'late_steps': 25, 'longest_late_run': 3, 'pace': 0.987}
+    assert timing_line(summary) == ('latency p50 1.23 ms, p99 34.5 ms, max 100 ms; late 12.50% '
+                                    'of steps (25, longest run 3); the plant kept 99% of its '
+                                    'rate')
 
 
 @pytest.mark.parametrize('flags, longest', [([], 0), ([0, 0], 0), ([1, 0, 1, 1, 0], 2),
