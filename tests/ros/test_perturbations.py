@@ -90,8 +90,8 @@ def direct_law(controller, model_mu):
 
     from vdp_controllers.laws import desired_trajectory
     from vdp_controllers.mpc import MpcLaw
-    if controller == 'fb':
-        return make_control_law('fb', 5.0, model_mu, resolve_gains('cooper2017', model_mu))
+    if controller == 'fb':  # its model is in its LQR gains (FB has no other)
+        return make_control_law('fb', 5.0, model_mu, resolve_gains('lqr', model_mu))
     if controller == 'mpc':
         return MpcLaw(5.0, model_mu, 0.01)
     policy = NumpyConditionedPolicy(load(shipped_conditioned())[0], model_mu, 5.0)
@@ -100,10 +100,11 @@ def direct_law(controller, model_mu):
 
 @pytest.mark.parametrize('controller', ['fb', 'mpc', 'dpc'])
 def test_model_mu_is_the_model_every_law_with_one_computes_with(bag_path, controller):
-    """docs/robustness.md: model_mu reaches FB, the MPC and the conditioned DPC (C, the
-    AMPC, FF and PIDOC's feedback have tests of their own): each bag is the direct loop of
-    the law built with mu 1.4 on the plant of mu 1."""
-    config = RunConfig(bag=bag_path(), controller=controller, t_end=1.0, model_mu=1.4)
+    """docs/robustness.md: model_mu reaches FB (through its LQR gains, its only model), the
+    MPC and the conditioned DPC (C, the AMPC, FF and PIDOC's feedback have tests of their
+    own): each bag is the direct loop of the law built with mu 1.4 on the plant of mu 1."""
+    config = RunConfig(bag=bag_path(), controller=controller, t_end=1.0, model_mu=1.4,
+                       gains='lqr' if controller == 'fb' else 'cooper2017')
     result = run(config)
     assert result.ok, result.summary()
     record = read_run(config.bag)
