@@ -233,10 +233,10 @@ from distributed import Client
 client = Client({address!r}, timeout=30)
 pids = client.run(os.getpid)
 deadline = time.monotonic() + {timeout}
-def graph_of(pid):  # a child holding a ROS domain's lock: the worker's persistent graph
+def graph_of(pid):  # the worker's persistent graph, once it has started it
     for child in psutil.Process(pid).children(recursive=True):
         try:
-            if any('vdp-ros-domains' in f.path for f in child.open_files()):
+            if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()):
                 return child
         except psutil.Error:
             pass
