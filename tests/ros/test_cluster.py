@@ -233,16 +233,17 @@ from distributed import Client
 client = Client({address!r}, timeout=30)
 pids = client.run(os.getpid)
 deadline = time.monotonic() + {timeout}
-def graph_of(pid):  # the worker's persistent graph, once it has started it
+def graph_of(pid):  # the worker's persistent graph, in an episode (its log open)
     for child in psutil.Process(pid).children(recursive=True):
         try:
-            if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()):
+            if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()) and \
+                    any(f.path.endswith('episode.log') for f in child.open_files()):
                 return child
         except psutil.Error:
             pass
 while time.monotonic() < deadline:
     busy = [w for w, keys in client.processing().items() if keys]
-    if busy and graph_of(pids[busy[0]]):  # its graph started: the run is under way
+    if busy and graph_of(pids[busy[0]]):  # the run is under way in its graph
         time.sleep(1.0)
         children = [p.pid for p in psutil.Process(pids[busy[0]]).children(recursive=True)]
         os.kill(pids[busy[0]], signal.SIGKILL)
