@@ -213,17 +213,25 @@ def state_arrivals(domain_id):
 
 def free_domain():
     """A ROS domain id free now, for a run in another process that the test must reach
-    (a run in this one is given a held lease: `held_domain`)."""
+    (a run in this one is given a lease the test holds: `with domain_lease() as lease:
+    RunConfig(domain_id=lease)`, with no moment in which another run could take it)."""
     from vdp_bringup.launcher.domains import domain_lease
     with domain_lease() as domain_id:
         return int(domain_id)
 
 
-def held_domain():
-    """A ROS domain lease held for the block: RunConfig(domain_id=lease) runs in it, and
-    the test reaches the run there, with no moment in which another run could take it."""
-    from vdp_bringup.launcher.domains import domain_lease
-    return domain_lease()
+def interrupted_vdp_run(vdp, bag, args=(), how='ctrl-c', env=None):
+    """`vdp run ARGS --bag BAG`, interrupted `how` once its recorder holds 1 s of states
+    (an interrupt before step 0 removes the bag, by design); (the process, its stdout, its
+    stderr)."""
+    import subprocess
+    domain = free_domain()
+    with recorder_progress(domain) as recorded:
+        proc = subprocess.Popen([vdp, 'run', *args, '--domain-id', str(domain), '--bag',
+                                 str(bag)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=env, start_new_session=True)
+        out, err = interrupt_when(proc, lambda: recorded() > 10**9, settle_s=0.5, how=how)
+    return proc, out, err
 
 
 def bar_count(proc):
@@ -280,18 +288,20 @@ class CountingConfig(RunConfig):
 TAG_VARIABLE = 'VDP_TEST_TAG'
 
 
-def tagged_processes(tag):
-    """'pid command' of the live processes whose environment holds TAG_VARIABLE=tag: those a
-    test started and every process they started in turn (each inherits the environment)."""
+def tagged(tag):
+    """(psutil process, its environment) of each live process whose environment holds
+    TAG_VARIABLE=tag: those a test started and every process they started in turn (each
+    inherits the environment); `info` has its pid, cmdline and create_time."""
     import psutil
-    found = []
-    for proc in psutil.process_iter(['pid', 'cmdline']):
-        try:
-            if proc.environ().get(TAG_VARIABLE) == tag and proc.status() != psutil.STATUS_ZOMBIE:
-                found.append(f"{proc.pid} {' '.join(proc.info['cmdline'] or [])}")
-        except psutil.Error:  # gone, or not ours to read
-            continue
-    return found
+    for proc in psutil.process_iter(['pid', 'cmdline', 'environ', 'create_time', 'status']):
+        environment = proc.info['environ'] or {}  # None: gone, or not ours to read
+        if environment.get(TAG_VARIABLE) == tag and proc.info['status'] != psutil.STATUS_ZOMBIE:
+            yield proc, environment
+
+
+def tagged_processes(tag):
+    """'pid command' of the live processes tagged `tag` (see `tagged`)."""
+    return [f"{proc.pid} {' '.join(proc.info['cmdline'] or [])}" for proc, _ in tagged(tag)]
 
 
 # A workspace of the user's on top of the project's (plugins): shells with the project's

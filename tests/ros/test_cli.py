@@ -9,7 +9,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 from mcap.reader import make_reader
 
-from helpers import INTERRUPTIONS, free_domain, interrupt_when, recorder_progress
+from helpers import INTERRUPTIONS, interrupted_vdp_run
 from vdp_bringup.analysis.records import read_run
 from vdp_plant.bag import custom_data
 
@@ -116,13 +116,8 @@ def test_plant_honours_ros_args_and_names_the_missing_peers():
 
 @pytest.mark.parametrize('how', sorted(INTERRUPTIONS))
 def test_ctrl_c_or_sigterm_stops_every_process_and_leaves_a_readable_bag(tmp_path, how):
-    bag, domain = tmp_path / 'b', free_domain()
-    with recorder_progress(domain) as recorded:  # interrupted once the loop is under way
-        proc = subprocess.Popen([VDP, 'run', '--t-end', '1000', '--domain-id', str(domain),
-                                 '--bag', str(bag)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=plain_env(),
-                                start_new_session=True)
-        out, err = interrupt_when(proc, lambda: recorded() > 10**9, settle_s=0.5, how=how)
+    bag = tmp_path / 'b'
+    proc, out, err = interrupted_vdp_run(VDP, bag, ['--t-end', '1000'], how, plain_env())
     assert proc.returncode == 130, out + err
     assert out.startswith('interrupted: ')
     record = read_run(bag)

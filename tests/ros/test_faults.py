@@ -16,7 +16,6 @@ import pytest
 from helpers import (
     INTERRUPTIONS,
     TAG_VARIABLE,
-    held_domain,
     interrupt_when,
     recorder_progress,
     step_payloads,
@@ -26,6 +25,7 @@ from skips import skip, skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.bag import custom_data, salvageable_messages
@@ -50,7 +50,7 @@ def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
             time.sleep(0.01)
         os.kill(pids[role], sig)
         killed['at'] = time.monotonic()
-    with held_domain() as domain, recorder_progress(domain) as recorded:
+    with domain_lease() as domain, recorder_progress(domain) as recorded:
         config = replace(config, domain_id=domain)
         thread = threading.Thread(target=killer, args=(recorded,))
         thread.start()

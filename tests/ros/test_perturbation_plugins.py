@@ -8,10 +8,11 @@ import csv
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_overlay, held_domain, local_cluster, scaffolded_overlay, shell
+from helpers import ROOT, build_overlay, local_cluster, scaffolded_overlay, shell
 from skips import skip
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
+from vdp_bringup.launcher.domains import domain_lease
 
 
 @pytest.fixture(scope='module')
@@ -65,7 +66,7 @@ def test_a_parameter_file_and_the_launch_file_set_it(overlay, tmp_path):
     if ros2 is None:
         skip('ros2-tools')
     launched = tmp_path / 'launched'
-    with held_domain() as domain:  # `ros2 launch` takes no lease: this test holds it
+    with domain_lease() as domain:  # `ros2 launch` takes no lease: this test holds it
         done = shell(f'ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {ros2} '
                      f'launch vdp_bringup vdp.launch.py controller:=c t_end:=2.0 bias:=0.2 '
                      f'bag:={launched}', [overlay], timeout=120)

@@ -11,13 +11,13 @@ from helpers import (
     ROOT,
     assert_switches_to_and_back,
     build_overlay,
-    held_domain,
     local_cluster,
     scaffolded_overlay,
     shell,
 )
 from skips import skip
 from vdp_bringup.analysis.records import read_run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 
@@ -184,7 +184,7 @@ def test_the_launch_file_and_composed_mode_take_it(overlay, tmp_path):
     if ros2 is None:
         skip('ros2-tools')
     bag = tmp_path / 'launched'
-    with held_domain() as domain:  # `ros2 launch` takes no lease: this test holds it
+    with domain_lease() as domain:  # `ros2 launch` takes no lease: this test holds it
         launched = shell(f'ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST '
                          f'{ros2} launch vdp_bringup vdp.launch.py controller:=pd t_end:=2.0 '
                          f'bag:={bag}', [overlay], timeout=120)

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import free_domain, held_domain, listening, state_arrivals, wait_for
+from helpers import free_domain, listening, state_arrivals, wait_for
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_controllers.laws import cooper2017_gains, make_control_law
 from vdp_plant.bag import custom_data
 from vdp_plant.closed_loop import simulate
@@ -120,7 +121,7 @@ def test_a_node_that_leaves_out_a_piece_is_told_which(tmp_path, what, change, sa
     it ever sends: what the plant then names missing is what the node leaves out."""
     source = change(example_node())
     assert source != example_node(), 'the example no longer has the piece this test removes'
-    with held_domain() as domain:
+    with domain_lease() as domain:
         node = start_node(tmp_path, source, domain)
         try:
             with listening(domain, RUN_INFO, lambda *_: None) as probe:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
-from helpers import free_domain, interrupt_when, recorder_progress
+from helpers import interrupted_vdp_run
 from vdp_bringup.analysis.metrics import rms_error
 from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import make_control_law, resolve_gains
@@ -46,13 +46,8 @@ def test_show_draws_the_run_and_prints_its_metrics(c_bag, tmp_path):
 
 
 def test_show_works_on_an_interrupted_run(tmp_path):
-    bag, domain = tmp_path / 'cut', free_domain()
-    with recorder_progress(domain) as recorded:  # interrupted once the loop is under way
-        proc = subprocess.Popen([VDP, 'run', '--controller', 'ff', '--t-end', '300',
-                                 '--domain-id', str(domain), '--bag', str(bag)],
-                                start_new_session=True, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
-        interrupt_when(proc, lambda: recorded() > 10**9, settle_s=0.5)
+    bag = tmp_path / 'cut'
+    proc, _, _ = interrupted_vdp_run(VDP, bag, ['--controller', 'ff', '--t-end', '300'])
     assert proc.returncode == 130
     result = subprocess.run([VDP, 'show', str(bag)], capture_output=True, text=True,
                             timeout=120)

@@ -19,7 +19,7 @@ import psutil
 import pytest
 from numpy.testing import assert_array_equal
 
-from helpers import TAG_VARIABLE, held_domain, state_arrivals, wait_for
+from helpers import TAG_VARIABLE, state_arrivals, tagged, wait_for
 from skips import skip, skip_unless
 from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
@@ -27,6 +27,7 @@ from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_bag
 from vdp_bringup.analysis.show import summary_line
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.launcher.load import BUSY_LOOP
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
@@ -114,7 +115,7 @@ def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, fac
     apart, behind that schedule by just what the plant recorded as its ticks' lag.  (5 s of
     wall time each: a listener may take up to Fast DDS's 3 s announcement period to be
     discovered, and measures from the first state it gets.)"""
-    with held_domain() as domain, state_arrivals(domain) as arrivals:
+    with domain_lease() as domain, state_arrivals(domain) as arrivals:
         config = RunConfig(bag=bag_path(), controller='ff', t_end=t_end, clock='wall',
                            real_time_factor=factor, domain_id=domain)
         result = run(config)
@@ -170,10 +171,7 @@ class ProcessWatch:
     def watch(self):
         while not self.stop.wait(0.02):
             domains = set()
-            for proc in psutil.process_iter(['pid', 'cmdline', 'environ', 'create_time']):
-                environment = proc.info['environ'] or {}
-                if environment.get(TAG_VARIABLE) != self.tag:
-                    continue
+            for proc, environment in tagged(self.tag):
                 if BUSY_LOOP in ' '.join(proc.info['cmdline'] or []):
                     with contextlib.suppress(psutil.Error):
                         used, alive = sum(proc.cpu_times()[:2]), time.time() - proc.info[
