@@ -168,9 +168,9 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
                                  '--t-end', '150', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        killed = [kill_a_busy_worker(address) for _ in range(2)]
-        assert None not in killed, 'no worker was found running a task'
-        for orphans in killed:
+        for _ in range(2):  # each orphan looked at at once: its episode ends in seconds
+            orphans = kill_a_busy_worker(address)
+            assert orphans is not None, 'no worker was found running a task'
             assert_the_graph_ends_and_holds_its_domain_until_then(orphans)
         stdout, stderr = proc.communicate(timeout=300)
         assert proc.returncode == 0, stderr
