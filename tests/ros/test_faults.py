@@ -29,13 +29,16 @@ from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.bag import custom_data, salvageable_messages
+from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 
 ROOT = Path(__file__).resolve().parents[2]
 
 # docs/faults.md: who notices each fault, after how long (the defaults: the plant's
 # step_timeout 5 s and recorder_timeout 1.5 s, the peers' plant_timeout 6 s; a dead
-# process the launcher sees at once), and that the run then ends within that + 3 s.
-STEP_TIMEOUT_S, RECORDER_TIMEOUT_S, PLANT_TIMEOUT_S, ENDS_WITHIN_S = 5.0, 1.5, 6.0, 3.0
+# process the launcher sees at once), and that the run then ends within that + 3 s, or
+# at most one bounded teardown later where Fast DDS holds a peer up (a few runs in 100).
+STEP_TIMEOUT_S, RECORDER_TIMEOUT_S, PLANT_TIMEOUT_S = 5.0, 1.5, 6.0
+ENDS_WITHIN_S = 3.0 + TEARDOWN_LIMIT_S + NATIVE_GRACE_S
 
 
 def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
@@ -79,7 +82,8 @@ def test_controller_killed_mid_run(bag_path):
     assert result.status == 'failed'
     assert 'no command from the controller for step' in result.reason
     assert 'last step done' in result.reason and 'controller exited with code -9' in result.reason
-    assert after_kill <= 1.0 + ENDS_WITHIN_S  # its step_timeout + 3 s
+    assert after_kill <= 1.0 + ENDS_WITHIN_S  # its step_timeout + the bound
+    assert result.returncodes['recorder'] == 0, result.logs['recorder'][-2000:]
     record = read_run(config.bag)
     assert 0 < len(record.t) < 20001
     # Every step up to the kill: the states have no gap and each has its command, except
@@ -138,8 +142,13 @@ def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, 
     assert result.status == 'failed'
     assert says in result.reason, result.reason
     print(f'ended {after_signal:.2f} s after the signal')
-    assert after_signal <= noticed_after + ENDS_WITHIN_S, result.reason
+    assert after_signal <= noticed_after + ENDS_WITHIN_S, \
+        (result.reason, {role: log[-1500:] for role, log in result.logs.items()})
     assert_gone(pids)
+    if role == 'controller':
+        # It closed the bag itself, with no wait for a command the dead or stopped
+        # controller gave the plant only (about 1 run in 10 stops it in between).
+        assert result.returncodes['recorder'] == 0, result.logs['recorder'][-2000:]
     if role != 'recorder':
         record = read_run(config.bag)
         assert len(record.t) > 1000 and record.counts['/vdp/state'] == len(record.t)

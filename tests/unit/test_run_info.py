@@ -70,3 +70,22 @@ def test_metrics_are_a_record_read_by_name_too():
         RunMetrics.from_dict({k: v for k, v in as_dict.items() if k != 'effort'})
     with pytest.raises(KeyError):
         DIVERGED_METRICS['to_dict']
+
+
+@pytest.mark.parametrize('status, lost, expected', [
+    # topic order: /clock, /vdp/state, /vdp/command, /vdp/desired, /vdp/true_state
+    ({'state': 'finished', 'steps': 5001}, False, [5001, 5001, 5001, 5001, 5001]),
+    ({'state': 'finished', 'steps': 5001}, True, [5001, 5001, 5001, 5001, 5001]),
+    # The last state of a run that did not finish has no command.
+    ({'state': 'diverged', 'steps': 30}, True, [30, 30, 29, 29, 29]),
+    ({'state': 'failed', 'steps': 30}, False, [30, 30, 29, 29, 29]),
+    # A dead or stopped controller's last applied command may never reach the recorder.
+    ({'state': 'failed', 'steps': 30}, True, [30, 30, 28, 28, 29]),
+    # On the wall clock: the commands after the last one that came never will.
+    ({'state': 'finished', 'steps': 500, 'commands': 490}, False, [500, 500, 490, 490, 500]),
+    ({'state': 'failed', 'steps': 500, 'commands': 490}, True, [500, 500, 489, 489, 499]),
+])
+def test_the_messages_a_whole_bag_holds_follow_from_the_final_status(status, lost, expected):
+    topics = ['/clock', '/vdp/state', '/vdp/command', '/vdp/desired', '/vdp/true_state']
+    run_status = RunStatus.from_dict(status)
+    assert [run_status.expected_messages(topic, lost) for topic in topics] == expected

@@ -39,9 +39,7 @@ from .run_info import (
     stats_key,
 )
 from .topics import (
-    CLOCK,
     COMMAND,
-    CONTROLLER_STEP_TOPICS,
     DEFAULT_RECORDED_TOPICS,
     DESIRED,
     RECORDER_NODE,
@@ -206,24 +204,16 @@ class RecorderNode(LoopNode):
         if self.final_status is not None:
             return
         self.final_status = status
-        self.deadline = time.monotonic() + self.close_timeout
+        self.final_status_at = time.monotonic()
+        self.deadline = self.final_status_at + self.close_timeout
         self.wall_timer(0.01, self.try_close)
 
-    def missing(self):
-        """The step topics that do not yet hold what the final status promises."""
+    def missing(self, lost_last_command=False):
+        """The step topics that do not yet hold what the final status promises
+        (RunStatus.expected_messages says what `lost_last_command` allows)."""
         status = RunStatus.from_dict(self.final_status)
-        steps, finished = status.steps, status.state == 'finished'
-        # On the wall clock, the plant says how many commands came: the later ones never will.
-        answered = status.answered
-        gaps = []
-        for topic in self.step_topics:
-            # A failed or diverged run may end before the command of its last state.
-            enough = steps if finished or topic in (CLOCK, STATE) else steps - 1
-            if topic in CONTROLLER_STEP_TOPICS:
-                enough = min(enough, answered)
-            if self.counts[topic] < enough:
-                gaps.append(f'{topic} has {self.counts[topic]} of {steps}')
-        return gaps
+        return [f'{topic} has {self.counts[topic]} of {status.steps}' for topic in self.step_topics
+                if self.counts[topic] < status.expected_messages(topic, lost_last_command)]
 
     def try_close(self):
         if self.done.done():
@@ -231,8 +221,17 @@ class RecorderNode(LoopNode):
         gaps = self.missing()
         no_stats = [role for role in self.require_stats if role not in self.stats] \
             if self.final_status['state'] == 'finished' else []
-        expired = time.monotonic() > self.deadline
-        if gaps and expired:
+        now = time.monotonic()
+        expired = now > self.deadline
+        # A live peer's late message is in well before the plant stops waiting for its own
+        # acknowledgements; past that, a command that is still missing never will come.
+        lost_last = gaps and now > self.final_status_at + FAILED_ACK_TIMEOUT_S and \
+            not self.missing(lost_last_command=True)
+        if lost_last:
+            self.finish(0, f'bag complete: {self.writer.path} ({self.counts.get(STATE, 0)} '
+                        f"states, run {self.final_status['state']}); the controller's last "
+                        f"command reached the plant only: {'; '.join(gaps)}")
+        elif gaps and expired:
             self.finish(1, f"bag incomplete after {self.close_timeout:g} s: {'; '.join(gaps)}")
         elif not gaps and (not no_stats or expired):
             # Timings are a courtesy: a bag without them is still complete.
@@ -256,7 +255,7 @@ class RecorderNode(LoopNode):
             shutil.rmtree(self.writer.path, ignore_errors=True)
             self.get_logger().warning(f'the run never started: removed {self.writer.path}')
             return
-        complete = self.final_status is not None and not self.missing()
+        complete = self.final_status is not None and not self.missing(lost_last_command=True)
         self.writer.set_custom_data(RECORDER_KEY, RecorderSummary(complete, self.counts).to_dict())
         self.writer.close()
 

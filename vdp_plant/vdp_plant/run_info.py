@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .errors import ParameterError
+from .topics import CLOCK, CONTROLLER_STEP_TOPICS, STATE
 
 # The bag's custom data (metadata.yaml): {key: JSON}.
 STATUS_KEY = 'vdp.status'  # the plant's final run status
@@ -109,6 +110,20 @@ class RunStatus:
     def answered(self) -> int:
         """How many states were answered: on the wall clock the commands that came."""
         return self.steps if self.commands is None else self.commands
+
+    def expected_messages(self, topic: str, lost_last_command: bool = False) -> int:
+        """How many messages of the step topic `topic` a whole bag of this run holds: one a
+        state, but a run that did not finish may end before the command of its last state,
+        and on the wall clock the commands after the last one that came never will.  With
+        `lost_last_command`, a failed run's controller topics may lack one more: a
+        controller that died or stopped between its writer's two deliveries of a command
+        gave it to the plant, which applied it, and never to the recorder."""
+        if topic in (CLOCK, STATE):
+            return self.steps
+        enough = self.steps if self.state == 'finished' else self.steps - 1
+        if topic not in CONTROLLER_STEP_TOPICS:
+            return enough
+        return min(enough, self.answered) - (lost_last_command and self.state == 'failed')
 
 
 @dataclass(frozen=True)
