@@ -19,6 +19,9 @@
   realtime: the loop on the wall clock, FF in separate processes at 100 Hz and 1 kHz:
          p50/p99/max command latency and the share of late steps, each p99 as a ratio to
          the bare ping-pong's mean round trip measured in the same run.
+  env:   steps/s of the gymnasium environment (vdp_gym), one env on one core, the case
+         fixed and randomized per episode (noise, delay, limit), against the direct loop
+         (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
   soak:  many short runs (fresh processes one and two at a time, and on persistent
          graphs): how many did not end cleanly, the processes' exit time after the last
          step, and where the stacks of any that hung are.  Not in the default set.
@@ -533,6 +536,38 @@ def bench_realtime(args):
               f"round trip {timing['latency_p99_s'] / round_trip:.2f}")
 
 
+def env_steps_per_s(env, steps):
+    import numpy as np
+    env.reset(seed=0)
+    action = np.array([1.0])
+    started = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    return steps / (time.perf_counter() - started)
+
+
+def bench_env(args):
+    from vdp_controllers.laws import feedforward_force
+    from vdp_gym import ForcedVanDerPolEnv, Randomization
+    from vdp_plant.closed_loop import simulate
+    from vdp_plant.timebase import time_grid
+    grid = time_grid(0.01, args.steps * 0.01)
+    print(f'# gymnasium environment, {args.steps} steps an episode, best of {args.repeat}, '
+          'one env, one core')
+
+    def direct():
+        started = time.perf_counter()
+        simulate(lambda t, x, v: feedforward_force(t, 5.0, 1.0), grid, 1.0)
+        return args.steps / (time.perf_counter() - started)
+    baseline = max(direct() for _ in range(args.repeat))
+    print(f'env: direct loop (closed_loop.simulate, FF) {baseline:,.0f} steps/s')
+    for name, randomize in (('fixed case', None), ('randomized', Randomization())):
+        env = ForcedVanDerPolEnv(randomize=randomize, t_end=args.steps * 0.01)
+        rate = max(env_steps_per_s(env, args.steps) for _ in range(args.repeat))
+        print(f'env: {name} {rate:,.0f} steps/s, {rate / baseline:.2f} of the direct loop '
+              '(target >= 30,000 steps/s)')
+
+
 def interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -550,7 +585,7 @@ def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
                         help='with cluster: also the 1,000-run study (~10 minutes here)')
@@ -565,6 +600,8 @@ def benchmarks():
     only = args.only.split(',')
     if 'soak' in only:
         bench_soak(args)
+    if 'env' in only:
+        bench_env(args)
     if 'realtime' in only:
         bench_realtime(args)
     if 'bags' in only:

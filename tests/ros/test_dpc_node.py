@@ -4,13 +4,13 @@ case's own; a policy for another case or step is refused."""
 
 import numpy as np
 import pytest
-from vdp_dpc.checkpoint import load, shipped_checkpoint, shipped_conditioned
-from vdp_dpc.conditioned import NumpyConditionedPolicy
-from vdp_dpc.policy import NumpyPolicy
 
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import desired_trajectory
+from vdp_dpc.checkpoint import load, shipped_checkpoint, shipped_conditioned
+from vdp_dpc.conditioned import NumpyConditionedPolicy
+from vdp_dpc.policy import NumpyPolicy
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid

@@ -85,11 +85,10 @@ def test_perturbation_sweep_and_its_robustness_table(tmp_path):
 
 def direct_law(controller, model_mu):
     """The law a controller runs with its model of mu off the plant's (mu 1, L 5)."""
-    from vdp_dpc.checkpoint import load, shipped_conditioned
-    from vdp_dpc.conditioned import NumpyConditionedPolicy
-
     from vdp_controllers.laws import desired_trajectory
     from vdp_controllers.mpc import MpcLaw
+    from vdp_dpc.checkpoint import load, shipped_conditioned
+    from vdp_dpc.conditioned import NumpyConditionedPolicy
     if controller == 'fb':  # its model is in its LQR gains (FB has no other)
         return make_control_law('fb', 5.0, model_mu, resolve_gains('lqr', model_mu))
     if controller == 'mpc':

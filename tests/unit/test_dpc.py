@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 from numpy.testing import assert_allclose
+
+from vdp_controllers.laws import desired_trajectory
 from vdp_dpc.checkpoint import CheckpointError, load, save
 from vdp_dpc.policy import DpcPolicy, NumpyPolicy, force_scale
 from vdp_dpc.training import DpcConfig, initial_states, rollout_loss, train
-
-from vdp_controllers.laws import desired_trajectory
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import torch
 from numpy.testing import assert_allclose
+
+from vdp_controllers.laws import desired_trajectory, feedforward_force, peak_feedforward_force
 from vdp_dpc.checkpoint import is_conditioned, load, save
 from vdp_dpc.conditioned import (
     ConditionedConfig,
@@ -15,8 +17,6 @@ from vdp_dpc.conditioned import (
     rollout_loss,
     train_conditioned,
 )
-
-from vdp_controllers.laws import desired_trajectory, feedforward_force, peak_feedforward_force
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
