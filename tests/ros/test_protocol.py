@@ -100,25 +100,30 @@ def test_the_example_started_by_the_launcher_is_reported_like_a_built_in(tmp_pat
         shown.stdout + shown.stderr
 
 
-# One piece of the contract left out at a time, and what the run then says.
+# One piece of the contract left out at a time, and what the run then says.  The plant
+# gives its peers STARTUP_TIMEOUT_S: more than one of Fast DDS's 3 s announcement periods,
+# since a node that missed the plant's first announcements is found at the next one (with
+# 3 s, a clean clone once saw nothing at all of the node, and this message says so).
+STARTUP_TIMEOUT_S = 8.0
 OMISSIONS = [
     ('no run info', lambda s: s.replace("        self.info_pub.publish(",
                                         "        (lambda message: None)("),
-     'no peers after 3 s: missing controller (no run info with role controller) and '
+     'no peers after 8 s: missing controller (no run info with role controller) and '
      'recorder (no run info)'),
     ('no desired', lambda s: s.replace("        self.desired_pub.publish(desired)\n", ""),
-     'no peers after 3 s: missing controller (no /vdp/desired for t=0) and recorder '
+     'no peers after 8 s: missing controller (no /vdp/desired for t=0) and recorder '
      '(no run info)'),
     ('wrong stamp', lambda s: s.replace("            command.header.stamp = msg.header.stamp\n",
                                         "            command.header.stamp.sec = 99\n"),
-     'no peers after 3 s: missing controller (no command for t=0)'),
+     'no peers after 8 s: missing controller (no command for t=0)'),
 ]
 
 
 @pytest.mark.parametrize('what, change, says', OMISSIONS, ids=[o[0] for o in OMISSIONS])
 def test_a_node_that_leaves_out_a_piece_is_told_which(tmp_path, what, change, says):
-    """The node is up before the loop starts, so that in the plant's 3 s it has sent all
-    it ever sends: what the plant then names missing is what the node leaves out."""
+    """The node is up before the loop starts, so that in the plant's STARTUP_TIMEOUT_S it
+    has sent all it ever sends: what the plant then names missing is what the node leaves
+    out."""
     source = change(example_node())
     assert source != example_node(), 'the example no longer has the piece this test removes'
     with domain_lease() as domain:
@@ -127,7 +132,8 @@ def test_a_node_that_leaves_out_a_piece_is_told_which(tmp_path, what, change, sa
             with listening(domain, RUN_INFO, lambda *_: None) as probe:
                 wait_for(lambda: 'my_controller' in probe.get_node_names(), 60, node)
             result = run(RunConfig(bag=str(tmp_path / 'b'), controller='external', t_end=1.0,
-                                   domain_id=domain, params={'plant': {'startup_timeout': 3.0}}))
+                                   domain_id=domain,
+                                   params={'plant': {'startup_timeout': STARTUP_TIMEOUT_S}}))
         finally:
             node.kill()
             node.communicate(timeout=30)
