@@ -10,8 +10,9 @@ from numpy.testing import assert_allclose
 
 from vdp_controllers.laws import combined_force, desired_trajectory, peak_feedforward_force
 from vdp_gym import ENV_ID, OBSERVATION, ForcedVanDerPolEnv, Randomization
-from vdp_gym.env import DIVERGED_REWARD, FORCE_WEIGHT, STATE_BOUND
+from vdp_gym.env import DIVERGED_REWARD, FORCE_WEIGHT
 from vdp_plant.closed_loop import simulate
+from vdp_plant.dynamics import STATE_BOUND
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import Perturbations
 from vdp_plant.timebase import time_grid

@@ -7,7 +7,6 @@ states equal the direct loop's, and so a bag's, bit for bit.  The action is the 
 the policy sees the measured state's tracking errors, the desired state and the case
 (mu, L) it is to track."""
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vdp_controllers.laws import desired_trajectory, peak_feedforward_force
-from vdp_plant.dynamics import make_integrator
+from vdp_plant.dynamics import diverged, make_integrator
 from vdp_plant.perturbations import Perturbations
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import finite_number
@@ -27,7 +26,6 @@ OBSERVATION = ('x_error', 'v_error', 'x_desired', 'v_desired', 'a_desired', 'mu'
 # The reward a step: -(x_error^2 + v_error^2) / L^2 - FORCE_WEIGHT (F / (1 + peak))^2, of the
 # true state reached and the force applied (peak: the case's peak feed-forward force).
 FORCE_WEIGHT = 1e-3
-STATE_BOUND = 1e6  # as the plant's state_bound: beyond it an episode has diverged
 DIVERGED_REWARD = -1e3
 
 
@@ -120,7 +118,7 @@ class ForcedVanDerPolEnv(gymnasium.Env):
         applied = self.chain.actuate(t, dt, force)
         x, v = self.step_state(self.x, self.v, self.chain.load(t, dt, applied), dt)
         self.k += 1
-        if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > STATE_BOUND:
+        if diverged(x, v):
             return (np.zeros(len(OBSERVATION)), DIVERGED_REWARD, True, False,
                     {**self.info(), 'applied': applied, 'diverged': True})
         self.x, self.v = x, v

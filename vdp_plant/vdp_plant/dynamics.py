@@ -5,6 +5,7 @@ x'' - mu (1 - x^2) x' + x = F.  The force is held constant over each step
 step is two floats, and numpy's per-call overhead would dominate.
 """
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, Union
 
@@ -18,6 +19,7 @@ class Integrator(Protocol):
     def step(self, x: float, v: float, force: float, dt: float) -> tuple[float, float]: ...
 
 INTEGRATORS = ('rk4', 'dopri5')
+STATE_BOUND = 1e6  # the plant's default state_bound: beyond it a run has diverged
 
 
 def vdp_acceleration(x: Values, v: Values, force: Values, mu: float) -> Values:
@@ -76,6 +78,11 @@ class Dopri5:
                 f'dopri5 failed at x={x!r}, v={v!r} (return code '
                 f'{self._solver.get_return_code()})')
         return float(y[0]), float(y[1])
+
+
+def diverged(x: float, v: float, bound: float = STATE_BOUND) -> bool:
+    """Whether a state is not finite or has |x| or |dx/dt| beyond `bound`."""
+    return not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > bound
 
 
 def make_integrator(name: str, mu: float, rtol: float = 1e-6, atol: float = 1e-10) -> Integrator:

@@ -17,7 +17,7 @@ import time
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
-from .dynamics import INTEGRATORS, make_integrator
+from .dynamics import INTEGRATORS, STATE_BOUND, diverged, make_integrator
 from .handover import Handover, parse_switches
 from .perturbations import Perturbations, check_perturbation_plugins, perturbation_settings
 from .plant_clocks import STRATEGIES
@@ -114,7 +114,7 @@ class PlantNode(LoopNode):
             'real_time_factor', 1.0, 'on the wall clock, simulated seconds per wall second '
             '(10: ten times faster than real time)'))
         self.state_bound = finite_number('state_bound', self.parameter(
-            'state_bound', 1e6, '|x| or |dx/dt| above this ends the run as diverged'),
+            'state_bound', STATE_BOUND, '|x| or |dx/dt| above this ends the run as diverged'),
             positive=True)
         return x0, v0, integrator, rtol, atol
 
@@ -259,7 +259,7 @@ class PlantNode(LoopNode):
         actuated = self.perturbations.actuate(t, self.dt, force)
         x, v = self.step(self.x, self.v, self.perturbations.load(t, self.dt, actuated), self.dt)
         self.state_msg.effort[0] = actuated  # of the step to the next state
-        if not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > self.state_bound:
+        if diverged(x, v, self.state_bound):
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '
                          f'(state_bound {self.state_bound:g})')

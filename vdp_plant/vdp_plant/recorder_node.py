@@ -203,7 +203,7 @@ class RecorderNode(LoopNode):
         """The plant has announced the end: wait until every step's messages are in."""
         if self.final_status is not None:
             return
-        self.final_status = status
+        self.final_status = RunStatus.from_dict(status)
         self.final_status_at = time.monotonic()
         self.deadline = self.final_status_at + self.close_timeout
         self.wall_timer(0.01, self.try_close)
@@ -211,7 +211,7 @@ class RecorderNode(LoopNode):
     def missing(self, lost_last_command=False):
         """The step topics that do not yet hold what the final status promises
         (RunStatus.expected_messages says what `lost_last_command` allows)."""
-        status = RunStatus.from_dict(self.final_status)
+        status = self.final_status
         return [f'{topic} has {self.counts[topic]} of {status.steps}' for topic in self.step_topics
                 if self.counts[topic] < status.expected_messages(topic, lost_last_command)]
 
@@ -220,24 +220,24 @@ class RecorderNode(LoopNode):
             return
         gaps = self.missing()
         no_stats = [role for role in self.require_stats if role not in self.stats] \
-            if self.final_status['state'] == 'finished' else []
+            if self.final_status.state == 'finished' else []
         now = time.monotonic()
         expired = now > self.deadline
         # A live peer's late message is in well before the plant stops waiting for its own
         # acknowledgements; past that, a command that is still missing never will come.
         lost_last = gaps and now > self.final_status_at + FAILED_ACK_TIMEOUT_S and \
             not self.missing(lost_last_command=True)
+        complete = (f'bag complete: {self.writer.path} ({self.counts.get(STATE, 0)} states, '
+                    f'run {self.final_status.state})')
         if lost_last:
-            self.finish(0, f'bag complete: {self.writer.path} ({self.counts.get(STATE, 0)} '
-                        f"states, run {self.final_status['state']}); the controller's last "
-                        f"command reached the plant only: {'; '.join(gaps)}")
+            self.finish(0, f"{complete}; the controller's last command reached the plant only: "
+                        f"{'; '.join(gaps)}")
         elif gaps and expired:
             self.finish(1, f"bag incomplete after {self.close_timeout:g} s: {'; '.join(gaps)}")
         elif not gaps and (not no_stats or expired):
             # Timings are a courtesy: a bag without them is still complete.
-            self.finish(0, f"bag complete: {self.writer.path} ({self.counts.get(STATE, 0)} "
-                        f"states, run {self.final_status['state']})"
-                        + (f"; no timings from {', '.join(no_stats)}" if no_stats else ''))
+            self.finish(0, complete + (f"; no timings from {', '.join(no_stats)}"
+                                       if no_stats else ''))
 
     def disk_failure(self, error):
         """The bag cannot be written (ENOSPC: the disk is full): end with that cause; what
