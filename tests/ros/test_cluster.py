@@ -245,10 +245,13 @@ while time.monotonic() < deadline:
     busy = [w for w, keys in client.processing().items() if keys]
     if busy and graph_of(pids[busy[0]]):  # the run is under way in its graph
         time.sleep(1.0)
-        children = [p.pid for p in psutil.Process(pids[busy[0]]).children(recursive=True)]
-        os.kill(pids[busy[0]], signal.SIGKILL)
-        print(json.dumps(children))
-        sys.exit(0)
+        # Still (or again) in an episode: a run that ended in that second leaves its graph
+        # between episodes, which ends on its input's end at once, holding nothing to see.
+        if graph_of(pids[busy[0]]):
+            children = [p.pid for p in psutil.Process(pids[busy[0]]).children(recursive=True)]
+            os.kill(pids[busy[0]], signal.SIGKILL)
+            print(json.dumps(children))
+            sys.exit(0)
     time.sleep(0.05)
 sys.exit(1)
 '''

@@ -114,18 +114,25 @@ def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, fac
     """Seen from outside: the states reach a listener one tick of dt / real_time_factor
     apart, behind that schedule by just what the plant recorded as its ticks' lag.  (5 s of
     wall time each: a listener may take up to Fast DDS's 3 s announcement period to be
-    discovered, and measures from the first state it gets.)"""
+    discovered, and measures from the first state it gets.)  Every arrival is held to the
+    schedule, not only the first and the last: one delivery held up in transport (the
+    first, just after discovery, was once 0.33 s late on a loaded machine) is transport's
+    delay, not the plant's pace, so the pace is fitted through the arrivals on time."""
     with domain_lease() as domain, state_arrivals(domain) as arrivals:
         config = RunConfig(bag=bag_path(), controller='ff', t_end=t_end, clock='wall',
                            real_time_factor=factor, domain_id=domain)
         result = run(config)
     assert result.ok, result.summary()
     lag = read_run(config.bag).timing['tick_lag_s']
-    seen = sorted((round(ns / 1e7), at) for ns, at in arrivals.items() if ns > 0)
-    (first, first_at), (last, last_at) = seen[0], seen[-1]
-    assert last - first >= 0.3 * t_end / 0.01, (first, last)  # over 1.5 s of wall time at least
-    scheduled = (last - first) * 0.01 / factor + lag[last] - lag[first]
-    assert last_at - first_at == pytest.approx(scheduled, abs=0.1), (first, last)
+    steps, at = np.array(sorted((round(ns / 1e7), at) for ns, at in arrivals.items()
+                                if ns > 0)).T
+    steps = steps.astype(int)
+    assert steps[-1] - steps[0] >= 0.3 * t_end / 0.01, steps  # over 1.5 s of wall time
+    behind = at - lag[steps] - steps * 0.01 / factor  # transport + a constant offset
+    on_time = np.abs(behind - np.median(behind)) < 0.05
+    assert on_time.mean() >= 0.8, np.round(behind - np.median(behind), 3)
+    pace = np.polyfit(steps[on_time], (at - lag[steps])[on_time], 1)[0]
+    assert pace == pytest.approx(0.01 / factor, rel=0.01)
 
 
 def test_real_time_priority_runs_every_node_of_the_run_under_sched_fifo(bag_path):
