@@ -23,6 +23,7 @@ SAMPLES = {
     'clock': ('c', 'wall', {'clock': 'wall'}),
     'real_time_factor': ('c', '2', {'real_time_factor': 2.0}),
     'step_delay': ('c', '0.004', {'step_delay': 0.004}),
+    'backend': ('c', 'direct', {}),  # the same bag: not a variant
     'composed': ('c', 'true', {}),  # in lockstep composed or not is the same bag
     'cpu_load': ('c', '1', {'cpu_load': 1}),
     'rt_priority': ('c', '10', {'rt_priority': 10}),

@@ -22,6 +22,40 @@ def raw_messages(bag):
     return dict(topics)
 
 
+def run_infos(bag):
+    """{node: run info} of a bag, less what names the bag and how it was started."""
+    import json
+
+    from vdp_plant.bag import deserialize
+    from vdp_plant.topics import RUN_INFO
+    infos = {}
+    for _, raw in raw_messages(bag)[RUN_INFO]:
+        info = json.loads(deserialize(raw, 'std_msgs/msg/String').data)
+        if info['role'] == 'recorder':
+            info.pop('bag')
+            for name in ('bag', 'launch'):
+                info['parameters'].pop(name)
+        infos[info['node']] = info
+    return infos
+
+
+def assert_same_bag(direct, dds):
+    """The direct bag holds the DDS bag's messages, byte for byte (the run infos: but for
+    the bag's path and the recorder's launch), and the same status and recorder summary."""
+    from vdp_plant.bag import custom_data
+    from vdp_plant.topics import RUN_INFO
+    ours, theirs = raw_messages(direct), raw_messages(dds)
+    assert sorted(ours) == sorted(theirs)
+    for topic in theirs:
+        if topic != RUN_INFO:
+            assert ours[topic] == theirs[topic], f'{direct}: {topic}'
+    assert run_infos(direct) == run_infos(dds)
+    mine, other = custom_data(direct), custom_data(dds)
+    for key in ('vdp.status', 'vdp.recorder'):
+        assert mine[key] == other[key], key
+    assert mine['vdp.launch'] == {'backend': 'direct'} and 'vdp.launch' not in other
+
+
 def rewritten_bag(source, target, edit_run_info):
     """A copy of the bag `source` at `target`, each run info message's JSON object passed
     through `edit_run_info(info) -> info`: a bag such as another program would record."""

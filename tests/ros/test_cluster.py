@@ -14,6 +14,7 @@ import subprocess
 import sys
 import urllib.request
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import psutil
@@ -34,6 +35,7 @@ from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, index_row, sweep
+from vdp_plant.bag import custom_data
 from vdp_plant.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -182,6 +184,16 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
 
 
+def test_a_direct_sweep_on_the_cluster_gives_the_dds_bags_and_index(tmp_path, local_sweep,
+                                                                     shared_cluster):
+    """Each run a task, on the workers' persistent graphs: the local DDS sweep's bags."""
+    rows = sweep(replace(SPEC, backend='direct'), tmp_path / 'runs', progress=False,
+                 scheduler=shared_cluster)
+    assert [row['status'] for row in rows] == ['finished'] * 8
+    assert_same_sweep(tmp_path / 'runs', local_sweep)
+    assert {custom_data(row['bag'])['vdp.launch']['backend'] for row in rows} == {'direct'}
+
+
 def submitted(address, config):
     """The index row of `config` run as one task on the cluster at `address`."""
     row = {'name': Path(config.bag).name, 'bag': config.bag}
@@ -324,12 +336,12 @@ def busy_workers(address):
                               timeout=60).stdout.strip())
 
 
-def vdp_sweep_of_spec(out, address, config):
+def vdp_sweep_of_spec(out, address, config, *more):
     """SPEC's sweep by the command line, with Dask's configuration in `config`."""
     return subprocess.run([VDP, 'sweep', '--mu', '1,3', '--lam', '5', '--controllers', 'ff,c',
                            '--t-end', '2', '--vary', 'noise_std=0,0.05', '--scheduler', address,
-                           '--out', str(out)], capture_output=True, text=True, timeout=300,
-                          env=with_dask_config(config))
+                           '--out', str(out), *more], capture_output=True, text=True,
+                          timeout=300, env=with_dask_config(config))
 
 
 def test_a_tls_cluster_runs_the_sweeps_of_its_certificates_only(tmp_path, local_sweep):
@@ -353,6 +365,10 @@ def test_a_tls_cluster_runs_the_sweeps_of_its_certificates_only(tmp_path, local_
         done = vdp_sweep_of_spec(tmp_path / 'runs', address, tmp_path / 'certs')
         assert done.returncode == 0, done.stderr
         assert_same_sweep(tmp_path / 'runs', local_sweep)
+        direct = vdp_sweep_of_spec(tmp_path / 'direct', address, tmp_path / 'certs',
+                                   '--backend', 'direct')
+        assert direct.returncode == 0, direct.stderr
+        assert_same_sweep(tmp_path / 'direct', local_sweep)  # the bags of the DDS runs
         board = re.search(r"sweep: the cluster's dashboard: (http://\S+)", done.stderr)
         assert board, done.stderr
         with urllib.request.urlopen(board.group(1), timeout=30) as page:

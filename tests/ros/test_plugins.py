@@ -9,6 +9,7 @@ import pytest
 
 from helpers import (
     ROOT,
+    assert_same_bag,
     assert_switches_to_and_back,
     build_overlay,
     local_cluster,
@@ -120,6 +121,17 @@ def test_parameters_of_every_type_and_the_step_reach_the_law(overlay, tmp_path):
     assert refused.returncode == 2 and refused.stdout.startswith('refused: '), \
         refused.stdout + refused.stderr
     assert "every" in refused.stdout and not (tmp_path / 'b').exists()
+
+
+def test_on_the_direct_backend_its_bag_is_the_dds_bag(overlay, tmp_path):
+    """A plugin's law runs in its node on the direct backend as over DDS, parameters of
+    every type and the loop's step with it, under a perturbation."""
+    for backend in ('dds', 'direct'):
+        done = shell(f'vdp run --controller typed --t-end 2 --param controller.every=3 '
+                     f'--param "controller.weights=[2.0, 0.25]" --noise-std 0.05 '
+                     f'--backend {backend} --bag {tmp_path / backend}', [overlay])
+        assert done.returncode == 0, done.stdout + done.stderr
+    assert_same_bag(tmp_path / 'direct', tmp_path / 'dds')
 
 
 def test_the_scaffolds_own_test_passes_the_contract_check(overlay):

@@ -75,6 +75,15 @@ def test_ros2_launch_runs_the_loop_on_the_wall_clock(domain, tmp_path):
     assert 'latency p50' in result.stdout  # the plant's summary line
 
 
+def test_ros2_launch_refuses_the_direct_backend_naming_vdp_run(domain, tmp_path):
+    result = ros2(domain, 'launch', 'vdp_bringup', 'vdp.launch.py', 'backend:=direct',
+                  f'bag:={tmp_path / "b"}')
+    assert result.returncode != 0
+    assert 'backend: ros2 launch starts the nodes over DDS; for the direct backend use vdp ' \
+        'run --backend direct' in result.stdout + result.stderr
+    assert not (tmp_path / 'b').exists()
+
+
 def test_ros2_run_of_each_node_gives_the_direct_loop(domain, tmp_path):
     bag = tmp_path / 'by-hand'
     nodes = [('vdp_plant', 'recorder', f'bag:={bag}'), ('vdp_controllers', 'c', 'lam:=5.0'),

@@ -79,6 +79,9 @@ def config_from(value) -> RunConfig:
     for name in axis_arguments():
         if value[name] != '':
             config.set_axis(name, value[name])
+    if config.backend != 'dds':  # launch starts processes: the nodes meet over DDS
+        raise ParameterError('backend: ros2 launch starts the nodes over DDS; for the direct '
+                             'backend use vdp run --backend direct')
     config.validated()
     return config
 

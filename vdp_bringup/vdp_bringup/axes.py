@@ -28,6 +28,7 @@ from vdp_plant.timing import CLOCKS
 from vdp_plant.validation import check, finite_number, one_of, whole_number
 
 PAPER_DT = 0.01  # the loop's step in the paper (Simulink's fixed step)
+BACKENDS = ('dds', 'direct')  # how a run's nodes reach each other (docs/sweeps-and-analysis.md)
 
 
 class Recorded(NamedTuple):
@@ -190,6 +191,14 @@ _LOOP_AXES = (
                  _nonnegative('step_delay')),
             holder='controller', option=False, recorded=_recorded('controller', 'step_delay', 0.0),
             timing=True),
+    # The backend changes nothing in the bag but its vdp.launch (a direct bag equals the
+    # DDS bag message for message): not a variant, so a direct study makes the paper's
+    # tables; a sweep that varies it names its runs by it.
+    RunAxis(Axis('backend', 'dds', 'dds (the nodes over DDS, default) or direct (the same '
+                 'nodes in one process, their messages delivered without DDS: lockstep '
+                 'studies at the loop\'s own cost)',
+                 lambda value: one_of('backend', str(value), BACKENDS)),
+            choices=BACKENDS),
     RunAxis(Axis('composed', False, 'all nodes in one process on one executor',
                  lambda value: parse_bool('composed', value)),
             recorded=_composed, timing=True),

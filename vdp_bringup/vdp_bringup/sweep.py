@@ -34,7 +34,7 @@ from .study import (
 PAPER_CONTROLLERS = ('ff', 'fb', 'c', 'pidoc')  # the paper's, a sweep's default
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
                 'steps', 'wall_s', 'bag', 'warnings')
-GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'variants')
+GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'variants', 'backend')
 
 
 @dataclass
@@ -48,6 +48,7 @@ class SweepSpec:
     # e.g. each perturbation alone and all of them together
     variants: list = field(default_factory=list)
     compression: str = DEFAULT_COMPRESSION  # of every bag's chunks
+    backend: str = 'dds'  # of every run (axes.py), unless `vary` or a variant sets it
 
     def validated(self) -> 'SweepSpec':
         if not self.cases:
@@ -94,7 +95,7 @@ def config_for(controller: str, case: Case, variant: Variant, spec: 'SweepSpec',
     """The RunConfig of one run of a sweep."""
     return apply_variant(RunConfig(bag=str(bag), controller=controller, mu=case.mu,
                                    lam=case.lam, t_end=spec.t_end, dt=spec.dt, overwrite=True,
-                                   compression=spec.compression),
+                                   compression=spec.compression, backend=spec.backend),
                          variant)
 
 
@@ -132,6 +133,7 @@ def grid_from_mapping(mapping: Any, source: str) -> 'SweepSpec':
             else [mapping['variants']]
     if 'controllers' in mapping:
         spec.controllers = [str(c) for c in mapping['controllers']]
+    spec.backend = run_axes()['backend'].parse(mapping.get('backend', spec.backend))
     spec.t_end = check('t_end', mapping.get('t_end', spec.t_end))
     spec.dt = check('dt', mapping.get('dt', spec.dt))
     return spec.validated()

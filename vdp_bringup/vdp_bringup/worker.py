@@ -1,49 +1,30 @@
-"""A persistent graph: one process that runs a sweep's runs (episodes) one after the
-other, each a composed graph, so that a run costs its loop and not the start of a
-process and its imports (rclpy, rosbags, torch).
+"""A persistent graph: one process that runs a sweep's runs (episodes) one after the other,
+each a composed graph, so that a run costs its loop and not the start of a process and
+its imports (rclpy, rosbags, torch).
 
 Each episode gets a new ROS context, new nodes and a new executor: nothing of one run
 can leak into the next, and every bag is the bag of a fresh composed run.  The protocol
 is one JSON line per episode on stdin, {"args": [the composed command line], "log":
-path}, answered by one JSON line on stdout, {"exit_code": n}; the episode's own output
-goes to its log.  End of input ends the worker.  An episode whose teardown hangs once its
-bag is whole is answered with {"exit_code": n, "teardown": why}, and the worker ends
-(exit 3): its ROS state is not to be trusted with another run.  Where that teardown
-holds the GIL, the worker ends with exit 3 without an answer, and the bag tells how the
-run went.
+path, "direct": whether on the direct backend (vdp_plant.direct)}, answered by one JSON
+line on stdout, {"exit_code": n}; the episode's own output goes to its log.  End of input
+ends the worker.  An episode whose teardown hangs once its bag is whole is answered with
+{"exit_code": n, "teardown": why}, and the worker ends (exit 3): its ROS state is not to
+be trusted with another run.  Where that teardown holds the GIL, the worker ends with
+exit 3 without an answer, and the bag tells how the run went.
 """
 
 import json
 import os
 import sys
-from contextlib import contextmanager
 
 from rclpy.context import Context
 
+from vdp_plant.direct import DirectTransport
 from vdp_plant.protocol import run_nodes
 from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT, exit_now
 
 from .composed import graph
-
-
-@contextmanager
-def output_to(path):
-    """The process's stdout and stderr (rcutils logs to fd 2) into `path`, for a while."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = os.dup(1), os.dup(2)
-    with open(path, 'w') as log:
-        os.dup2(log.fileno(), 1)
-        os.dup2(log.fileno(), 2)
-        try:
-            yield
-        finally:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            os.close(saved[0])
-            os.close(saved[1])
+from .launcher.output import output_to
 
 
 def reply(replies, exit_code, **extra):
@@ -59,7 +40,8 @@ def episode(request, replies):
     with output_to(request['log']):
         try:
             return run_nodes(graph(request['args']), request['args'], context=Context(),
-                             cut_short=cut_short, stuck_code=GRAPH_CUT_SHORT_EXIT)
+                             cut_short=cut_short, stuck_code=GRAPH_CUT_SHORT_EXIT,
+                             transport=DirectTransport() if request.get('direct') else None)
         except SystemExit as error:  # argparse refusing the command line
             return error.code if isinstance(error.code, int) else 2
 

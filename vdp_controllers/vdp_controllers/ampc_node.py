@@ -3,7 +3,7 @@ states (mu_estimation.py), starting from its model `mu`, predicts with the estim
 plans for the loop's actuator: the `delay_steps` its commands wait and the `force_limit`
 they are clipped to.  Its estimate of each step goes out on /vdp/mu_estimate."""
 
-from vdp_plant.protocol import STEP_QOS, main_for, message_type
+from vdp_plant.protocol import STEP_QOS, copy_stamp, main_for, message_type
 from vdp_plant.topics import MU_ESTIMATE
 from vdp_plant.validation import check, whole_number
 
@@ -37,7 +37,7 @@ class AdaptiveMpcController(MpcController):
 
     def fill_messages(self, stamp, t, force):
         super().fill_messages(stamp, t, force)
-        self.estimate_msg.header.stamp = stamp
+        copy_stamp(stamp, self.estimate_msg.header.stamp)
         self.estimate_msg.position[0] = self.law.mu_estimate
 
     def run_stats(self):

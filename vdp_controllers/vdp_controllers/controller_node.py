@@ -15,6 +15,7 @@ from vdp_plant.protocol import (
     STEP_QOS,
     LoopNode,
     RCLError,
+    copy_stamp,
     message_type,
     read_state,
 )
@@ -107,7 +108,7 @@ class ControllerNode(LoopNode):
         """Set the outgoing messages of the step at t.  The command goes last: when the
         plant sees the last command, everything else of that step is already out."""
         fill_trajectory_point(self.desired_msg, stamp, desired_trajectory(t, self.lam))
-        self.command_msg.header.stamp = stamp
+        copy_stamp(stamp, self.command_msg.header.stamp)
         self.command_msg.wrench.force.x = force
 
 
@@ -120,7 +121,7 @@ def trajectory_message():
 def fill_trajectory_point(msg, stamp, values):
     """(x, x', x'') into a message from trajectory_message(), written in place: the field
     setters validate every new list (about 1 us each), an element write does not."""
-    msg.header.stamp = stamp
+    copy_stamp(stamp, msg.header.stamp)
     point = msg.points[0]
     point.positions[0], point.velocities[0], point.accelerations[0] = values
 

@@ -34,6 +34,7 @@ BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
 ROS_DISTRO = 'jazzy'
 _NO_TIME = QosTime(0, 0)
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 _INFINITE = QosTime(2147483647, 4294967295)
 
 
@@ -81,6 +82,10 @@ class BagWriter:
             raise ParameterError(f'bag: the folder {self.path.parent} does not exist')
         self._writer = bag_writer(self.path, BAG_VERSION, compression)
         self._writer.open()
+        # Written to past rosbags' Writer.write, which looks the connection up by equality
+        # among all of them (a dataclass comparison each): its storage and counts are
+        # what that method updates.
+        self._storage, self._counts = self._writer.storage, self._writer.counts
         self._connections = {}
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
@@ -88,7 +93,9 @@ class BagWriter:
             topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos])
 
     def write(self, topic: str, time_ns: int, raw: bytes) -> None:
-        self._writer.write(self._connections[topic], time_ns, raw)
+        connection = self._connections[topic]
+        self._storage.write(connection, time_ns, raw)
+        self._counts[connection.id] += 1
 
     def set_custom_data(self, key: str, value: Any) -> None:
         self._writer.set_custom_data(key, value if isinstance(value, str) else json.dumps(value))
@@ -101,10 +108,10 @@ class BagWriter:
             # rosbag2 of ROS 2 Jazzy writes it.
             meta_path = self.path / 'metadata.yaml'
             with open(meta_path) as stream:
-                document = yaml.safe_load(stream)
+                document = yaml.load(stream, Loader=_YAML_LOADER)
             document['rosbag2_bagfile_information']['ros_distro'] = ROS_DISTRO
             with open(meta_path, 'w') as stream:
-                yaml.safe_dump(document, stream, sort_keys=False)
+                yaml.dump(document, stream, Dumper=_YAML_DUMPER, sort_keys=False)
 
 
 def bag_metadata(path: str | Path) -> dict:

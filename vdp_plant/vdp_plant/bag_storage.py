@@ -10,6 +10,7 @@ costs ~7 us a step more than rosbags' (it builds each record in Python objects),
 recorder keeps rosbags'.
 """
 
+import struct
 from functools import partial
 from pathlib import Path
 
@@ -24,12 +25,39 @@ COMPRESSIONS = {'zstd': ('zstd', zstd.compress), 'lz4': ('lz4', lz4.frame.compre
 DEFAULT_COMPRESSION = 'zstd'
 
 
+# An MCAP Message record's opcode and length, then its channel, sequence, log and publish time.
+MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+MESSAGE_OPCODE = 0x05
+CHUNK_SIZE = 2**20  # where rosbags' writer closes a chunk
+
+
 class ChunkedMcapStorage(McapWriter):
-    """rosbags' MCAP storage with the chunk codec of `compression`."""
+    """rosbags' MCAP storage with the chunk codec of `compression`, and its `write` with
+    each record's header packed at once: rosbags writes it field by field (six calls), which
+    made the writer's cost a step larger than the loop's on the direct backend."""
 
     def __init__(self, path: Path, mode: CompressionMode, *, compression: str):
         super().__init__(path, mode)
         self.compression, self.compressor = COMPRESSIONS[compression]
+
+    def write(self, connection, timestamp: int, data: bytes) -> None:
+        """rosbags' McapWriter.write, the same records and bookkeeping."""
+        chunk, channel = self.chunk, connection.id
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        self.channel_stats[channel] += 1
+        chunk.msgs[channel].append((timestamp, chunk.bio.tell()))
+        chunk.bio.write(MESSAGE_RECORD.pack(MESSAGE_OPCODE, 22 + len(data), channel, 0,
+                                            timestamp, timestamp))
+        chunk.bio.write(data)
+        if chunk.bio.tell() > CHUNK_SIZE:
+            self.close_chunk()
 
 
 def bag_writer(path: Path, version: int, compression: str) -> Writer:

@@ -14,6 +14,7 @@ to may not have had it).  Receivers ignore what they already have, by stamp,
 so a resent message changes nothing.
 """
 
+import contextlib
 import ctypes
 import json
 import os
@@ -102,6 +103,14 @@ def stamp_from_ns(ns, stamp=None):
     return stamp
 
 
+def copy_stamp(stamp, into):
+    """Write `stamp`'s time into the Time `into`: a message's field set to another's stamp
+    would share that object, and change when its owner writes the next one in place (in
+    one process, before the message is read: vdp_plant.direct)."""
+    into.sec, into.nanosec = stamp.sec, stamp.nanosec
+    return into
+
+
 def state_message(effort: bool = True):
     """A state (or true state) message of the one joint x, its arrays of one element to be
     written in place by write_state (a field setter validates every new list; an element
@@ -141,13 +150,46 @@ class LoopNode(Node):
 
     role = 'node'
 
-    def __init__(self, node_name, **kwargs):
+    def __init__(self, node_name, transport=None, **kwargs):
+        # With a `transport` (direct.py), topics and timers are the transport's: the node
+        # runs in a loop without DDS.  Set first: rclpy's own __init__ creates some.
+        self.transport = transport
+        if transport is not None:
+            kwargs.setdefault('start_parameter_services', False)  # nothing could call them
         super().__init__(node_name, **kwargs)
         self.done = Future()
         self.exit_code = 0
         self._declared = []
         self._steady_clock = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self._run_info_pub = self.create_publisher(String, RUN_INFO, LATCHED_QOS)
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        if self.transport is None:
+            return super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        return self.transport.publisher(topic, qos_profile)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, *, raw=False,
+                            **kwargs):
+        if self.transport is None:
+            return super().create_subscription(msg_type, topic, callback, qos_profile, raw=raw,
+                                               **kwargs)
+        return self.transport.subscription(topic, callback, qos_profile, raw)
+
+    def destroy_subscription(self, subscription):
+        if self.transport is None:
+            return super().destroy_subscription(subscription)
+        self.transport.unsubscribe(subscription)
+        return True
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        if self.transport is None:
+            return super().create_timer(timer_period_sec, callback, *args, **kwargs)
+        return self.transport.timer(timer_period_sec, callback)
+
+    def count_publishers(self, topic_name):
+        if self.transport is None:
+            return super().count_publishers(topic_name)
+        return self.transport.publisher_counts[topic_name]
 
     def parameter(self, name, default, description, read_only=True):
         """Declare a parameter (read-only unless said otherwise) with a descriptor and return
@@ -284,27 +326,33 @@ def spin_until_done(nodes, executor=None):
     return max(node.exit_code for node in nodes)
 
 
-def run_nodes(factories, args=None, context=None, cut_short=exit_now, stuck_code=None):
+def run_nodes(factories, args=None, context=None, cut_short=exit_now, stuck_code=None,
+              transport=None, domain_id=None):
     """Init ROS, build nodes from `factories`, spin them, shut down: a `main()` body.
     With a `context` of its own, the same process can run one graph after another.
     A teardown that hangs once the nodes are done is bounded (teardown.py): it ends in
-    `cut_short(exit_code, why)`, or `_exit(stuck_code)` where it holds the GIL."""
+    `cut_short(exit_code, why)`, or `_exit(stuck_code)` where it holds the GIL; with no
+    `cut_short` it is not bounded (a run inside a user's own process).  With a `transport`
+    (direct.py) the nodes run without DDS, delivered by it instead of an executor."""
     enable_stack_dumps()
-    rclpy.init(args=args, context=context)
+    rclpy.init(args=args, context=context, domain_id=domain_id)
     options = {'context': context} if context is not None else {}
     nodes, code = [], 1
     try:
         try:
-            nodes = [factory(**options) for factory in factories]
+            nodes = [factory(**options, **({'transport': transport} if transport else {}))
+                     for factory in factories]
         except (ParameterError, ParameterException) as error:
             print(f'error: {str(error).splitlines()[0]}', file=sys.stderr)
             code = 2
             return code
-        code = spin_until_done(nodes, EventsExecutor(**options))
+        code = transport.spin_until_done(nodes) if transport else \
+            spin_until_done(nodes, EventsExecutor(**options))
         return code
     finally:
         name = nodes[0].get_name() if len(nodes) == 1 else 'composed'
-        with bounded_teardown(name, code, cut_short, stuck_code):
+        with bounded_teardown(name, code, cut_short, stuck_code) if cut_short else \
+                contextlib.nullcontext():
             for node in nodes:
                 node.destroy_node()
             rclpy.try_shutdown(context=context)

@@ -1,6 +1,7 @@
 """The report of a sweep: the paper's Tables 1-4 and Figures 4-8 from the bags, as
 Markdown, CSV and PNG, with the paper's own Table 4 beside ours."""
 
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -167,11 +168,27 @@ SECTIONS = (
 )
 
 
+BACKEND_WORDS = {'dds': 'over DDS', 'direct': 'on the direct backend'}
+
+
+def backends_line(runs) -> str:
+    """Which backend the study's runs used: 'All 40 ran over DDS.', or each's share.  A
+    direct bag equals the DDS bag message for message; the wall-clock columns (the loop's
+    wall time) are its own."""
+    counts = Counter(run.backend for run in runs)
+    if len(counts) <= 1:
+        backend = next(iter(counts), 'dds')
+        return f'All {len(runs)} ran {BACKEND_WORDS.get(backend, backend)}.'
+    return 'Of them, ' + ', '.join(f'{n} ran {BACKEND_WORDS.get(b, b)}'
+                                   for b, n in sorted(counts.items())) + '.'
+
+
 def report_markdown(run_dirs, runs, problems, tables, figures):
     folders = ', '.join(f'`{folder}`' for folder in run_dirs)
     parts = [
         f"# vdp-control report: {' + '.join(Path(folder).name for folder in run_dirs)}",
-        f'{len(runs)} runs analysed from the bags in {folders}; nothing was simulated again.']
+        f'{len(runs)} runs analysed from the bags in {folders}; nothing was simulated again. '
+        + backends_line(runs)]
     for section in SECTIONS:
         if section.table in tables:
             header, lines = tables[section.table]

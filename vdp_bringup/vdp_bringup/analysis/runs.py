@@ -40,6 +40,7 @@ class AnalyzedRun:
     arrays: dict = field(default_factory=dict, repr=False)
     variant: dict = field(default_factory=dict)  # how the run differs from the paper's setting
     wall_clock: dict = field(default_factory=dict)  # its timing summary, on the wall clock
+    backend: str = 'dds'  # how its nodes reached each other (axes.BACKENDS), from vdp.launch
 
 
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
@@ -113,6 +114,7 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
                              plant.extra.get('perturbations')))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
+    run.backend = record.launch.get('backend', 'dds')
     return with_wall_clock(run, record)
 
 
@@ -123,7 +125,8 @@ def diverged_run(name: str, record) -> AnalyzedRun:
                        Case(plant.parameters['mu'], controller.parameters['lam']), 'diverged',
                        DIVERGED_METRICS,
                        variant=recorded_variant(plant.parameters, controller.parameters,
-                                                record.launch, plant.extra.get('perturbations')))
+                                                record.launch, plant.extra.get('perturbations')),
+                       backend=record.launch.get('backend', 'dds'))
 
 
 def find_bags(folder: str | Path) -> list[Path]:

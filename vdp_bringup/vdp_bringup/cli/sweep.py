@@ -5,7 +5,7 @@ import argparse
 from vdp_plant.arguments import argument_type, run_parameter, whole_number
 from vdp_plant.validation import check
 
-from ..axes import run_axes, timing_axes
+from ..axes import BACKENDS, run_axes, timing_axes
 from ..cluster_connection import scheduler_address
 from ..controllers import NODE_CONTROLLERS
 from ..study import Case, axis_values, paper_cases
@@ -65,6 +65,9 @@ def add_arguments(parser):
     parser.add_argument('--scheduler', type=scheduler_address, metavar='ADDRESS',
                         help='run the runs as tasks on the Dask cluster at tcp://HOST:PORT or '
                         'tls://HOST:PORT (certificates from Dask\'s configuration; default: here)')
+    parser.add_argument('--backend', choices=BACKENDS,
+                        help="every run's backend: dds (default) or direct (the same bags "
+                        'without DDS, for large lockstep studies; docs/sweeps-and-analysis.md)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--out', required=True, help='folder of the bags and index.csv')
     add_compression_argument(parser)
@@ -79,6 +82,8 @@ def spec_from(args) -> SweepSpec:
     if args.t_end is not None:
         spec.t_end = args.t_end
     spec.compression = args.compression
+    if args.backend:
+        spec.backend = args.backend
     for axis, values in args.vary:
         spec.vary[axis] = axis_values(axis, values)
     spec.variants += args.variant

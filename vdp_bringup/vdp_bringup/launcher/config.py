@@ -130,6 +130,7 @@ class RunSettings:
         if len(self.controllers()) > 1 and 'pidoc' in self.controllers():
             raise ParameterError('switch_at: switching to or from pidoc is not supported yet')
         self.check_external()
+        self.check_backend()
         for path in self.params_files:
             if not Path(path).is_file():
                 raise ParameterError(f'params_file: no file at {path}')
@@ -156,6 +157,19 @@ class RunSettings:
             raise ParameterError(f'switch_at: switching to or from the {EXTERNAL} controller '
                                  'is not supported; declare your node as a controller of its '
                                  'own (docs/plugins.md) to switch to it')
+
+    def check_backend(self):
+        """The direct backend runs lockstep studies of the project's own nodes: what is about
+        timing, processes or a node of the user's own needs DDS."""
+        if self.backend != 'direct':
+            return
+        if self.timing_study:
+            raise ParameterError('backend: direct runs in lockstep, in one process; the wall '
+                                 'clock, --cpu-load and --rt-priority need --backend dds')
+        outside = [c for c in self.controllers() if not CONTROLLERS[c].composable]
+        if outside:
+            raise ParameterError(f'backend: the {outside[0]} controller is a node of its own '
+                                 'process; it runs over DDS only (--backend dds)')
 
     def warnings(self, grid: TimeGrid) -> list[str]:
         """One-line warnings on a run that is not refused but may not be meant: longer than
@@ -189,11 +203,15 @@ class RunSettings:
 
     def node_parameters(self):
         """{role: {parameter: value}} handed to the nodes."""
+        # Over DDS the nodes follow /clock; on the direct backend nothing reads their clock
+        # (every message carries its step's stamp), and following it would cost a fifth of
+        # a step.  It is rclpy's parameter, not the nodes': no run info records it.
+        sim_time = self.backend == 'dds'
         params = {
             'plant': self.plant_parameters(),
             'controller': {'mu': float(self.mu if self.model_mu is None else self.model_mu),
-                           'lam': float(self.lam), 'use_sim_time': True},
-            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': True,
+                           'lam': float(self.lam), 'use_sim_time': sim_time},
+            'recorder': {'bag': str(Path(self.bag).resolve()), 'use_sim_time': sim_time,
                          'compression': self.compression},
         }
         if self.timing_study:
@@ -202,6 +220,8 @@ class RunSettings:
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
                 'rt_priority': int(self.rt_priority)})
+        elif self.backend != 'dds':  # the same bag, but a reader may want to know
+            params['recorder']['launch'] = json.dumps({'backend': self.backend})
         topics = recorded_topics(self.controller)
         if topics != DEFAULT_RECORDED_TOPICS:
             params['recorder']['topics'] = topics

@@ -3,9 +3,11 @@ runs one after the other in a ROS domain of its own, so that a sweep pays for st
 processes and importing rclpy, rosbags and torch once per worker, not once per run.
 
 A run on a worker gives the bag of a fresh composed run: every episode has a new ROS
-context and new nodes.  A worker that dies is started again and its run retried once.  A
-worker whose teardown of a run hangs answers for that run, then ends, and the next run
-starts a new one: no run is lost or repeated, and the run's result carries a warning.
+context and new nodes.  A run on the direct backend is an episode too, its nodes on a
+vdp_plant.direct transport instead of an executor.  A worker that dies is started again
+and its run retried once.  A worker whose teardown of a run hangs answers for that run,
+then ends, and the next run starts a new one: no run is lost or repeated, and the run's
+result carries a warning.
 """
 
 import json
@@ -29,9 +31,10 @@ from .config import RunConfig
 from .domains import domain_lease
 from .executables import commands, executable
 from .params_file import write_params_files
+from .prepare import prepare_bag_path, run_timeout
 from .processes import dump_stacks
 from .result import RunResult, outcome
-from .start import keep_logs, prepare_bag_path, run_environment, run_timeout
+from .start import keep_logs, run_environment
 
 WORKER_DIED = None  # what an episode gives when its worker went away
 
@@ -60,12 +63,13 @@ class GraphWorker:
                 pass_fds=(self.domain_id.lock_fd,))
         self.started += 1
 
-    def episode(self, args, log, timeout, interrupt):
-        """Run one episode; (its exit code, 'timeout', or WORKER_DIED; why its teardown was
-        cut short, or None)."""
+    def episode(self, args, log, timeout, interrupt, direct=False):
+        """Run one episode (on the direct backend: `direct`); (its exit code, 'timeout', or
+        WORKER_DIED; why its teardown was cut short, or None)."""
         self.ensure_started()
         try:
-            self.proc.stdin.write(json.dumps({'args': args, 'log': str(log)}) + '\n')
+            self.proc.stdin.write(json.dumps({'args': args, 'log': str(log),
+                                              'direct': direct}) + '\n')
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError):
             return WORKER_DIED, None
@@ -116,7 +120,8 @@ class GraphWorker:
         argv = commands(config, write_params_files(self.workdir, config))['composed']
         stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
-            code, teardown = self.episode(argv, log, timeout, interrupt)
+            code, teardown = self.episode(argv, log, timeout, interrupt,
+                                          direct=config.backend == 'direct')
             if code is not WORKER_DIED or stopping():
                 break  # an interrupted run is not retried: its bag stays as it is
             self.kill()

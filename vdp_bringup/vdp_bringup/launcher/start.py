@@ -15,7 +15,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from vdp_plant.errors import ParameterError
 from vdp_plant.protocol import ACK_TIMEOUT_S
 
 from .config import RunConfig
@@ -23,23 +22,9 @@ from .domains import domain_lease
 from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
 from .load import busy_processes
 from .params_file import write_params_files
+from .prepare import prepare_bag_path, run_timeout
 from .processes import dump_stacks, stop, supervise
 from .result import RunResult, logs_folder, outcome
-
-
-def prepare_bag_path(bag, overwrite):
-    path = Path(bag)
-    if path.exists():
-        if not overwrite:
-            raise ParameterError(f'bag: {path} exists already; choose a new path or overwrite')
-        if not path.is_dir() or not (path / 'metadata.yaml').exists() and \
-                not any(path.glob('*.mcap')):
-            raise ParameterError(f'bag: {path} exists and is not a bag; not overwriting it')
-        shutil.rmtree(path)
-    if not path.parent.is_dir():
-        raise ParameterError(f'bag: the folder {path.parent} does not exist')
-    # The stacks of an earlier run of this bag would be taken for this run's.
-    shutil.rmtree(logs_folder(path), ignore_errors=True)
 
 
 def keep_logs(workdir, bag) -> str:
@@ -64,18 +49,15 @@ def run_environment(domain_id: int) -> dict[str, str]:
     return env
 
 
-def run_timeout(config: RunConfig, grid) -> float:
-    """Wall seconds a run may take: its own limit, or one from its number of steps (and,
-    on the wall clock, its length in wall time)."""
-    on_wall_clock = grid.t_end / config.real_time_factor if config.clock == 'wall' else 0.0
-    return config.timeout or 120.0 + 0.02 * grid.n_steps + on_wall_clock
-
-
 def run(config: RunConfig, interrupt: threading.Event | None = None,
         on_start: Callable[[dict[str, int]], None] | None = None) -> RunResult:
     """Run `config`'s graph to its end; returns a RunResult (never raises for a failed run).
     Setting the threading.Event `interrupt` stops the run as Ctrl-C does; `on_start` is
-    called with {role: pid} once the processes are started (to watch them, or fault tests)."""
+    called with {role: pid} once the processes are started (to watch them, or fault tests).
+    A run on the direct backend runs in this process (direct.py)."""
+    if config.backend == 'direct':
+        from .direct import run_direct
+        return run_direct(config, interrupt)
     grid = config.validated()
     prepare_bag_path(config.bag, config.overwrite)
     timeout = run_timeout(config, grid)

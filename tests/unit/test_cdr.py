@@ -1,0 +1,82 @@
+"""vdp_plant.cdr: step messages serialized from templates, as a Fast DDS sample carries
+them (zero padding, a length a multiple of 4), equal to a whole serialization of the same
+message, for every layout the loop sends and for values that fill every bit."""
+
+import random
+import struct
+
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from vdp_controllers.controller_node import fill_trajectory_point, trajectory_message
+from vdp_plant.bag import TYPESTORE, deserialize
+from vdp_plant.cdr import Serializer, dds_sample
+from vdp_plant.protocol import message_type, stamp_from_ns, state_message, write_state
+from vdp_plant.topics import STEP_TOPIC_TYPES
+
+SAMPLES = 200
+
+
+def messages(rng):
+    """(topic, message) of each step topic, filled with random stamps and values."""
+    ns = rng.randrange(0, 2**31) * 10**9 + rng.randrange(0, 10**9)
+    x, v, e = (rng.uniform(-1e6, 1e6) for _ in range(3))
+    state = write_state(state_message(), ns, x, v, e,
+                        frame_id=rng.choice(['', 'ff_controller', 'c_controller', 'a' * 7]))
+    command = message_type('/vdp/command')()
+    command.header.frame_id = 'x'
+    stamp_from_ns(ns, command.header.stamp)
+    command.wrench.force.x = x
+    desired = trajectory_message()
+    fill_trajectory_point(desired, command.header.stamp, (x, v, e))
+    clock = message_type('/clock')()
+    stamp_from_ns(ns, clock.clock)
+    estimate = message_type('/vdp/mu_estimate')(name=['mu'], position=[v])
+    stamp_from_ns(ns, estimate.header.stamp)
+    timing = message_type('/vdp/timing')(name=['a', 'b', 'c', 'd'], position=[x, v, e, 0.0])
+    return [('/vdp/state', state), ('/vdp/true_state', write_state(state_message(False), ns, x, v)),
+            ('/vdp/command', command), ('/vdp/desired', desired), ('/vdp/reference', desired),
+            ('/clock', clock), ('/vdp/mu_estimate', estimate), ('/vdp/timing', timing)]
+
+
+def test_every_step_message_is_its_whole_serialization():
+    rng, serializer = random.Random(7), Serializer()
+    for _ in range(SAMPLES):
+        for topic, msg in messages(rng):
+            raw = serializer.serialize(topic, msg)
+            assert raw == dds_sample(msg, STEP_TOPIC_TYPES[topic]), topic
+            assert deserialize_message(raw, type(msg)) == msg, topic
+    assert len(serializer.templates) >= 8  # one layout a topic, one a state's frame_id
+
+
+def test_a_sample_is_what_rosbags_writes_padded_to_four_bytes():
+    """The layout a Fast DDS sample has (a DDS bag's messages are such): zero padding
+    inside, and after the last field up to a multiple of 4 bytes."""
+    msg = write_state(state_message(), 10**9 + 5, 1.5, -2.5, 3.0, frame_id='c_controller')
+    raw = dds_sample(msg, 'sensor_msgs/msg/JointState')
+    again = bytes(TYPESTORE.serialize_cdr(deserialize(raw, 'sensor_msgs/msg/JointState'),
+                                          'sensor_msgs/msg/JointState'))
+    assert len(raw) % 4 == 0 and raw[:len(again)] == again and set(raw[len(again):]) <= {0}
+    # the doubles' alignment padding is zero: 'x\0' then two zero bytes, the count, four
+    at = raw.index(b'x\x00')
+    assert raw[at + 2:at + 4] == b'\x00\x00' and struct.unpack_from('<I', raw, at + 4) == (1,)
+
+
+def test_a_layout_it_has_no_template_for_is_serialized_whole():
+    msg = JointTrajectory(joint_names=['x', 'y'])
+    assert Serializer().serialize('/vdp/desired', msg) == \
+        dds_sample(msg, 'trajectory_msgs/msg/JointTrajectory')
+    state = JointState(name=['x', 'y'], position=[1.0, 2.0], velocity=[], effort=[])
+    assert Serializer().serialize('/vdp/state', state) == \
+        dds_sample(state, 'sensor_msgs/msg/JointState')
+
+
+@pytest.mark.parametrize('value', [0.0, -0.0, float('inf'), float('nan'), 5e-324, 1.5e300])
+def test_every_double_is_written_bit_for_bit(value):
+    msg = write_state(state_message(), 0, value, value, value)
+    raw = Serializer().serialize('/vdp/state', msg)
+    assert raw == dds_sample(msg, 'sensor_msgs/msg/JointState')
+    back = deserialize_message(raw, JointState)
+    assert struct.pack('<d', back.position[0]) == struct.pack('<d', value)

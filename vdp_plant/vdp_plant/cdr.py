@@ -1,0 +1,121 @@
+"""Messages serialized as a DDS writer serializes them, for the direct backend.
+
+rclpy's serialize_message costs ~16 us a message (it converts the Python message to C
+first), more than a step of the loop itself.  The loop's step messages have a fixed
+layout once their strings and the lengths of their arrays are known, so each such
+layout is serialized once by rclpy, with marked values, to find where its numbers lie;
+after that a message is that template with its stamp and numbers written in.  (Fast CDR
+leaves its alignment padding as it finds the buffer, so two DDS samples of the same
+message may differ there: what is equal, over DDS as here, is every field.)  A message
+of another layout, or of another type, goes through rclpy as it is.
+"""
+
+import struct
+
+from rclpy.serialization import serialize_message
+
+from .bag import TYPESTORE, deserialize
+from .topics import STEP_TOPIC_TYPES, TOPIC_TYPES
+
+STAMP = struct.Struct('<iI')  # builtin_interfaces/Time, right after the CDR header
+STAMP_OFFSET = 4
+DOUBLE = struct.Struct('<d')
+
+
+def joint_state_layout(msg):
+    """(layout key, numbers) of a sensor_msgs/JointState."""
+    return ((msg.header.frame_id, tuple(msg.name), len(msg.position), len(msg.velocity),
+             len(msg.effort)), (*msg.position, *msg.velocity, *msg.effort))
+
+
+def wrench_layout(msg):
+    force, torque = msg.wrench.force, msg.wrench.torque
+    return (msg.header.frame_id,), (force.x, force.y, force.z, torque.x, torque.y, torque.z)
+
+
+def trajectory_layout(msg):
+    """(layout key, numbers) of a trajectory_msgs/JointTrajectory of points without
+    durations: every number but time_from_start (a template constant, checked)."""
+    points = msg.points
+    key = (msg.header.frame_id, tuple(msg.joint_names),
+           tuple((len(p.positions), len(p.velocities), len(p.accelerations), len(p.effort),
+                  p.time_from_start.sec, p.time_from_start.nanosec) for p in points))
+    return key, tuple(value for p in points for values in
+                      (p.positions, p.velocities, p.accelerations, p.effort) for value in values)
+
+
+def no_numbers(msg):  # rosgraph_msgs/Clock: its stamp is all it holds
+    return (), ()
+
+
+LAYOUTS = {'sensor_msgs/msg/JointState': joint_state_layout,
+           'geometry_msgs/msg/WrenchStamped': wrench_layout,
+           'trajectory_msgs/msg/JointTrajectory': trajectory_layout,
+           'rosgraph_msgs/msg/Clock': no_numbers}
+
+
+def stamp_of(msg):
+    stamp = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
+    return stamp.sec, stamp.nanosec
+
+
+class Template:
+    """One layout's serialized bytes and where its numbers go."""
+
+    def __init__(self, msg, msgtype, layout):
+        _, numbers = layout(msg)
+        marked = [float(1e300 * (i + 1.5)) for i in range(len(numbers))]
+        raw = dds_sample(self.with_numbers(msg, marked), msgtype)
+        self.offsets = [raw.index(DOUBLE.pack(mark)) for mark in marked]
+        self.raw = raw
+
+    @staticmethod
+    def with_numbers(msg, numbers):
+        """A copy of `msg` with its numbers (in the layout's order) set to `numbers`."""
+        import copy
+        marked = copy.deepcopy(msg)
+        values = iter(numbers)
+        for name in ('position', 'velocity', 'effort'):
+            if hasattr(marked, name):
+                setattr(marked, name, [next(values) for _ in getattr(marked, name)])
+        if hasattr(marked, 'wrench'):
+            for vector in (marked.wrench.force, marked.wrench.torque):
+                vector.x, vector.y, vector.z = next(values), next(values), next(values)
+        for point in getattr(marked, 'points', ()):
+            for name in ('positions', 'velocities', 'accelerations', 'effort'):
+                setattr(point, name, [next(values) for _ in getattr(point, name)])
+        return marked
+
+    def fill(self, sec, nanosec, numbers):
+        buffer = bytearray(self.raw)
+        STAMP.pack_into(buffer, STAMP_OFFSET, sec, nanosec)
+        for offset, number in zip(self.offsets, numbers):
+            DOUBLE.pack_into(buffer, offset, number)
+        return bytes(buffer)
+
+
+def dds_sample(msg, msgtype: str | None) -> bytes:
+    """The CDR bytes of the rclpy message `msg` as a Fast DDS sample carries them."""
+    raw = serialize_message(msg)
+    if msgtype is None:  # a type the bags do not know: as rclpy gives it
+        return raw
+    clean = bytes(TYPESTORE.serialize_cdr(deserialize(raw, msgtype), msgtype))
+    return clean + bytes(-len(clean) % 4)
+
+
+class Serializer:
+    """serialize(topic, msg): the CDR bytes of `msg`, from a template for the step topics."""
+
+    def __init__(self):
+        self.templates = {}
+
+    def serialize(self, topic, msg) -> bytes:
+        layout = LAYOUTS.get(STEP_TOPIC_TYPES.get(topic))
+        if layout is None:
+            return dds_sample(msg, TOPIC_TYPES.get(topic))
+        key, numbers = layout(msg)
+        template = self.templates.get((topic, key))
+        if template is None:
+            template = self.templates[(topic, key)] = Template(msg, STEP_TOPIC_TYPES[topic],
+                                                               layout)
+        return template.fill(*stamp_of(msg), numbers)
