@@ -568,6 +568,73 @@ def bench_env(args):
               '(target >= 30,000 steps/s)')
 
 
+def direct_against_dds(controller, steps, repeat):
+    """(direct steps/s, DDS composed steps/s, the law's share of the direct loop) of a
+    lockstep run of `controller`, best of `repeat` each, from the plant's own count."""
+    from vdp_plant.bag import custom_data
+    rates, share = {}, 0.0
+    with tempfile.TemporaryDirectory() as folder:
+        for backend in ('direct', 'dds'):
+            for i in range(repeat):
+                bag = Path(folder, f'{backend}{i}')
+                result = checked(run(RunConfig(bag=str(bag), controller=controller,
+                                               t_end=steps * 0.01, composed=True,
+                                               backend=backend)))
+                log = result.logs['composed']
+                rate = float(re.search(r'([0-9.]+) steps/s from step 0', log).group(1))
+                if rate > rates.get(backend, 0.0):
+                    rates[backend] = rate
+                    if backend == 'direct':
+                        stats = custom_data(bag)
+                        share = stats['vdp.stats.controller']['compute_s'] / \
+                            stats['vdp.stats.plant']['loop_wall_s']
+    return rates['direct'], rates['dds'], share
+
+
+def monte_carlo(runs, backend, folder):
+    """(sweep wall s, report wall s) of `runs` runs of C (5001 steps, noise std 0.05, seeds
+    0..runs-1) with --jobs 2 on `backend`, and its report."""
+    from vdp_bringup.analysis.report import write_report
+    from vdp_bringup.study import Case
+    from vdp_bringup.sweep import SweepSpec
+    spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['c'], backend=backend,
+                     vary={'noise_std': ['0.05'], 'noise_seed': list(range(runs))})
+    wall, _ = timed_sweep(spec, Path(folder, backend), jobs=2)
+    started = time.perf_counter()
+    write_report(Path(folder, backend), Path(folder, f'{backend}-report'), jobs=2)
+    return wall, time.perf_counter() - started
+
+
+def bench_direct(args):
+    """The direct backend against the DDS loop: steps/s of FF, C and the MPC (composed
+    over DDS, the faster of its two modes), the law's share, a lone run's wall, the bytes
+    a run, and a Monte Carlo study both ways."""
+    print(f'# direct backend against DDS (composed), {args.steps} steps, best of {args.repeat}')
+    for controller in ('ff', 'c', 'mpc'):
+        direct, dds, share = direct_against_dds(controller, args.steps, args.repeat)
+        print(f'direct: {controller} {direct:,.0f} steps/s, DDS {dds:,.0f}: {direct / dds:.2f}x; '
+              f'the law {share:.0%} of the direct loop')
+    walls = []
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(args.repeat + 1):  # the first imports what a run needs
+            started = time.perf_counter()
+            checked(run(RunConfig(bag=str(Path(folder, f'ff{i}')), controller='ff',
+                                  t_end=50.0, backend='direct')))
+            walls.append(time.perf_counter() - started)
+        size = sum(f.stat().st_size for f in Path(folder, 'ff1').iterdir())
+    print(f'direct: a lone FF run of 5001 steps, bag included, {min(walls[1:]):.3f} s after '
+          f'the import (target <= 0.15); its bag {size / 1e3:.0f} kB')
+    runs = 1000 if args.monte_carlo else 100
+    with tempfile.TemporaryDirectory() as folder:
+        took = {backend: monte_carlo(runs, backend, folder) for backend in ('direct', 'dds')}
+        size = sum(f.stat().st_size for f in Path(folder, 'direct').glob('*/*'))
+    (direct, report), (dds, _) = took['direct'], took['dds']
+    print(f'monte carlo: {runs} runs of C (5001 steps, noise seeds) with --jobs 2: direct '
+          f'{direct:.0f} s, DDS {dds:.0f} s: {dds / direct:.2f}x (target for 1,000: <= 60 s); '
+          f'its report {report:.0f} s (target for 1,000: <= 20 s); {size / runs / 1e3:.0f} kB '
+          'a run')
+
+
 def interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -585,10 +652,11 @@ def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env,direct',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
-                        help='with cluster: also the 1,000-run study (~10 minutes here)')
+                        help='with cluster: also the 1,000-run study (~10 minutes here); '
+                        'with direct: its study of 1,000 runs, not 100, both ways')
     parser.add_argument('--soak-fresh', type=int, default=100,
                         help='soak: runs with fresh processes, one and then two at a time')
     parser.add_argument('--soak-persistent', type=int, default=400,
@@ -602,6 +670,8 @@ def benchmarks():
         bench_soak(args)
     if 'env' in only:
         bench_env(args)
+    if 'direct' in only:
+        bench_direct(args)
     if 'realtime' in only:
         bench_realtime(args)
     if 'bags' in only:

@@ -22,48 +22,59 @@ STAMP_OFFSET = 4
 DOUBLE = struct.Struct('<d')
 
 
+# Each layout function reads a message once: (layout key, sec, nanosec, numbers).  It reads
+# the slots rosidl's generated classes keep every field in (the field's name after an
+# underscore), not the properties in front of them: those cost ~1 us a message, a third of
+# its serialization here.  tests/unit/test_cdr.py holds the result to a whole serialization.
+
 def joint_state_layout(msg):
-    """(layout key, numbers) of a sensor_msgs/JointState."""
-    return ((msg.header.frame_id, tuple(msg.name), len(msg.position), len(msg.velocity),
-             len(msg.effort)), (*msg.position, *msg.velocity, *msg.effort))
+    """sensor_msgs/JointState."""
+    header = msg._header
+    stamp = header._stamp
+    return ((header._frame_id, tuple(msg._name), len(msg._position), len(msg._velocity),
+             len(msg._effort)), stamp._sec, stamp._nanosec,
+            (*msg._position, *msg._velocity, *msg._effort))
 
 
 def wrench_layout(msg):
-    force, torque = msg.wrench.force, msg.wrench.torque
-    return (msg.header.frame_id,), (force.x, force.y, force.z, torque.x, torque.y, torque.z)
+    """geometry_msgs/WrenchStamped."""
+    header, wrench = msg._header, msg._wrench
+    stamp, force, torque = header._stamp, wrench._force, wrench._torque
+    return ((header._frame_id,), stamp._sec, stamp._nanosec,
+            (force._x, force._y, force._z, torque._x, torque._y, torque._z))
 
 
 def trajectory_layout(msg):
-    """(layout key, numbers) of a trajectory_msgs/JointTrajectory of points without
-    durations: every number but time_from_start (a template constant, checked)."""
-    points = msg.points
-    key = (msg.header.frame_id, tuple(msg.joint_names),
-           tuple((len(p.positions), len(p.velocities), len(p.accelerations), len(p.effort),
-                  p.time_from_start.sec, p.time_from_start.nanosec) for p in points))
-    return key, tuple(value for p in points for values in
-                      (p.positions, p.velocities, p.accelerations, p.effort) for value in values)
+    """trajectory_msgs/JointTrajectory of points without durations: every number but
+    time_from_start (a template constant, in the key)."""
+    header, points = msg._header, msg._points
+    stamp = header._stamp
+    key = (header._frame_id, tuple(msg._joint_names),
+           tuple((len(p._positions), len(p._velocities), len(p._accelerations), len(p._effort),
+                  p._time_from_start._sec, p._time_from_start._nanosec) for p in points))
+    return key, stamp._sec, stamp._nanosec, tuple(
+        value for p in points
+        for values in (p._positions, p._velocities, p._accelerations, p._effort)
+        for value in values)
 
 
-def no_numbers(msg):  # rosgraph_msgs/Clock: its stamp is all it holds
-    return (), ()
+def clock_layout(msg):
+    """rosgraph_msgs/Clock: its stamp is all it holds."""
+    stamp = msg._clock
+    return (), stamp._sec, stamp._nanosec, ()
 
 
 LAYOUTS = {'sensor_msgs/msg/JointState': joint_state_layout,
            'geometry_msgs/msg/WrenchStamped': wrench_layout,
            'trajectory_msgs/msg/JointTrajectory': trajectory_layout,
-           'rosgraph_msgs/msg/Clock': no_numbers}
-
-
-def stamp_of(msg):
-    stamp = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
-    return stamp.sec, stamp.nanosec
+           'rosgraph_msgs/msg/Clock': clock_layout}
 
 
 class Template:
     """One layout's serialized bytes and where its numbers go."""
 
     def __init__(self, msg, msgtype, layout):
-        _, numbers = layout(msg)
+        numbers = layout(msg)[3]
         marked = [float(1e300 * (i + 1.5)) for i in range(len(numbers))]
         raw = dds_sample(self.with_numbers(msg, marked), msgtype)
         self.offsets = [raw.index(DOUBLE.pack(mark)) for mark in marked]
@@ -86,7 +97,7 @@ class Template:
                 setattr(point, name, [next(values) for _ in getattr(point, name)])
         return marked
 
-    def fill(self, sec, nanosec, numbers):
+    def fill(self, sec, nanosec, numbers) -> bytes:
         buffer = bytearray(self.raw)
         STAMP.pack_into(buffer, STAMP_OFFSET, sec, nanosec)
         for offset, number in zip(self.offsets, numbers):
@@ -113,9 +124,9 @@ class Serializer:
         layout = LAYOUTS.get(STEP_TOPIC_TYPES.get(topic))
         if layout is None:
             return dds_sample(msg, TOPIC_TYPES.get(topic))
-        key, numbers = layout(msg)
+        key, sec, nanosec, numbers = layout(msg)
         template = self.templates.get((topic, key))
         if template is None:
             template = self.templates[(topic, key)] = Template(msg, STEP_TOPIC_TYPES[topic],
                                                                layout)
-        return template.fill(*stamp_of(msg), numbers)
+        return template.fill(sec, nanosec, numbers)

@@ -78,6 +78,7 @@ class DirectTransport:
         self.order = itertools.count()
         self.serializer = Serializer()
         self.versions = {}  # id(message): how many times it was published
+        self.raw_topics = {}  # topic: whether a subscriber takes it serialized
 
     def publisher(self, topic, qos):
         self.publisher_counts[topic] += 1
@@ -86,6 +87,7 @@ class DirectTransport:
     def subscription(self, topic, callback, qos, raw):
         subscription = DirectSubscription(topic, callback, raw)
         self.subscriptions[topic].append(subscription)
+        self.raw_topics[topic] = any(s.raw for s in self.subscriptions[topic])
         if latched(qos):  # TRANSIENT_LOCAL: a late joiner gets what was kept
             self.queue.extend((subscription, self.payload(subscription, msg), None, None)
                               for msg in self.latched[topic])
@@ -94,6 +96,8 @@ class DirectTransport:
     def unsubscribe(self, subscription):
         subscription.alive = False
         self.subscriptions[subscription.topic].remove(subscription)
+        self.raw_topics[subscription.topic] = any(
+            s.raw for s in self.subscriptions[subscription.topic])
 
     def timer(self, period_s, callback):
         timer = DirectTimer(period_s, callback)
@@ -109,7 +113,7 @@ class DirectTransport:
         if not subscriptions:
             return
         raw = self.serializer.serialize(publisher.topic, msg) \
-            if any(s.raw for s in subscriptions) else None
+            if self.raw_topics[publisher.topic] else None
         version = self.versions[id(msg)] = self.versions.get(id(msg), 0) + 1
         for subscription in subscriptions:
             self.queue.append((subscription, raw if subscription.raw else msg, version, raw))
