@@ -42,7 +42,7 @@ def run_infos(bag):
 def assert_same_bag(direct, dds):
     """The direct bag holds the DDS bag's messages, byte for byte (the run infos: but for
     the bag's path and the recorder's launch), and the same status and recorder summary."""
-    from vdp_plant.bag import custom_data
+    from vdp_plant.bag import bag_metadata, custom_data
     from vdp_plant.topics import RUN_INFO
     ours, theirs = raw_messages(direct), raw_messages(dds)
     assert sorted(ours) == sorted(theirs)
@@ -54,6 +54,10 @@ def assert_same_bag(direct, dds):
     for key in ('vdp.status', 'vdp.recorder'):
         assert mine[key] == other[key], key
     assert mine['vdp.launch'] == {'backend': 'direct'} and 'vdp.launch' not in other
+    ours, theirs = bag_metadata(direct), bag_metadata(dds)  # what rosbag2 reads of a bag
+    for key in ('duration', 'starting_time', 'message_count', 'topics_with_message_count',
+                'ros_distro', 'storage_identifier', 'version'):
+        assert ours[key] == theirs[key], key
 
 
 def rewritten_bag(source, target, edit_run_info):

@@ -83,8 +83,8 @@ class BagWriter:
         self._writer = bag_writer(self.path, BAG_VERSION, compression)
         self._writer.open()
         # Written to past rosbags' Writer.write, which looks the connection up by equality
-        # among all of them (a dataclass comparison each): its storage and counts are
-        # what that method updates.
+        # among all of them (a dataclass comparison each): `write` updates what that method
+        # does, its storage, its counts and the bag's first and last time.
         self._storage, self._counts = self._writer.storage, self._writer.counts
         self._connections = {}
 
@@ -93,9 +93,13 @@ class BagWriter:
             topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos])
 
     def write(self, topic: str, time_ns: int, raw: bytes) -> None:
-        connection = self._connections[topic]
+        connection, writer = self._connections[topic], self._writer
         self._storage.write(connection, time_ns, raw)
         self._counts[connection.id] += 1
+        if time_ns < writer.min_timestamp:
+            writer.min_timestamp = time_ns
+        if time_ns > writer.max_timestamp:
+            writer.max_timestamp = time_ns
 
     def set_custom_data(self, key: str, value: Any) -> None:
         self._writer.set_custom_data(key, value if isinstance(value, str) else json.dumps(value))
