@@ -2,6 +2,7 @@
 each bag equal to the same loop computed directly, bit for bit; the analysis counts the
 force the actuator applied; bad values of the new axes are refused before anything runs."""
 
+import re
 import subprocess
 
 import numpy as np
@@ -125,8 +126,9 @@ def test_a_robustness_study_gives_the_converged_share_and_a_map_per_axis(tmp_pat
     with open(tmp_path / 'report' / 'converged_share.csv', newline='') as stream:
         table = {row['perturbation']: row for row in csv.DictReader(stream)}
     assert list(table) == ['nominal', 'delay_steps=2', 'model_mu/mu=1.3']
-    assert table['model_mu/mu=1.3']['FF'] == '0/1 (worst -, 1 diverged)'
-    assert all(table[name]['AMPC'].startswith('1/1 (worst 0.0') for name in table)
+    assert table['model_mu/mu=1.3']['FF'] == "0/1 (worst -, x' -, force change - N, 1 diverged)"
+    assert all(re.fullmatch(r"1/1 \(worst 0\.0\d+, x' 0\.\d+, force change \d+\.\d{3} N\)",
+                            table[name]['AMPC']) for name in table), table
     assert '## The robustness map' in (tmp_path / 'report' / 'report.md').read_text()
 
 

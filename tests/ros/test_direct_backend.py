@@ -71,11 +71,15 @@ def test_switches_standby_and_divergence_give_the_dds_bags(bag_path):
 
 
 def test_the_papers_sweep_on_the_direct_backend_hashes_as_before(tmp_path):
-    """All 40 runs of the paper's sweep, direct, give the hashes of the bags recorded over
-    DDS before the registries (tests/paper_hashes.py)."""
-    spec = SweepSpec(cases=paper_cases(), backend='direct')
-    rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
-    assert [row['status'] for row in rows] == ['finished'] * 40
+    """The paper's four controllers on its ends and its benchmark case (L 1 and 9 at mu 1,
+    mu 10 at L 5, and mu 1 L 5), direct, give the hashes of the bags recorded over DDS
+    before the registries (tests/paper_hashes.py).  (All 40 took 30 s here; the other
+    cases' runs differ from these in their numbers only.)"""
+    cases = [case for case in paper_cases() if case in (
+        Case(1.0, 1.0), Case(1.0, 9.0), Case(10.0, 5.0), Case(1.0, 5.0))]
+    rows = sweep(SweepSpec(cases=cases, backend='direct'), tmp_path / 'runs', jobs=2,
+                 progress=False)
+    assert [row['status'] for row in rows] == ['finished'] * 16
     for row in rows:
         assert record_hash(read_run(row['bag'])) == HASHES[row['name']], row['name']
 

@@ -38,9 +38,16 @@ def test_show_draws_the_run_and_prints_its_metrics(c_bag, tmp_path):
     assert result.returncode == 0, result.stderr
     law = make_control_law('c', 5.0, 1.0, resolve_gains('cooper2017', 1.0))
     want = simulate(law, time_grid(0.01, 30.0), 1.0)
-    rms = rms_error(np.array(want.t), np.array(want.x), 5.0 * np.sin(want.t), 5.0)
-    assert result.stdout.startswith(f'c_run: C mu=1 L=5, finished: RMS error / L (last 20 s) '
-                                    f'{rms:.4f}, converged; 3001 steps, loop ')
+    t = np.array(want.t)
+    rms = rms_error(t, np.array(want.x), 5.0 * np.sin(t), 5.0)
+    # the velocity error and the chattering from their definitions, over t >= 10 s
+    window = t >= 10.0
+    vel = np.sqrt(np.mean((np.array(want.v) - 5.0 * np.cos(t))[window] ** 2)) / 5.0
+    change = np.mean(np.abs(np.diff(np.array(want.applied)[window[:-1]])))
+    assert result.stdout.startswith(
+        f"c_run: C mu=1 L=5, finished: RMS error / L (last 20 s) {rms:.4f}, converged; "
+        f"x' RMS error / L {vel:.4f}, force change {change:.3g} N a step; 3001 steps, "
+        'loop '), result.stdout
     assert result.stdout.strip().endswith(f'figure {out}')
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 20_000
 
@@ -53,7 +60,8 @@ def test_show_works_on_an_interrupted_run(tmp_path):
                             timeout=120)
     assert result.returncode == 0, result.stderr
     assert re.match(r'cut: FF mu=1 L=5, interrupted: RMS error / L \(last 20 s\) \d\.\d{4}, '
-                    r'(not )?converged; \d+ steps', result.stdout), result.stdout
+                    r"(not )?converged; x' RMS error / L \d\.\d{4}, force change \S+ N a "
+                    r'step; \d+ steps', result.stdout), result.stdout
     assert Path(str(bag) + '.png').exists()
 
 

@@ -6,11 +6,16 @@ import numpy as np
 import pytest
 
 from vdp_bringup.analysis.metrics import (
+    DIVERGED_METRICS,
     control_effort,
     convergence_time,
+    force_change,
+    limit_share,
     radius_error,
     relative_error,
     rms_error,
+    run_metrics,
+    velocity_error,
 )
 from vdp_bringup.study import Case, paper_cases
 from vdp_bringup.sweep import SweepSpec, grid_from_mapping
@@ -40,6 +45,34 @@ def test_rms_radius_convergence_and_effort_on_known_signals():
     assert convergence_time(T, decaying, XD, L) == pytest.approx(first)
     assert math.isnan(convergence_time(T, XD + L, XD, L))
     assert control_effort(T[:1001], np.full(1001, 2.0)) == pytest.approx(40.0)
+
+
+def test_velocity_error_chattering_and_time_at_the_limit_on_known_signals():
+    """Over the last 20 s (t >= 30 of 50: samples 3000-5000, the steps 3000-4999)."""
+    vd = L * np.cos(T)
+    assert velocity_error(T, vd + 0.3 * L, vd, L) == pytest.approx(0.3)
+    noisy = vd + np.where(T >= 30.0, 0.1 * L * (-1.0) ** np.arange(len(T)), 0.0)
+    assert velocity_error(T, noisy, vd, L) == pytest.approx(0.1)  # the window only
+    # A force that swings +-3 N each step in the window: every change there is 6 N, and
+    # what it did before (a ramp of 1 N a step) does not count.
+    force = np.where(T >= 30.0, 3.0 * (-1.0) ** np.arange(len(T)), np.arange(len(T)) * 1.0)
+    assert force_change(T, force) == pytest.approx(6.0)
+    assert force_change(T, np.full(len(T), 7.0)) == 0.0
+    # 500 of the window's 2000 steps at +-40 N, the rest below; the last state (no step
+    # after it) does not count even at the limit.
+    held = np.zeros(len(T))
+    held[3000:3250], held[3250:3500], held[-1] = 40.0, -40.0, 40.0
+    assert limit_share(T, held, 40.0) == pytest.approx(500 / 2000)
+    assert limit_share(T, held, 0.0) == 0.0  # no limit: never at it
+
+
+def test_run_metrics_carry_the_quality_measures_and_a_diverged_run_fails_them():
+    vd = L * np.cos(T)
+    m = run_metrics(T, XD, vd + 0.02 * L, XD, np.full(len(T), 2.0), L, vd, 2.0)
+    assert (m.vel_rms_last20, m.force_change_last20, m.at_limit_last20) == \
+        (pytest.approx(0.02), 0.0, 1.0)
+    assert math.isnan(run_metrics(T, XD, vd, XD, np.zeros(len(T)), L).vel_rms_last20)
+    assert DIVERGED_METRICS.vel_rms_last20 == math.inf and not DIVERGED_METRICS.converged
 
 
 def test_paper_grid_has_ten_distinct_cases():

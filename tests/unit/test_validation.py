@@ -78,9 +78,12 @@ def test_metrics_give_finite_numbers_or_a_one_line_error(values, lam):
     n = len(values)
     t = [0.01 * k for k in range(n)]
     try:
-        metrics = run_metrics(t, values, values[::-1], [1.0] * n, values, lam)
+        metrics = run_metrics(t, values, values[::-1], [1.0] * n, values, lam, [0.5] * n, 1.0)
     except ParameterError as error:
         assert '\n' not in str(error)
     else:
-        assert all(math.isfinite(v) or k == 'converge_time_1pct' and math.isnan(v)
+        # NaN by definition: a time to converge that never came, the change of a force
+        # held over fewer than two steps.
+        may_be_nan = {'converge_time_1pct'} | ({'force_change_last20'} if n < 3 else set())
+        assert all(math.isfinite(v) or k in may_be_nan and math.isnan(v)
                    for k, v in metrics.items() if k not in ('converged', 'relerr'))

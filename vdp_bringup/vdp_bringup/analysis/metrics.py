@@ -59,6 +59,33 @@ def convergence_time(t: ArrayLike, x: ArrayLike, xd: ArrayLike, lam: float,
     return float(np.asarray(t)[last_out + 1]) if last_out + 1 < len(t) else float('nan')
 
 
+def velocity_error(t: ArrayLike, v: ArrayLike, vd: ArrayLike, lam: float,
+                   last: float = 20.0) -> float:
+    """RMS of x' - x_d' over the last `last` seconds, divided by L: whether the velocity
+    is tracked too (a controller that holds x by a chattering force may miss it widely)."""
+    return rms_error(t, v, vd, lam, last)
+
+
+def force_change(t: ArrayLike, force: ArrayLike, last: float = 20.0) -> float:
+    """Mean |F_(k+1) - F_k| over the steps of the last `last` seconds, in N a step: the
+    chattering of the force the actuator applied (`force[k]`, over the step from state k;
+    the last state has no step after it)."""
+    held = np.asarray(force, float)[:-1]
+    w = _window(t, last)[:-1]
+    return float(np.mean(np.abs(np.diff(held[w])))) if w.sum() > 1 else float('nan')
+
+
+def limit_share(t: ArrayLike, force: ArrayLike, force_limit: float,
+                last: float = 20.0) -> float:
+    """The share of the steps of the last `last` seconds whose applied force is at the
+    actuator's limit (|F| = force_limit; 0 for a loop without one)."""
+    if not force_limit:
+        return 0.0
+    held = np.abs(np.asarray(force, float)[:-1])
+    w = _window(t, last)[:-1]
+    return float(np.mean(held[w] >= force_limit)) if w.any() else float('nan')
+
+
 def control_effort(t: ArrayLike, force: ArrayLike) -> float:
     """Integral of F^2 over the run with the force held over each step (zero-order hold)."""
     t, force = np.asarray(t, float), np.asarray(force, float)
@@ -76,6 +103,10 @@ class RunMetrics(Mapping):
     converge_time_1pct: float  # s, the error first within 1% of L for good
     effort: float  # integral of F^2 over the run
     converged: bool  # the paper's criterion: rms_last20 below CONVERGED_RMS
+    # The loop's quality beside the paper's position error (docs/sweeps-and-analysis.md):
+    vel_rms_last20: float = float('nan')  # RMS error of x' over the last 20 s, / L
+    force_change_last20: float = float('nan')  # mean |change of the applied F| a step, N
+    at_limit_last20: float = 0.0  # share of the last 20 s's steps at the force limit
 
     def __getitem__(self, name):
         if name not in self._names():
@@ -108,7 +139,8 @@ class RunMetrics(Mapping):
 # it did not converge, and a study counts it so rather than leaving it out.
 DIVERGED_METRICS = RunMetrics(relerr=float('nan'), rms_last20=float('inf'),
                               radius_err_last20=float('inf'), converge_time_1pct=float('nan'),
-                              effort=float('nan'), converged=False)
+                              effort=float('nan'), converged=False,
+                              vel_rms_last20=float('inf'))
 
 
 def converged(rms: float) -> bool:
@@ -125,9 +157,12 @@ def _checked(name, values, length):
 
 
 def run_metrics(t: ArrayLike, x: ArrayLike, v: ArrayLike, xd: ArrayLike, force: ArrayLike,
-                lam: float) -> RunMetrics:
+                lam: float, vd: ArrayLike | None = None,
+                force_limit: float = 0.0) -> RunMetrics:
     """Every metric of one trajectory, by name; ParameterError for inputs that are not
-    one finite trajectory of at least two increasing samples."""
+    one finite trajectory of at least two increasing samples.  `force` is the force
+    applied over the step from each state; without `vd` (the desired velocity) the
+    velocity error is not measured (NaN)."""
     lam = finite_number('lam', lam, positive=True)
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or len(t) < 2 or not np.isfinite(t).all() or not (np.diff(t) > 0).all():
@@ -139,9 +174,16 @@ def run_metrics(t: ArrayLike, x: ArrayLike, v: ArrayLike, xd: ArrayLike, force: 
         metrics = RunMetrics(relerr=relative_error(x, xd, lam), rms_last20=rms,
                              radius_err_last20=radius_error(t, x, v, lam),
                              converge_time_1pct=convergence_time(t, x, xd, lam),
-                             effort=control_effort(t, force), converged=converged(rms))
-    for name in ('rms_last20', 'radius_err_last20', 'effort'):
-        if not np.isfinite(metrics[name]):
+                             effort=control_effort(t, force), converged=converged(rms),
+                             vel_rms_last20=velocity_error(
+                                 t, v, _checked('vd', vd, len(t)), lam)
+                             if vd is not None else float('nan'),
+                             force_change_last20=force_change(t, force),
+                             at_limit_last20=limit_share(t, force, force_limit))
+    for name in ('rms_last20', 'radius_err_last20', 'effort', 'vel_rms_last20',
+                 'force_change_last20'):
+        if np.isinf(metrics[name]) or name in ('rms_last20', 'radius_err_last20', 'effort') \
+                and not np.isfinite(metrics[name]):
             raise ParameterError(f'{name}: overflows for samples this large '
                                  f'(|x| up to {np.max(np.abs(x)):.3g})')
     return metrics

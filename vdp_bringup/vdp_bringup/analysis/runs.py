@@ -44,9 +44,10 @@ class AnalyzedRun:
 
 
 def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=None,
-                   status='finished', timing=None, variant=None):
+                   status='finished', timing=None, variant=None, vd=None, force_limit=0.0):
     """The metrics of one run from its arrays (what analyze_bag reads from a bag); `force`
-    is what the actuator applied over the step from each state, which the effort counts."""
+    is what the actuator applied over the step from each state, which the effort, the
+    chattering and the share at `force_limit` count; `vd`, the desired velocity."""
     # x'' of the plant at each state under the force applied from it
     arrays = {'t': t, 'x': x, 'v': v, 'a': vdp_acceleration(x, v, force, mu), 'force': force,
               'xd': xd}
@@ -55,8 +56,8 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
         arrays.update(xp=xp, vp=vp)
         network = run_metrics(t, xp, vp, xd, force, lam)
     return AnalyzedRun(name, controller, Case(mu, lam), status,
-                       run_metrics(t, x, v, xd, force, lam), network, timing or {}, arrays,
-                       variant or {})
+                       run_metrics(t, x, v, xd, force, lam, vd, force_limit), network,
+                       timing or {}, arrays, variant or {})
 
 
 @functools.lru_cache(maxsize=256)  # every run of a case shares its checkpoint
@@ -111,7 +112,8 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
             controller.parameters['lam'], record.t, record.x, record.v, record.applied,
             record.xd, record.xp, record.vp, status, timing,
             recorded_variant(plant.parameters, controller.parameters, record.launch,
-                             plant.extra.get('perturbations')))
+                             plant.extra.get('perturbations')),
+            vd=record.vd, force_limit=plant.parameters.get('force_limit', 0.0))
     except ParameterError as error:
         raise BagProblem(f'{path.name}: {error}') from None
     run.backend = record.launch.get('backend', 'dds')

@@ -36,18 +36,22 @@ def load(bag: str | Path) -> RunRecord:
 
 
 def summary_line(bag: str | Path, record: RunRecord) -> str:
-    """'NAME: C mu=1 L=5, finished: RMS error / L (last 20 s) 0.0027, converged; 5001
-    steps, loop 2.10 s wall'."""
+    """'NAME: C mu=1 L=5, finished: RMS error / L (last 20 s) 0.0027, converged; x' RMS error
+    / L 0.0060, force change 0.0317 N a step; 5001 steps, loop 2.10 s wall' (all over the
+    last 20 s)."""
     controller = record.run_info.get('controller', {})
     lam = controller.get('parameters', {}).get('lam', float('nan'))
     mu = record.run_info.get('plant', {}).get('parameters', {}).get('mu', float('nan'))
     n = recorded_prefix(record)
     state = record.status.get('state') or 'interrupted'
     try:
+        limit = record.run_info.get('plant', {}).get('parameters', {}).get('force_limit', 0.0)
         metrics = run_metrics(record.t[:n], record.x[:n], record.v[:n], record.xd[:n],
-                              record.applied[:n], lam)
+                              record.applied[:n], lam, record.vd[:n], limit)
         verdict = f"RMS error / L (last 20 s) {metrics.rms_last20:.4f}, " + \
-            ('converged' if metrics.converged else 'not converged')
+            ('converged' if metrics.converged else 'not converged') + \
+            f'; {quality_line(metrics, limit)}'
+
     except ParameterError as error:
         verdict = f'no metrics ({error})'
     wall = record.stats('plant').values.get('loop_wall_s')
@@ -56,6 +60,15 @@ def summary_line(bag: str | Path, record: RunRecord) -> str:
         timing += f'; {timing_line(wall_clock_summary(record))}'
     return (f"{Path(bag).name}: {label(controller.get('controller', '?'))} mu={mu:g} "
             f'L={lam:g}, {state}: {verdict}; {len(record.t)} steps{timing}')
+
+
+def quality_line(metrics, force_limit: float) -> str:
+    """The loop's quality beside the position error: "x' RMS error / L 0.0060, force change
+    0.62 N a step" (and the share at the force limit where the loop has one)."""
+    line = (f"x' RMS error / L {metrics.vel_rms_last20:.4f}, force change "
+            f'{metrics.force_change_last20:.3g} N a step')
+    return line + (f', at the limit {metrics.at_limit_last20:.0%} of steps'
+                   if force_limit else '')
 
 
 def show_figure(path: str | Path, record: RunRecord, title: str) -> None:

@@ -100,12 +100,22 @@ def error_table(rows, controllers):
     return header, lines
 
 
+# The loop's quality beside the position error, the same columns in every table that has them.
+QUALITY_HEADER = ["x' RMS error / L (last 20 s)", 'force change a step (N, last 20 s)',
+                  'at the force limit (share of steps, last 20 s)']
+
+
+def quality_cells(metrics) -> list[str]:
+    return [fmt(metrics.vel_rms_last20), fmt(metrics.force_change_last20, 3),
+            fmt(metrics.at_limit_last20, 3)]
+
+
 def robust_table(rows, controllers):
     header = ['case', 'controller', 'RMS error / L (last 20 s)', 'radius error / L (last 20 s)',
-              'time to 1% of L (s)', 'effort (int F^2 dt)', 'converged']
+              'time to 1% of L (s)', 'effort (int F^2 dt)', 'converged', *QUALITY_HEADER]
     lines = [[row_label(row), label(c), fmt(m.rms_last20),
               fmt(m.radius_err_last20), fmt(m.converge_time_1pct, 2),
-              fmt(m.effort, 1), 'yes' if m.converged else 'no']
+              fmt(m.effort, 1), 'yes' if m.converged else 'no', *quality_cells(m)]
              for row, cells in rows for c in controllers if c in cells
              for m in [cells[c].metrics]]
     return header, lines
@@ -155,13 +165,14 @@ def robustness_table(runs):
     """Every run of every case, nominal and varied, with its tracking error."""
     header = ['case', 'controller', 'variant', 'RMS error / L (last 20 s)',
               'radius error / L (last 20 s)', 'effort (integral of the applied F^2)',
-              'converged']
+              'converged', *QUALITY_HEADER]
     key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
                      if r.controller in ORDER else 9, relative_label(r.case, r.variant))
     lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
               relative_label(r.case, r.variant), fmt(r.metrics.rms_last20),
               fmt(r.metrics.radius_err_last20), fmt(r.metrics.effort, 1),
-              'yes' if r.metrics.converged else 'no' if r.status == 'finished' else r.status]
+              'yes' if r.metrics.converged else 'no' if r.status == 'finished' else r.status,
+              *quality_cells(r.metrics)]
              for r in sorted(runs, key=key)]
     return header, lines
 
@@ -202,7 +213,8 @@ def robustness_runs(runs):
 
 def converged_share_table(runs):
     """For each perturbation (relative to the case: model_mu/mu, force_limit/F_ff) and each
-    controller, how many of its cases converged, and the worst RMS error / L."""
+    controller, how many of its cases converged, and the worst RMS errors / L of x and x'
+    and the worst force change a step among them."""
     runs = robustness_runs(runs)
     controllers = controllers_in(runs)
     cells = {}
@@ -218,9 +230,12 @@ def converged_share_table(runs):
             group = cells[name].get(c, [])
             done = sum(bool(r.metrics.converged) for r in group)
             diverged = sum(r.status == 'diverged' for r in group)
-            worst = max((r.metrics.rms_last20 for r in group if r.status != 'diverged'),
-                        default=float('nan'))
-            note = f'worst {fmt(worst)}' + (f', {diverged} diverged' if diverged else '')
+            finished = [r.metrics for r in group if r.status != 'diverged']
+            worst = {name: max((getattr(m, name) for m in finished), default=float('nan'))
+                     for name in ('rms_last20', 'vel_rms_last20', 'force_change_last20')}
+            note = (f"worst {fmt(worst['rms_last20'])}, x' {fmt(worst['vel_rms_last20'])}, "
+                    f"force change {fmt(worst['force_change_last20'], 3)} N") + \
+                (f', {diverged} diverged' if diverged else '')
             row.append(f'{done}/{len(group)} ({note})' if group else '-')
         lines.append(row)
     return header, lines
