@@ -126,9 +126,14 @@ def test_a_robustness_study_gives_the_converged_share_and_a_map_per_axis(tmp_pat
     with open(tmp_path / 'report' / 'converged_share.csv', newline='') as stream:
         table = {row['perturbation']: row for row in csv.DictReader(stream)}
     assert list(table) == ['nominal', 'delay_steps=2', 'model_mu/mu=1.3']
-    assert table['model_mu/mu=1.3']['FF'] == "0/1 (worst -, x' -, force change - N, 1 diverged)"
-    assert all(re.fullmatch(r"1/1 \(worst 0\.0\d+, x' 0\.\d+, force change \d+\.\d{3} N\)",
-                            table[name]['AMPC']) for name in table), table
+    # A run that diverged holds in no study. In 5 s runs the last 20 s hold the AMPC's
+    # start: x' misses by more than 5% of L there, and the runs fail before their force is
+    # judged (this study has no C to judge it by: that would be '-').
+    assert table['model_mu/mu=1.3']['FF'] == \
+        "converged 0/1, holds 0/1 (worst -, x' -, force change - N, 1 diverged)"
+    assert all(re.fullmatch(r"converged 1/1, holds 0/1 \(worst 0\.0\d+, x' 0\.\d+, force "
+                            r"change \d+\.\d{3} N\)", table[name]['AMPC'])
+               for name in table), table
     assert '## The robustness map' in (tmp_path / 'report' / 'report.md').read_text()
 
 

@@ -36,7 +36,7 @@ def test_analysis_of_a_bag_equals_analysis_of_the_same_loop_in_memory(tmp_path):
     traj = simulate(make_control_law('c', L, 1.0, gains), time_grid(0.01, 10.0), 1.0)
     t = np.array(traj.t)
     in_memory = analyze_arrays('c', 'c', 1.0, L, t, np.array(traj.x), np.array(traj.v),
-                               np.array(traj.force), L * np.sin(t))
+                               np.array(traj.force), L * np.sin(t), vd=L * np.cos(t))
     assert from_bag.metrics == in_memory.metrics
     assert from_bag.controller == 'c' and from_bag.case == Case(1.0, L)
     assert from_bag.timing['loop_wall_s'] > 0 and from_bag.timing['control_compute_s'] > 0

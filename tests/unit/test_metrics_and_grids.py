@@ -1,15 +1,18 @@
 """Metrics against known answers; the paper's grid and grid files."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from vdp_bringup.analysis.metrics import (
     DIVERGED_METRICS,
+    RunMetrics,
     control_effort,
     convergence_time,
     force_change,
+    holds,
     limit_share,
     radius_error,
     relative_error,
@@ -73,6 +76,38 @@ def test_run_metrics_carry_the_quality_measures_and_a_diverged_run_fails_them():
         (pytest.approx(0.02), 0.0, 1.0)
     assert math.isnan(run_metrics(T, XD, vd, XD, np.zeros(len(T)), L).vel_rms_last20)
     assert DIVERGED_METRICS.vel_rms_last20 == math.inf and not DIVERGED_METRICS.converged
+
+
+def test_holds_needs_the_position_the_velocity_and_a_force_near_the_references():
+    base = dict(relerr=0.0, rms_last20=0.01, radius_err_last20=0.0, converge_time_1pct=0.0,
+                effort=1.0, converged=True)
+    ok = RunMetrics(**base, vel_rms_last20=0.0499, force_change_last20=5.0)
+    reference = RunMetrics(**base, vel_rms_last20=0.0, force_change_last20=0.5)
+    assert holds(ok, reference) is True  # 5 N a step = 10 x 0.5 N: at the bound
+    assert holds(replace(ok, force_change_last20=5.01), reference) is False
+    assert holds(replace(ok, vel_rms_last20=0.05), reference) is False  # x' off by 5% of L
+    assert holds(replace(ok, converged=False), reference) is False
+    assert holds(ok, None) is None  # nothing to judge the force by
+    assert holds(replace(ok, converged=False), None) is False  # failed before the force
+    assert holds(ok, replace(reference, force_change_last20=math.nan)) is None
+
+
+def test_the_robustness_table_says_which_runs_hold_against_c_in_the_same_case_and_loop():
+    from vdp_bringup.analysis.runs import analyze_arrays
+    from vdp_bringup.analysis.tables import robustness_table
+    vd = L * np.cos(T)
+
+    def run(controller, swing, variant=None):  # on the trajectory, its force +-swing a step
+        force = 10.0 + swing * (-1.0) ** np.arange(len(T))
+        return analyze_arrays(controller, controller, 1.0, L, T, XD, vd, force, XD,
+                              variant=variant, vd=vd)
+    runs = [run('c', 0.25), run('ampc', 2.6), run('dpc', 2.4),  # C changes 0.5 N a step
+            run('c', 5.0, {'noise_std': 0.05}), run('ampc', 20.0, {'noise_std': 0.05})]
+    header, lines = robustness_table(runs)
+    verdicts = {(line[1], line[2]): line[header.index('holds')] for line in lines}
+    assert verdicts == {('C', 'nominal'): 'yes', ('AMPC', 'nominal'): 'no',
+                        ('DPC', 'nominal'): 'yes', ('C', 'noise_std=0.05'): 'yes',
+                        ('AMPC', 'noise_std=0.05'): 'yes'}  # 40 N against C's 10 N
 
 
 def test_paper_grid_has_ten_distinct_cases():

@@ -63,7 +63,8 @@ def test_metrics_are_a_record_read_by_name_too():
     assert DIVERGED_METRICS['rms_last20'] == math.inf and not DIVERGED_METRICS.converged
     as_dict = DIVERGED_METRICS.to_dict()
     assert list(as_dict) == ['relerr', 'rms_last20', 'radius_err_last20',
-                             'converge_time_1pct', 'effort', 'converged']
+                             'converge_time_1pct', 'effort', 'converged', 'vel_rms_last20',
+                             'force_change_last20', 'at_limit_last20']
     again = RunMetrics.from_dict(as_dict)
     assert again.rms_last20 == math.inf and again.converged is False
     with pytest.raises(ParameterError, match="^metrics: lack 'effort'$"):

@@ -18,6 +18,13 @@ from vdp_plant.validation import finite_number
 # grid through t = 0 that is t = 0 alone (x_d = L sin 0 = 0 exactly).
 ZERO_FRACTION = 1e-12
 CONVERGED_RMS = 0.05  # RMS error over the last 20 s below 5% of L counts as converged
+# The robustness study's verdict "holds" (docs/robustness.md#holds-the-verdict-beyond-position):
+# converged, x' tracked to the same 5% of L (x_d' = L cos t has x_d's amplitude), and a
+# force that changes a step at most HOLDS_FORCE_CHANGE times as much as the reference
+# controller's in the same case and loop (C: feedback on the same measured states).
+HOLDS_VELOCITY_RMS = 0.05
+HOLDS_FORCE_CHANGE = 10.0
+HOLDS_REFERENCE = 'c'
 
 
 def relative_error(x: ArrayLike, xd: ArrayLike, lam: float) -> float:
@@ -145,6 +152,19 @@ DIVERGED_METRICS = RunMetrics(relerr=float('nan'), rms_last20=float('inf'),
 
 def converged(rms: float) -> bool:
     return bool(np.isfinite(rms) and rms < CONVERGED_RMS)
+
+
+def holds(metrics: RunMetrics, reference: RunMetrics | None) -> bool | None:
+    """The verdict a control engineer would sign: converged (the paper's criterion), x'
+    tracked within HOLDS_VELOCITY_RMS, and the force's change a step within
+    HOLDS_FORCE_CHANGE times the reference controller's in the same case and loop; None
+    where only that comparison is left and there is no reference to compare with."""
+    if not metrics.converged or not metrics.vel_rms_last20 < HOLDS_VELOCITY_RMS:
+        return False
+    if reference is None or not np.isfinite(reference.force_change_last20):
+        return None
+    return bool(metrics.force_change_last20 <=
+                HOLDS_FORCE_CHANGE * reference.force_change_last20)
 
 
 def _checked(name, values, length):

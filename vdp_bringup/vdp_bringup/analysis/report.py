@@ -17,7 +17,7 @@ from .figures import (
     time_history_figure,
 )
 from .loading import load_runs
-from .metrics import CONVERGED_RMS, ZERO_FRACTION
+from .metrics import CONVERGED_RMS, HOLDS_FORCE_CHANGE, HOLDS_VELOCITY_RMS, ZERO_FRACTION
 from .real_time import timing_figure, timing_table
 from .runs import folder_list
 from .tables import (
@@ -138,7 +138,12 @@ SECTIONS = (
             'Every run, the paper\'s setting ("nominal") and the variants a sweep added: sensor '
             'noise, force disturbances, a model mu that differs from the plant\'s, other gains '
             "(FB and C with 'lqr' against 'cooper2017'), PIDOC with feedback. The tables "
-            'above hold the nominal runs only. robustness.png plots the error against each '
+            "above hold the nominal runs only. Converged is the paper's criterion (x "
+            "alone); x' RMS error, force change a step and the share at the force limit "
+            'are over the last 20 s; holds needs converged, x\' within '
+            f'{HOLDS_VELOCITY_RMS:.0%} of L and a force change within {HOLDS_FORCE_CHANGE:g} '
+            "times C's in the same case and loop ('-': no C run to judge it by; "
+            'docs/robustness.md). robustness.png plots the error against each '
             "perturbation's size, one axis at a time."),
     Section('converged_share', 'The robustness map: loops that are not ideal',
             "Each perturbation of the loop, relative to the case where the case sets its "
@@ -146,9 +151,11 @@ SECTIONS = (
             "noise std, the delay in steps before a command acts, and the actuator's force "
             "limit over the largest force the case's nominal feed-forward needs "
             '(force_limit/F_ff, from x_d alone). A cell is the share of the cases that '
-            f'converged (RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L) and the '
-            'worst RMS error / L among them; effort counts the force the actuator applied. '
-            "robustness_map_<axis>.png plots each case against one perturbation's size."),
+            f'converged (RMS error over the last 20 s below {CONVERGED_RMS:.0%} of L), the '
+            'share that hold (as in the table above), and the worst RMS errors / L of x and '
+            "x' and the worst force change a step among them; effort counts the force the "
+            "actuator applied. robustness_map_<axis>.png plots each case against one "
+            "perturbation's size."),
     Section('distribution', 'Distributions over repeated runs',
             'Runs of the same case, controller and variant that differ only in their noise '
             'seed, as one row: the RMS error / L over the last 20 s, its mean, standard '

@@ -9,6 +9,7 @@ import numpy as np
 from ..axes import robustness_axes
 from ..controllers import label
 from ..study import PAPER_LAMS, PAPER_MUS, relative_label, variant_label
+from .metrics import HOLDS_REFERENCE, holds
 
 ORDER = ('pidoc', 'ff', 'fb', 'c')  # the paper's column order
 
@@ -161,18 +162,37 @@ def comparison_table(rows, controllers):
     return header, lines
 
 
+def references(runs):
+    """{(case, variant label): metrics} of the reference controller's runs (HOLDS_REFERENCE),
+    against which the "holds" verdict measures each run's force change."""
+    return {(r.case, relative_label(r.case, r.variant)): r.metrics for r in runs
+            if r.controller == HOLDS_REFERENCE}
+
+
+def verdict_holds(run, refs) -> bool | None:
+    if run.status != 'finished':
+        return False
+    return holds(run.metrics, refs.get((run.case, relative_label(run.case, run.variant))))
+
+
+def yes_no(value: bool | None) -> str:
+    return '-' if value is None else 'yes' if value else 'no'
+
+
 def robustness_table(runs):
-    """Every run of every case, nominal and varied, with its tracking error."""
+    """Every run of every case, nominal and varied, with its tracking error, the paper's
+    position-only "converged" and the loop's verdict "holds"."""
+    refs = references(runs)
     header = ['case', 'controller', 'variant', 'RMS error / L (last 20 s)',
               'radius error / L (last 20 s)', 'effort (integral of the applied F^2)',
-              'converged', *QUALITY_HEADER]
+              'converged', *QUALITY_HEADER, 'holds']  # converged: the paper's, x alone
     key = lambda r: (r.case.mu, r.case.lam, ORDER.index(r.controller)  # noqa: E731
                      if r.controller in ORDER else 9, relative_label(r.case, r.variant))
     lines = [[f'mu={r.case.mu:g}, L={r.case.lam:g}', label(r.controller),
               relative_label(r.case, r.variant), fmt(r.metrics.rms_last20),
               fmt(r.metrics.radius_err_last20), fmt(r.metrics.effort, 1),
               'yes' if r.metrics.converged else 'no' if r.status == 'finished' else r.status,
-              *quality_cells(r.metrics)]
+              *quality_cells(r.metrics), yes_no(verdict_holds(r, refs))]
              for r in sorted(runs, key=key)]
     return header, lines
 
@@ -213,9 +233,11 @@ def robustness_runs(runs):
 
 def converged_share_table(runs):
     """For each perturbation (relative to the case: model_mu/mu, force_limit/F_ff) and each
-    controller, how many of its cases converged, and the worst RMS errors / L of x and x'
-    and the worst force change a step among them."""
+    controller, how many of its cases converged (the paper's criterion) and how many hold
+    (metrics.holds; '-' without the reference controller to judge the force by), and the
+    worst RMS errors / L of x and x' and the worst force change a step among them."""
     runs = robustness_runs(runs)
+    refs = references(runs)
     controllers = controllers_in(runs)
     cells = {}
     for r in runs:
@@ -229,6 +251,7 @@ def converged_share_table(runs):
         for c in controllers:
             group = cells[name].get(c, [])
             done = sum(bool(r.metrics.converged) for r in group)
+            held = [verdict_holds(r, refs) for r in group]
             diverged = sum(r.status == 'diverged' for r in group)
             finished = [r.metrics for r in group if r.status != 'diverged']
             worst = {name: max((getattr(m, name) for m in finished), default=float('nan'))
@@ -236,6 +259,11 @@ def converged_share_table(runs):
             note = (f"worst {fmt(worst['rms_last20'])}, x' {fmt(worst['vel_rms_last20'])}, "
                     f"force change {fmt(worst['force_change_last20'], 3)} N") + \
                 (f', {diverged} diverged' if diverged else '')
-            row.append(f'{done}/{len(group)} ({note})' if group else '-')
+            unjudged = sum(h is None for h in held)  # no reference run in that case
+            held_text = '-' if group and unjudged == len(group) else \
+                f'{sum(h is True for h in held)}/{len(group)}' + \
+                (f', {unjudged} not judged' if unjudged else '')
+            row.append(f'converged {done}/{len(group)}, holds {held_text} ({note})'
+                       if group else '-')
         lines.append(row)
     return header, lines
