@@ -40,15 +40,20 @@ def run_infos(bag):
 
 
 def assert_same_bag(direct, dds):
-    """The direct bag holds the DDS bag's messages, byte for byte (the run infos: but for
-    the bag's path and the recorder's launch), and the same status and recorder summary."""
-    from vdp_plant.bag import bag_metadata, custom_data
-    from vdp_plant.topics import RUN_INFO
+    """The direct bag holds the DDS bag's step messages byte for byte, the same run status
+    and run infos (but for the bag's path and the recorder's launch), recorder summary and
+    metadata.  (A latched string's sample ends in alignment padding between processes and
+    without it inside one: its text is what is compared.)"""
+    from vdp_plant.bag import bag_metadata, custom_data, deserialize
+    from vdp_plant.topics import RUN_STATUS, STEP_TOPIC_TYPES
     ours, theirs = raw_messages(direct), raw_messages(dds)
     assert sorted(ours) == sorted(theirs)
     for topic in theirs:
-        if topic != RUN_INFO:
+        if topic in STEP_TOPIC_TYPES:
             assert ours[topic] == theirs[topic], f'{direct}: {topic}'
+    text = lambda bag: [(t, deserialize(raw, 'std_msgs/msg/String').data)  # noqa: E731
+                        for t, raw in bag[RUN_STATUS]]
+    assert text(ours) == text(theirs)
     assert run_infos(direct) == run_infos(dds)
     mine, other = custom_data(direct), custom_data(dds)
     for key in ('vdp.status', 'vdp.recorder'):

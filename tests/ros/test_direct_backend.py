@@ -28,10 +28,12 @@ CONTROLLERS = ['ff', 'fb', 'c', 'mpc', 'ampc', 'dpc']
 
 
 def run_both(bag_path, name, **fields):
-    """The same run over DDS and on the direct backend; their bags."""
+    """The same run over DDS (composed: test_loop and test_persistent hold its bags to
+    separate processes') and on the direct backend; their bags."""
     bags = {}
     for backend in ('dds', 'direct'):
-        config = RunConfig(bag=bag_path(f'{name}_{backend}'), backend=backend, **fields)
+        config = RunConfig(bag=bag_path(f'{name}_{backend}'), backend=backend,
+                           composed=backend == 'dds', **fields)
         result = run(config)
         assert result.status in ('finished', 'diverged'), result.summary()
         bags[backend] = config.bag
