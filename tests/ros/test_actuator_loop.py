@@ -17,6 +17,7 @@ from vdp_bringup.sweep import SweepSpec
 from vdp_controllers.laws import make_control_law, resolve_gains
 from vdp_controllers.mpc import MpcLaw
 from vdp_controllers.mu_estimation import MuEstimator
+from vdp_controllers.state_filter import StateFilter
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
@@ -67,8 +68,9 @@ def test_the_adaptive_mpc_over_dds_equals_its_direct_loop_and_records_its_estima
     result = run(config)
     assert result.ok, result.summary()
     record = read_run(config.bag)
+    # told the loop's delay, limit and sensor noise: its Kalman filter assumes the noise
     law = MpcLaw(5.0, 3.5, 0.01, delay_steps=2, force_limit=400.0,
-                 estimator=MuEstimator(3.5, 0.01))
+                 estimator=MuEstimator(3.5, 0.01), state_filter=StateFilter(0.01, 0.05))
     estimates = []
 
     def force(t, x, v):
@@ -82,7 +84,8 @@ def test_the_adaptive_mpc_over_dds_equals_its_direct_loop_and_records_its_estima
     assert record.mu_estimate[0] == 3.5 and abs(record.mu_estimate[-1] - 5.0) < 0.1
     stats = record.custom['vdp.stats.controller']
     assert stats['final_mu_estimate'] == estimates[-1] and stats['fallbacks'] == 0
-    assert record.run_info['controller']['parameters']['delay_steps'] == 2
+    told = record.run_info['controller']['parameters']
+    assert (told['delay_steps'], told['force_limit'], told['measurement_noise']) == (2, 400.0, 0.05)
 
 
 @pytest.mark.parametrize('vary, message', [

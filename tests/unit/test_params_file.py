@@ -5,8 +5,10 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
-from vdp_bringup.launcher.params_file import check_params_file
+from vdp_bringup.launcher import RunConfig
+from vdp_bringup.launcher.params_file import check_params_file, node_sections
 from vdp_plant.errors import ParameterError
+from vdp_plant.topics import controller_node
 
 PAPER = sorted((Path(get_package_share_directory('vdp_bringup')) / 'config').glob('*.yaml'))
 
@@ -49,3 +51,20 @@ def test_wildcards_and_sim_time_pass(tmp_path):
     path.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n'
                     'plant:\n  ros__parameters:\n    mu: 2.0\n    noise_seed: 3\n')
     check_params_file(path)
+
+
+@pytest.mark.parametrize('controller, told', [
+    ('mpc', {'measurement_noise': 0.05}),
+    ('ampc', {'delay_steps': 2, 'force_limit': 300.0, 'measurement_noise': 0.05}),
+    ('c', {})])
+def test_a_controller_that_plans_for_the_loop_is_told_it_unless_its_parameters_say(
+        controller, told):
+
+    config = RunConfig(bag='b', controller=controller, noise_std=0.05, delay_steps=2,
+                       force_limit=300.0)
+    section = node_sections(config)[controller_node(controller)]
+    names = ('delay_steps', 'force_limit', 'measurement_noise')
+    assert {name: section[name] for name in names if name in section} == told
+    config.params = {'controller': {'measurement_noise': 0.2}}
+    if told:
+        assert node_sections(config)[controller_node(controller)]['measurement_noise'] == 0.2

@@ -37,7 +37,8 @@ class ControllerSpec:
     uses_gains: bool
     extra_topics: tuple = ()  # step topics this controller adds, recorded too
     needs_dt: bool = False  # its model holds the force over the loop's step
-    knows_actuator: bool = False  # it is told the loop's delay_steps and force_limit
+    # its parameters the run sets to the loop's values (launcher/params_file.LOOP_VALUES)
+    told: tuple = ()
     checkpoints: str = ''  # the module that loads its trained checkpoints, if it has any
     # {name: Parameter} its node declares beside every controller's (and the gains'):
     # the same table the node declares them from
@@ -145,9 +146,11 @@ BUILTIN = {spec.name: spec for spec in (
                    (REFERENCE,), checkpoints='vdp_pidoc.checkpoint', parameters=PIDOC,
                    description="the paper's physics-informed network"),
     ControllerSpec('mpc', 'vdp_controllers', 'vdp_controllers.mpc_node:MpcController', False,
-                   needs_dt=True, parameters=MPC, description='model-predictive'),
+                   needs_dt=True, told=('measurement_noise',), parameters=MPC,
+                   description='model-predictive'),
     ControllerSpec('ampc', 'vdp_controllers', 'vdp_controllers.ampc_node:AdaptiveMpcController',
-                   False, (MU_ESTIMATE,), needs_dt=True, knows_actuator=True,
+                   False, (MU_ESTIMATE,), needs_dt=True,
+                   told=('delay_steps', 'force_limit', 'measurement_noise'),
                    parameters={**MPC, **AMPC}, description='adaptive MPC'),
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint', parameters=DPC,

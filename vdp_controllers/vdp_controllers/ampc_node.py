@@ -25,9 +25,10 @@ class AdaptiveMpcController(MpcController):
                                    for name in ('window', 'forgetting', 'prior_weight')}
         return super().make_force_law()
 
-    def make_law(self, dt, settings):
+    def make_law(self, dt, settings, **loop):
         estimator = MuEstimator(self.mu, dt, **self.estimator_settings)
-        return super().make_law(dt, settings, estimator=estimator, **self.loop_knowledge)
+        return super().make_law(dt, settings, estimator=estimator, **loop,
+                                **self.loop_knowledge)
 
     def extra_outgoing(self):
         self.estimate_pub = self.create_publisher(message_type(MU_ESTIMATE), MU_ESTIMATE,

@@ -1,13 +1,16 @@
 """Nonlinear model-predictive control of the sampled van der Pol loop, with CasADi.
 
-Each step solves, from the measured state at t_k, a finite-horizon problem over the
+Each step solves, from the estimated state at t_k, a finite-horizon problem over the
 plant's own discretisation: RK4 with the force held over each step (the zero-order
 hold of the loop), the controller's model of mu.  It minimises the tracking error of
-x and x' against x_d = L sin t over the horizon, plus an optional force penalty, within
-force bounds, by SQP (or IPOPT; single shooting: the forces are the unknowns), warm-started
-from the last plan shifted by one step.  The first force is applied.  A failed solve
-falls back to the last feasible plan's next force, and is counted.  The same law, told
-the loop's delay and force limit and given an estimator of mu, is the adaptive MPC
+x and x' against x_d = L sin t over the horizon, a cost on the force's change a step
+beyond the feed-forward force's, and an optional force penalty, within force bounds, by
+SQP (or IPOPT; single shooting: the forces are the unknowns), warm-started from the last
+plan shifted by one step.  The first force is applied.  A failed solve falls back to the
+last feasible plan's next force, and is counted.  The state it plans from is the Kalman
+filter's estimate (state_filter.py), with the disturbance force it estimates, where the
+run tells it the sensor's noise; the measurement as is otherwise.  The same law, told the
+loop's delay and force limit and given an estimator of mu, is the adaptive MPC
 (ampc_node.py).
 """
 
@@ -19,7 +22,9 @@ from vdp_plant.actuator import Actuator
 from vdp_plant.dynamics import rk4_step
 from vdp_plant.validation import one_of
 
+from .laws import inverse_dynamics_force
 from .mu_estimation import MuEstimator
+from .state_filter import StateFilter
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,14 @@ class MpcSettings:
     weight_x: float = 1000.0
     weight_v: float = 1.0
     weight_force: float = 0.0
+    # Weight of the force's change a step beyond the feed-forward force's along x_d, squared
+    # (F_(-1) the force acting before the first planned one, none at the run's first step):
+    # the rate cost of a practical MPC, so that it does not answer each noisy sample with a
+    # new force, measured from the trajectory's own need (6 N a step at mu = 10), which a
+    # cost on the bare change would fight: at 1e-2 that raises the ideal loop's error at
+    # mu = 10 from 2e-5 to 4e-3 of L, this form to 9e-5.  1e-2 from a study of the ten
+    # cases (docs/robustness.md); 0: the cost without it.
+    weight_rate: float = 1e-2
     force_bound: float = 1e4  # |F| <= this (the paper's cases need up to ~1,200)
     tolerance: float = 1e-10  # the solver's tolerance (IPOPT's tol; SQP's tol_pr, tol_du)
     max_iter: int = 100  # the solver's iterations per solve
@@ -64,15 +77,37 @@ class MpcStats:
                 'max_solve_s': self.max_solve_s}
 
 
-def tracking_cost(forces, x, v, t, lam, mu, dt, settings, sin, cos):
-    """The horizon's cost of `forces` from the state (x, v) at t."""
-    cost = 0.0
+def tracking_cost(forces, x, v, t, lam, mu, dt, settings, sin, cos, before=0.0, known=0.0,
+                  disturbance=0.0):
+    """The horizon's cost of `forces` from the state (x, v) at t; `before` is the force
+    acting before the first of them, whose change is weighted only where `known` is 1;
+    the plant feels each force plus `disturbance`."""
+    cost = rate_cost(forces, t, lam, mu, dt, settings.weight_rate, sin, cos, before, known) \
+        if settings.weight_rate else 0.0
     for j, force in enumerate(forces):
-        x, v = rk4_step(x, v, force, mu, dt)  # the plant's own step, on symbols as on floats
+        # the plant's own step, on symbols as on floats
+        x, v = rk4_step(x, v, force + disturbance, mu, dt)
         tj = t + (j + 1) * dt
         cost = cost + settings.weight_x * (x - lam * sin(tj)) ** 2 \
             + settings.weight_v * (v - lam * cos(tj)) ** 2 + settings.weight_force * force ** 2
     return cost
+
+
+def rate_cost(forces, t, lam, mu, dt, weight, sin, cos, before, known):
+    """The weighted squares of the forces' changes a step beyond the reference force's."""
+    reference = [reference_force(t + (j - 1) * dt, lam, mu, sin, cos)
+                 for j in range(len(forces) + 1)]  # from the step before the first on
+    cost = 0.0
+    for j, force in enumerate(forces):
+        change = force - (forces[j - 1] if j else before) - (reference[j + 1] - reference[j])
+        cost = cost + (weight if j else known * weight) * change ** 2
+    return cost
+
+
+def reference_force(t, lam, mu, sin, cos):
+    """The force that holds the plant on x_d = L sin t at t, in the model (the
+    feed-forward): its change a step is what the trajectory asks of any law."""
+    return inverse_dynamics_force(lam * sin(t), lam * cos(t), -lam * sin(t), mu)
 
 
 SOLVERS = ('sqp', 'ipopt')
@@ -112,18 +147,22 @@ class MpcLaw:
     delay_steps: int = 0
     force_limit: float = 0.0  # 0: none
     estimator: MuEstimator | None = None
+    state_filter: StateFilter | None = None  # None: plans from each measurement as is
 
     def __post_init__(self):
         import casadi  # lazy: only the MPC needs it
         n, d = self.settings.horizon, self.delay_steps
-        # p: x, v, t, mu, then the d forces sent that act before the new one does
-        forces, params = casadi.SX.sym('F', n), casadi.SX.sym('p', 4 + d)
-        x, v, mu = params[0], params[1], params[3]
+        # p: x, v, t, mu, the force acting before the new one and whether there is one,
+        # the estimated disturbance force, then the d forces sent that act before the new
+        # one does
+        forces, params = casadi.SX.sym('F', n), casadi.SX.sym('p', 7 + d)
+        x, v, mu, disturbance = params[0], params[1], params[3], params[6]
         for j in range(d):
-            x, v = rk4_step(x, v, params[4 + j], mu, self.dt)
+            x, v = rk4_step(x, v, params[7 + j] + disturbance, mu, self.dt)
         held = [forces[j] for j in range(n) for _ in range(self.settings.hold_steps)]
-        cost = tracking_cost(held, x, v, params[2] + d * self.dt,
-                             self.lam, mu, self.dt, self.settings, casadi.sin, casadi.cos)
+        cost = tracking_cost(held, x, v, params[2] + d * self.dt, self.lam, mu, self.dt,
+                             self.settings, casadi.sin, casadi.cos, params[4], params[5],
+                             disturbance)
         names = ['sqp', 'ipopt'] if one_of('solver', self.settings.solver, SOLVERS) == 'sqp' \
             else ['ipopt']
         problem = {'x': forces, 'p': params, 'f': cost}
@@ -134,13 +173,18 @@ class MpcLaw:
         self.bound = min(self.settings.force_bound, self.force_limit or math.inf)
         self.mu_estimate = self.mu
         self._applied = None  # the force acting over the step to the state now measured
+        self._sent = None  # the last command sent
 
     def solve(self, t, x, v):
         """The optimal forces over the horizon from (x, v) at t, and whether a solver
         succeeded (SQP, else IPOPT)."""
         # the last plan, one step on (with blocks of several steps: the last plan)
         guess = self.plan[1:] + self.plan[-1:] if self.settings.hold_steps == 1 else self.plan
-        params = [x, v, t, self.mu_estimate, *self.actuator.pending()]
+        pending = self.actuator.pending()
+        before = pending[-1] if pending else self._sent
+        disturbance = self.state_filter.disturbance if self.state_filter else 0.0
+        params = [x, v, t, self.mu_estimate, before or 0.0, float(before is not None),
+                  disturbance, *pending]
         for rank, solver in enumerate(self.solvers):
             solution = solver(x0=guess, p=params, lbx=-self.bound, ubx=self.bound)
             # The solvers meet the bounds to their tolerance only (500.000005 for 500):
@@ -156,6 +200,8 @@ class MpcLaw:
         started = time.perf_counter()
         if self.estimator is not None:
             self.mu_estimate = self.estimator.update(x, v, self._applied)
+        if self.state_filter is not None:
+            x, v = self.state_filter.update(x, v, self._applied, self.mu_estimate)
         forces, ok = self.solve(t, x, v)
         elapsed = time.perf_counter() - started
         stats = self.stats
@@ -168,4 +214,5 @@ class MpcLaw:
             stats.fallbacks += 1
             self.plan = self.plan[1:] + self.plan[-1:]
         self._applied = self.actuator.apply(self.plan[0])
+        self._sent = self.plan[0]
         return self.plan[0]

@@ -7,6 +7,7 @@ from vdp_plant.validation import check, finite_number, one_of, whole_number
 from .controller_node import ControllerNode
 from .mpc import SOLVERS, MpcLaw, MpcSettings
 from .parameters import MPC
+from .state_filter import StateFilter
 
 
 class MpcController(ControllerNode):
@@ -26,9 +27,12 @@ class MpcController(ControllerNode):
             weight_v=finite_number('weight_v', values['weight_v'], nonnegative=True),
             weight_force=finite_number('weight_force', values['weight_force'],
                                        nonnegative=True),
+            weight_rate=finite_number('weight_rate', values['weight_rate'], nonnegative=True),
             force_bound=finite_number('force_bound', values['force_bound'], positive=True),
             solver=one_of('solver', values['solver'], SOLVERS))
-        self.law = self.make_law(dt, settings)
+        state_filter = StateFilter(dt, values['measurement_noise'], values['process_noise'],
+                                   values['disturbance_noise'])
+        self.law = self.make_law(dt, settings, state_filter=state_filter)
         return self.law
 
     def make_law(self, dt, settings, **loop):

@@ -6,6 +6,7 @@ from vdp_plant.parameters import Parameter
 
 from .mpc import MpcSettings
 from .mu_estimation import MuEstimator
+from .state_filter import StateFilter
 
 # Every controller node's.
 COMMON = {
@@ -36,6 +37,16 @@ MPC = {
     'weight_x': Parameter(_MPC_DEFAULTS.weight_x, 'weight of (x - x_d)^2'),
     'weight_v': Parameter(_MPC_DEFAULTS.weight_v, "weight of (x' - x_d')^2"),
     'weight_force': Parameter(_MPC_DEFAULTS.weight_force, 'weight of F^2'),
+    'weight_rate': Parameter(_MPC_DEFAULTS.weight_rate, "weight of the squared change of F "
+                             "a step beyond the feed-forward force's (0: none)"),
+    'measurement_noise': Parameter(StateFilter.measurement_noise, "std of the noise on "
+                                   "measured x and x' its Kalman filter assumes (0: plans from "
+                                   "each measurement as is; a run tells it the plant's "
+                                   "noise_std)"),
+    'process_noise': Parameter(StateFilter.process_noise, "std of the model's error on x' a "
+                               "step its Kalman filter allows"),
+    'disturbance_noise': Parameter(StateFilter.disturbance_noise, "std of the change a step "
+                                   "of the disturbance force its Kalman filter estimates, N"),
     'force_bound': Parameter(_MPC_DEFAULTS.force_bound, '|F| at most'),
     'solver': Parameter(_MPC_DEFAULTS.solver, "'sqp' (CasADi's sqpmethod with qrqp) or "
                         "'ipopt'"),

@@ -12,6 +12,14 @@ from vdp_plant.topics import PLANT_NODE, RECORDER_NODE
 
 from ..controllers import CONTROLLERS, NODE_CONTROLLERS
 
+# What a controller that plans for the loop is told of it (ControllerSpec.told), unless
+# its parameters say otherwise: {its parameter: the run's value}.
+LOOP_VALUES = {
+    'delay_steps': lambda config: int(config.delay_steps),
+    'force_limit': lambda config: float(config.force_limit),
+    'measurement_noise': lambda config: float(config.noise_std),  # its Kalman filter's
+}
+
 
 def node_sections(config) -> dict[str, dict]:
     """{node name: parameters} of every node of the run, each value in its declared type:
@@ -30,9 +38,8 @@ def node_sections(config) -> dict[str, dict]:
             values['gains'] = config.gains
         if spec.needs_dt:
             values.setdefault('dt', float(config.dt))
-        if spec.knows_actuator:
-            values.setdefault('delay_steps', int(config.delay_steps))
-            values.setdefault('force_limit', float(config.force_limit))
+        for name in spec.told:
+            values.setdefault(name, LOOP_VALUES[name](config))
         sections[spec.node_name] = values
     return {node: typed_section(types.get(node, {}), values) for node, values in sections.items()}
 
