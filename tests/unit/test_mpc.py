@@ -82,7 +82,7 @@ def test_the_law_weighs_the_change_from_the_force_before_and_plans_for_the_distu
     disturbance force: the problem is the one written out with both."""
     law = MpcLaw(5.0, mu, 0.01, state_filter=StateFilter(0.01, 0.05))
     law._sent = before
-    law.state_filter.estimate = np.array([x, v, disturbance])
+    law.state_filter.estimate = [x, v, disturbance]
     forces, ok = law.solve(t, x, v)
     want, best = direct_solve(t, x, v, 5.0, mu, 0.01, law.settings, before, disturbance)
     cost = horizon_cost(forces, x, v, t, 5.0, mu, 0.01, before=before, disturbance=disturbance)
@@ -92,7 +92,7 @@ def test_the_law_weighs_the_change_from_the_force_before_and_plans_for_the_distu
     bare = MpcLaw(5.0, mu, 0.01, MpcSettings(weight_rate=0.0),
                   state_filter=StateFilter(0.01, 0.05))
     bare._sent = before
-    bare.state_filter.estimate = np.array([x, v, disturbance])
+    bare.state_filter.estimate = [x, v, disturbance]
     assert abs(bare.solve(t, x, v)[0][0] - forces[0]) > 1e-3
 
 

@@ -37,9 +37,10 @@ def textbook_update(estimate, covariance, measured, force, mu, r, q, qd):
 def test_one_step_is_the_textbook_extended_kalman_update():
     state_filter = StateFilter(DT, 0.05, 0.003, 0.1)
     state_filter.update(1.2, -0.4, None, 2.0)  # the first measurement starts it
-    state_filter.estimate = np.array([1.2, -0.4, 3.0])
-    state_filter.covariance = np.array([[2e-3, 1e-4, 0.0], [1e-4, 3e-3, 1e-3], [0.0, 1e-3, 0.5]])
-    want, want_p = textbook_update(state_filter.estimate.copy(), state_filter.covariance.copy(),
+    state_filter.estimate = [1.2, -0.4, 3.0]
+    state_filter.covariance = [[2e-3, 1e-4, 0.0], [1e-4, 3e-3, 1e-3], [0.0, 1e-3, 0.5]]
+    want, want_p = textbook_update(np.array(state_filter.estimate),
+                                   np.array(state_filter.covariance),
                                    np.array([1.25, -0.3]), 7.0, 2.0, 0.05, 0.003, 0.1)
     x, v = state_filter.update(1.25, -0.3, 7.0, 2.0)
     np.testing.assert_allclose(state_filter.estimate, want, rtol=1e-8, atol=1e-10)

@@ -6,20 +6,22 @@ The state is (x, x', d): d is a force the plant feels beside the one sent (a dis
 or what a wrong model makes look like one), held over each step like the force.  Each step
 the filter predicts the state from the last estimate with the force that acted over the
 step plus d (RK4, the force held, at the law's mu: its model or its estimate), linearised
-by CasADi's Jacobian of the same step, and corrects it with the measurement of x and x',
-whose noise it takes as `measurement_noise` (a std on each).  `process_noise` is the std
-of the model's error on x' a step; `disturbance_noise` the std of d's change a step.  With
-`measurement_noise` 0 the estimate is the measurement, and d is 0, as without a filter.
+by the complex step through the same code (exact to rounding), and corrects it with
+the measurement of x and x', whose noise it takes as `measurement_noise` (a std on
+each).  `process_noise` is the std of the model's error on x' a step;
+`disturbance_noise` the std of d's change a step.  With `measurement_noise` 0 the
+estimate is the measurement, and d is 0, as without a filter.  It costs ~60 us a step,
+a tenth of the MPC's solve.
 """
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from vdp_plant.dynamics import rk4_step
 from vdp_plant.validation import check, finite_number
 
-_MEASURED = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # H: x and x' are measured
+# Plain floats, lists of rows: 3 x 3 matrices in numpy cost ~100 us a step in per-call
+# overhead, the MPC's solve 600.
+Matrix = list[list[float]]
 
 
 @dataclass
@@ -31,16 +33,13 @@ class StateFilter:
     # average more samples, larger follows a disturbance sooner.
     process_noise: float = 0.003  # std of the model's error on x' a step
     disturbance_noise: float = 0.1  # std of the disturbance force's change a step, N
-    estimate: np.ndarray | None = field(default=None, init=False)  # (x, x', d)
-    covariance: np.ndarray | None = field(default=None, init=False)
+    estimate: list | None = field(default=None, init=False)  # [x, x', d]
+    covariance: Matrix | None = field(default=None, init=False)
 
     def __post_init__(self):
         check('dt', self.dt)
         for name in ('measurement_noise', 'process_noise', 'disturbance_noise'):
             finite_number(name, getattr(self, name), nonnegative=True)
-        self._process = np.diag([0.0, self.process_noise ** 2, self.disturbance_noise ** 2])
-        self._measurement = np.eye(2) * self.measurement_noise ** 2
-        self._jacobian = None  # CasADi's, built at the first prediction
 
     @property
     def active(self) -> bool:
@@ -49,7 +48,7 @@ class StateFilter:
     @property
     def disturbance(self) -> float:
         """The estimate of d, the force the plant feels beside the one sent."""
-        return float(self.estimate[2]) if self.active and self.estimate is not None else 0.0
+        return self.estimate[2] if self.active and self.estimate is not None else 0.0
 
     def update(self, x: float, v: float, force_before: float | None,
                mu: float) -> tuple[float, float]:
@@ -57,36 +56,59 @@ class StateFilter:
         that acted over the step to it (None at the first)."""
         if not self.active:
             return x, v
+        r = self.measurement_noise ** 2
         if self.estimate is None or force_before is None:
-            r = self.measurement_noise ** 2
-            self.estimate = np.array([x, v, 0.0])
-            self.covariance = np.diag([r, r, self.disturbance_noise ** 2])
+            self.estimate = [x, v, 0.0]
+            self.covariance = diagonal(r, r, self.disturbance_noise ** 2)
             return x, v
-        predicted, covariance = self.predict(force_before, mu)
-        innovation = np.array([x, v]) - predicted[:2]
-        gain = covariance @ _MEASURED.T @ np.linalg.inv(
-            covariance[:2, :2] + self._measurement)
-        self.estimate = predicted + gain @ innovation
-        self.covariance = (np.eye(3) - gain @ _MEASURED) @ covariance
-        return float(self.estimate[0]), float(self.estimate[1])
+        predicted, p = self.predict(force_before, mu)
+        # K = P H^T (H P H^T + R)^-1: H picks x and x', so P H^T is P's first two columns
+        (a, b), (c, d) = ((p[0][0] + r, p[0][1]), (p[1][0], p[1][1] + r))
+        det = a * d - b * c
+        inverse = ((d / det, -b / det), (-c / det, a / det))
+        gain = [[row[0] * inverse[0][j] + row[1] * inverse[1][j] for j in range(2)]
+                for row in p]
+        innovation = (x - predicted[0], v - predicted[1])
+        self.estimate = [predicted[i] + gain[i][0] * innovation[0] + gain[i][1] * innovation[1]
+                         for i in range(3)]
+        # P = (I - K H) P
+        self.covariance = [[p[i][j] - gain[i][0] * p[0][j] - gain[i][1] * p[1][j]
+                            for j in range(3)] for i in range(3)]
+        return self.estimate[0], self.estimate[1]
 
-    def predict(self, force: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, force: float, mu: float) -> tuple[list, Matrix]:
         """The state one step on from the estimate, and its covariance A P A^T + Q."""
-        if self._jacobian is None:
-            self._jacobian = step_jacobian(self.dt)
-        x, v, d = (float(value) for value in self.estimate)
+        x, v, d = self.estimate
+        a = step_jacobian(x, v, force + d, mu, self.dt) + [[0.0, 0.0, 1.0]]
         step = rk4_step(x, v, force + d, mu, self.dt)  # the plant's own step, on floats
-        a = np.eye(3)
-        a[:2, :] = self._jacobian([x, v], force + d, mu).full()
-        return np.array([*step, d]), a @ self.covariance @ a.T + self._process
+        p = product(product(a, self.covariance), transposed(a))
+        p[1][1] += self.process_noise ** 2
+        p[2][2] += self.disturbance_noise ** 2
+        return [*step, d], p
 
 
-def step_jacobian(dt: float):
-    """CasADi's Jacobian of one RK4 step in (x, x', d), d added to the held force, as a
-    function of ((x, x'), F + d, mu): the same code as the plant's step, differentiated."""
-    import casadi  # lazy: only the MPC needs it
-    state, force, mu = casadi.SX.sym('s', 2), casadi.SX.sym('F'), casadi.SX.sym('mu')
-    step = casadi.vertcat(*rk4_step(state[0], state[1], force, mu, dt))
-    return casadi.Function('step_jacobian', [state, force, mu],
-                           [casadi.horzcat(casadi.jacobian(step, state),
-                                           casadi.jacobian(step, force))])
+_H = 1e-30  # the complex step: far below rounding, so no difference is taken
+
+
+def step_jacobian(x: float, v: float, force: float, mu: float, dt: float) -> Matrix:
+    """The Jacobian of one RK4 step (the plant's own code) in (x, x', F), 2 rows of 3:
+    each column the imaginary part of the step from a point moved by i h along one
+    input, over h (complex-step differentiation: the step is polynomial arithmetic)."""
+    columns = (rk4_step(x + 1j * _H, v, force, mu, dt), rk4_step(x, v + 1j * _H, force, mu, dt),
+               rk4_step(x, v, force + 1j * _H, mu, dt))
+    return [[column[row].imag / _H for column in columns] for row in range(2)]
+
+
+def diagonal(*values: float) -> Matrix:
+    return [[value if i == j else 0.0 for j in range(len(values))]
+            for i, value in enumerate(values)]
+
+
+def product(a: Matrix, b: Matrix) -> Matrix:
+    """a b, for 3 x 3 matrices."""
+    (b0, b1, b2) = b
+    return [[r0 * b0[j] + r1 * b1[j] + r2 * b2[j] for j in (0, 1, 2)] for r0, r1, r2 in a]
+
+
+def transposed(a: Matrix) -> Matrix:
+    return [list(column) for column in zip(*a)]

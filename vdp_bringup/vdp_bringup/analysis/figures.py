@@ -120,40 +120,57 @@ def robustness_map_axes(runs):
             if any(set(r.variant) - {'noise_seed'} == {a} for r in robustness_runs(runs))]
 
 
+# The rows of a robustness map: (metric, label, (floor, ceiling) on the log scale: a
+# diverged run at the top; the bound drawn, or None)
+MAP_ROWS = (('rms_last20', 'x RMS error / L', (1e-9, 10.0), CONVERGED_RMS),
+            ('vel_rms_last20', "x' RMS error / L", (1e-9, 10.0), CONVERGED_RMS),
+            ('force_change_last20', 'force change a step, N', (1e-4, 1e4), None))
+
+
 def robustness_map_figure(path, runs, axis):
-    """One panel per controller: the RMS error / L of each case against the size of one
-    non-ideality (the others nominal); a filled marker converged, a cross did not."""
+    """One column per controller, one row per measure (x's and x''s RMS error / L, the
+    force's change a step) of each case against the size of one non-ideality (the others
+    nominal); a filled marker converged, a cross did not."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     runs = [r for r in robustness_runs(runs) if set(r.variant) - {'noise_seed'} <= {axis}
             and not (axis == 'force_limit' and not r.variant)]  # no limit: another axis
     controllers = controllers_in(runs)
-    fig, axes = plt.subplots(1, len(controllers), squeeze=False, sharey=True,
-                             figsize=(3.2 * len(controllers) + 1.0, 3.6))
+    fig, axes = plt.subplots(len(MAP_ROWS), len(controllers), squeeze=False, sharey='row',
+                             figsize=(3.2 * len(controllers) + 1.0, 3.0 * len(MAP_ROWS)))
+    for row, (metric, title, limits, bound) in zip(axes, MAP_ROWS):
+        for ax, controller in zip(row, controllers):
+            map_panel(ax, [r for r in runs if r.controller == controller], axis, metric, limits)
+            if bound is not None:
+                ax.axhline(bound, color='gray', ls=':', lw=0.8)
+            ax.set_yscale('log')
+        row[0].set_ylabel(f'{title}, last 20 s')
     for ax, controller in zip(axes[0], controllers):
-        by_case = {}
-        for r in runs:
-            if r.controller == controller:
-                by_case.setdefault(r.case, []).append(
-                    (run_axes()[axis].size(r.case, r.variant), r.metrics.rms_last20,
-                     bool(r.metrics.converged)))
-        for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
-            points.sort()
-            size, rms, ok = (np.array(column) for column in zip(*points))
-            rms = np.clip(rms, 1e-9, 10.0)  # on the log scale; a diverged run (inf) at the top
-            line, = ax.plot(size, rms, lw=0.8, label=f'mu={case.mu:g} L={case.lam:g}')
-            ax.scatter(size[ok], rms[ok], color=line.get_color(), s=12)
-            ax.scatter(size[~ok], rms[~ok], color=line.get_color(), marker='x', s=20)
-        ax.axhline(CONVERGED_RMS, color='gray', ls=':', lw=0.8)
         ax.set_title(label(controller), fontsize=9)
+    for ax in axes[-1]:
         ax.set_xlabel(run_axes()[axis].axis.title, fontsize=8)
-        ax.set_yscale('log')
-    axes[0][0].set_ylabel('RMS error / L, last 20 s')
     axes[0][-1].legend(fontsize=5, loc='center left', bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def map_panel(ax, runs, axis, metric, limits):
+    """Each case's `metric` against the size of `axis`, a line a case."""
+    by_case = {}
+    for r in runs:
+        by_case.setdefault(r.case, []).append(
+            (run_axes()[axis].size(r.case, r.variant), r.metrics[metric],
+             bool(r.metrics.converged)))
+    for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
+        points.sort()
+        size, value, ok = (np.array(column, dtype=float) for column in zip(*points))
+        ok = ok.astype(bool)
+        value = np.clip(np.nan_to_num(value, nan=np.inf), *limits)  # a diverged run: inf
+        line, = ax.plot(size, value, lw=0.8, label=f'mu={case.mu:g} L={case.lam:g}')
+        ax.scatter(size[ok], value[ok], color=line.get_color(), s=12)
+        ax.scatter(size[~ok], value[~ok], color=line.get_color(), marker='x', s=20)
 
 
 def distribution_figure(path, groups):
