@@ -48,7 +48,7 @@ class StateFilter:
     @property
     def disturbance(self) -> float:
         """The estimate of d, the force the plant feels beside the one sent."""
-        return self.estimate[2] if self.active and self.estimate is not None else 0.0
+        return self.estimate[2] if self.estimate is not None else 0.0  # set only if active
 
     def update(self, x: float, v: float, force_before: float | None,
                mu: float) -> tuple[float, float]:

@@ -165,9 +165,8 @@ def map_panel(ax, runs, axis, metric, limits):
              bool(r.metrics.converged)))
     for case, points in sorted(by_case.items(), key=lambda item: (item[0].mu, item[0].lam)):
         points.sort()
-        size, value, ok = (np.array(column, dtype=float) for column in zip(*points))
-        ok = ok.astype(bool)
-        value = np.clip(np.nan_to_num(value, nan=np.inf), *limits)  # a diverged run: inf
+        size, value, ok = (np.array(column) for column in zip(*points))
+        value = np.clip(np.nan_to_num(value.astype(float), nan=np.inf), *limits)  # diverged: inf
         line, = ax.plot(size, value, lw=0.8, label=f'mu={case.mu:g} L={case.lam:g}')
         ax.scatter(size[ok], value[ok], color=line.get_color(), s=12)
         ax.scatter(size[~ok], value[~ok], color=line.get_color(), marker='x', s=20)
