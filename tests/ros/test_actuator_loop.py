@@ -122,6 +122,9 @@ def test_a_robustness_study_gives_the_converged_share_and_a_map_per_axis(tmp_pat
     rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
     # FF on a model 30% off at mu = 10 diverges near t = 4.9 s; the plant ends the run
     assert [r['status'] for r in rows] == ['finished'] * 4 + ['diverged', 'finished'], rows
+    # and its index row says so: no error to measure, not converged
+    assert (rows[4]['rms_last20'], rows[4]['vel_rms_last20'], rows[4]['converged']) == \
+        ('inf', 'inf', 'False')
     count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report')
     assert count == 6 and not problems  # the diverged run is counted, not skipped
     assert {'converged_share.csv', 'robustness_map_delay_steps.png',

@@ -6,6 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
+from numpy.testing import assert_equal
 
 from vdp_bringup.analysis.loading import load_runs
 from vdp_bringup.analysis.records import FIELDS, read_run
@@ -13,7 +14,7 @@ from vdp_bringup.analysis.report import write_report
 from vdp_bringup.analysis.runs import analyze_arrays, analyze_bag
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.study import Case
-from vdp_bringup.sweep import SweepSpec, sweep
+from vdp_bringup.sweep import METRIC_FIELDS, SweepSpec, sweep, write_index
 from vdp_controllers.laws import make_control_law, resolve_gains
 from vdp_plant.bag_columns import read_columns
 from vdp_plant.closed_loop import simulate
@@ -42,6 +43,12 @@ def test_analysis_of_a_bag_equals_analysis_of_the_same_loop_in_memory(tmp_path):
     assert from_bag.timing['loop_wall_s'] > 0 and from_bag.timing['control_compute_s'] > 0
 
 
+def numbers(row):
+    """An index row's metric columns as the values they were written from."""
+    return {name: row[name] == 'True' if name == 'converged' else float(row[name])
+            for name in METRIC_FIELDS}
+
+
 def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     spec = SweepSpec(cases=[Case(1.0, 3.0), Case(1.0, 5.0)], controllers=['ff', 'c'], t_end=5.0)
     rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
@@ -50,9 +57,18 @@ def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     assert [r['name'] for r in index] == ['ff_mu1_lam3', 'c_mu1_lam3', 'ff_mu1_lam5',
                                           'c_mu1_lam5']
     assert all(r['status'] == 'finished' and r['steps'] == '501' for r in index), rows
-    # A second sweep keeps the finished bags.
+    # Every run's metrics are in its row, as its bag gives them.
+    assert list(index[0])[-len(METRIC_FIELDS):] == list(METRIC_FIELDS)
+    for row in index:
+        assert_equal(numbers(row), dict(analyze_bag(row['bag']).metrics))  # NaN equals NaN
+    # A second sweep keeps the finished bags, and their metrics, from the old index or,
+    # where it has none (an index written before it had them), from the bags.
     again = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
     assert {r['reason'] for r in again} == {'kept from an earlier sweep'}
+    assert_equal([numbers(r) for r in again], [numbers(r) for r in index])
+    write_index(tmp_path / 'runs', [{**row, **dict.fromkeys(METRIC_FIELDS, '')} for row in index])
+    kept = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
+    assert_equal([numbers(r) for r in kept], [numbers(r) for r in index])
 
     # One bag truncated: reported by name and skipped, the rest analysed.
     shutil.copytree(tmp_path / 'runs' / 'c_mu1_lam5', tmp_path / 'runs' / 'broken')

@@ -21,7 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .cluster_connection import bag_files, connect, write_bag_files
-from .launcher.result import logs_folder
+from .launcher.result import logs_folder, measured
 
 RETRIES = 1  # a task that raised (not a run that failed: that returns its result)
 STOP_POLL_S = 0.5
@@ -67,6 +67,8 @@ def run_task(config, stop_event: str):
         local = replace(config, bag=str(folder / Path(config.bag).name))
         # A timing study, or a node of the user's own, in processes of their own.
         result = run(local, stop) if local.own_processes else _GRAPHS.run(local, stop)
+        # The metrics here, on the worker: the client only writes the bag into place.
+        result = measured(result)
         return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
     finally:
         shutil.rmtree(folder, ignore_errors=True)

@@ -6,7 +6,7 @@ import itertools
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +18,13 @@ from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
 
+from .analysis.metrics import RunMetrics
+from .analysis.runs import analyzed_or_problem
 from .axes import run_axes
 from .controllers import NODE_CONTROLLERS
 from .launcher import RunConfig, read_outcome, run
 from .launcher.persistent import GraphPool
+from .launcher.result import measured
 from .study import (
     Case,
     Variant,
@@ -32,8 +35,10 @@ from .study import (
 )
 
 PAPER_CONTROLLERS = ('ff', 'fb', 'c', 'pidoc')  # the paper's, a sweep's default
+# Every metric of a finished or diverged run, from its bag (analysis/metrics.py's RunMetrics)
+METRIC_FIELDS = tuple(f.name for f in fields(RunMetrics))
 INDEX_FIELDS = ('name', 'controller', 'mu', 'lam', 'variant', 't_end', 'dt', 'status', 'reason',
-                'steps', 'wall_s', 'bag', 'warnings')
+                'steps', 'wall_s', 'bag', 'warnings') + METRIC_FIELDS
 GRID_KEYS = ('cases', 'mu', 'lam', 'controllers', 't_end', 'dt', 'vary', 'variants', 'backend')
 
 
@@ -173,6 +178,20 @@ def write_index(out, rows):
     path.with_suffix('.tmp').replace(path)  # never a half-written index
 
 
+def metric_columns(metrics: RunMetrics | None) -> dict:
+    """The index's metric columns of a run ('' where it has none: it failed)."""
+    return {name: '' if metrics is None else str(metrics[name]) for name in METRIC_FIELDS}
+
+
+def kept_metric_columns(old: dict, bag: Path) -> dict:
+    """The metric columns of a finished run kept from an earlier sweep: its old row's,
+    or its bag's where that row has none (an index written before they were)."""
+    if all(old.get(name, '') != '' for name in METRIC_FIELDS):
+        return {name: old[name] for name in METRIC_FIELDS}
+    analyzed = analyzed_or_problem(bag)
+    return metric_columns(None if isinstance(analyzed, str) else analyzed.metrics)
+
+
 def index_row(row, collect, future):
     """The index row of a run from its finished future (`collect` gives its RunResult);
     None for a run a stopped sweep never started."""
@@ -185,7 +204,8 @@ def index_row(row, collect, future):
         return None
     warnings = result.warnings + ([f'stacks in {result.stacks}'] if result.stacks else [])
     return {**row, 'status': result.status, 'reason': result.reason, 'steps': result.steps,
-            'wall_s': f'{result.wall_s:.3f}', 'warnings': '; '.join(warnings)}
+            'wall_s': f'{result.wall_s:.3f}', 'warnings': '; '.join(warnings),
+            **metric_columns(result.metrics)}
 
 
 def plan(spec, out):
@@ -201,7 +221,8 @@ def plan(spec, out):
         if finished_bag(out / name):
             old = previous.get(name, {})
             rows[name] = {**row, 'status': 'finished', 'reason': 'kept from an earlier sweep',
-                          'steps': old.get('steps', ''), 'wall_s': old.get('wall_s', '')}
+                          'steps': old.get('steps', ''), 'wall_s': old.get('wall_s', ''),
+                          **kept_metric_columns(old, out / name)}
         else:
             todo.append((row, config))
     return rows, todo
@@ -222,7 +243,8 @@ class LocalRunner:
         # A timing study's run needs the processes it names, and no persistent graph's; a
         # node of the user's own cannot be composed.
         on_graph = self.graphs and not config.own_processes
-        return self.pool.submit(self.graphs.run if on_graph else run, config, self.interrupt)
+        start = self.graphs.run if on_graph else run
+        return self.pool.submit(lambda: measured(start(config, self.interrupt)))
 
     as_completed = staticmethod(as_completed)
 

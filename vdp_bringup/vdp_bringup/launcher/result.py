@@ -2,13 +2,16 @@
 
 import re
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
 from vdp_plant.run_info import RECORDER_KEY, STATUS_KEY, RecorderSummary, RunStatus, stats_key
 from vdp_plant.timing import timing_line
 from vdp_plant.topics import FINAL_STATES, STATE
+
+from ..analysis.metrics import RunMetrics
+from ..analysis.runs import analyzed_or_problem
 
 
 @dataclass
@@ -25,7 +28,8 @@ class RunResult:
     warnings: list = field(default_factory=list)
     stacks: str | None = None  # the folder of the logs and stack dumps of a process that hung
     timing: dict = field(default_factory=dict)  # on the wall clock: the plant's summary
-
+    # From its bag, where the run finished or diverged (measured): a sweep's index columns
+    metrics: RunMetrics | None = None
 
     @property
     def ok(self) -> bool:
@@ -40,6 +44,18 @@ class RunResult:
         if self.stacks:
             notes.append(f'stacks in {self.stacks}')
         return f"{line} ({'; '.join(notes)})" if notes else line
+
+
+def measured(result: RunResult) -> RunResult:
+    """`result` with the metrics of its bag where the run finished or diverged, computed
+    where the run ran (a sweep's worker thread, a cluster's worker); a bag that cannot be
+    analysed says why in the warnings."""
+    if result.status not in ('finished', 'diverged'):
+        return result
+    analyzed = analyzed_or_problem(result.bag)
+    if isinstance(analyzed, str):
+        return replace(result, warnings=[*result.warnings, f'no metrics: {analyzed}'])
+    return replace(result, metrics=analyzed.metrics)
 
 
 def logs_folder(bag) -> Path:
