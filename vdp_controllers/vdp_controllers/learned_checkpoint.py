@@ -3,6 +3,7 @@
 one-line errors.  It sits below the learned packages, so that neither imports the other."""
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from vdp_plant.errors import ParameterError
@@ -10,6 +11,19 @@ from vdp_plant.errors import ParameterError
 
 class CheckpointError(ParameterError):
     """A checkpoint that is missing, unreadable or for something else."""
+
+
+@dataclass(frozen=True)
+class TrainingSummary:
+    """How a learned feedback policy was trained, for the report's training table: what
+    it cost and the error its training reached, each saying what it counts."""
+
+    samples: int
+    samples_are: str  # 'environment steps', 'rollout steps through the model'
+    wall_s: float
+    cpu_s: float
+    error: float
+    error_is: str  # its definition, with its units
 
 
 def shipped_folder(package: str) -> Path:
@@ -59,3 +73,15 @@ def print_descriptions(paths: list, folder: Path, load_metadata, describe) -> in
     for path in paths or sorted(folder.glob('*.pt')):
         print(f'{path}: {describe(load_metadata(path))}')
     return 0
+
+
+def outside_region(mu: float, lam: float, case: dict) -> str:
+    """Why (mu, L) is outside the region a conditioned policy was trained on (`case`, its
+    checkpoint's: mu_range, lam_range, stiffness), or '' where it is inside."""
+    (mu_low, mu_high), (lam_low, lam_high) = case['mu_range'], case['lam_range']
+    if mu_low <= mu <= mu_high and lam_low <= lam <= lam_high and \
+            mu * (lam ** 2 - 1.0) <= case['stiffness']:
+        return ''
+    return (f'mu={mu:g}, L={lam:g} is outside the region the policy was trained on '
+            f'(mu in {mu_low:g}..{mu_high:g}, L in {lam_low:g}..{lam_high:g}, '
+            f"mu (L^2 - 1) <= {case['stiffness']:g})")

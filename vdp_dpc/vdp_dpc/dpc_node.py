@@ -4,6 +4,7 @@ evaluated in numpy.  By default the one conditioned policy (conditioned.py) for 
 
 from vdp_controllers.controller_node import ControllerNode
 from vdp_controllers.laws import desired_trajectory
+from vdp_controllers.learned_checkpoint import outside_region
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check, one_of
 
@@ -50,13 +51,9 @@ class DpcController(ControllerNode):
                 f'not mu={self.mu:g}, L={self.lam:g}')
 
     def warn_outside(self, case):
-        (mu_low, mu_high), (lam_low, lam_high) = case['mu_range'], case['lam_range']
-        if not (mu_low <= self.mu <= mu_high and lam_low <= self.lam <= lam_high) or \
-                self.mu * (self.lam ** 2 - 1.0) > case['stiffness']:
-            self.get_logger().warning(
-                f'mu={self.mu:g}, L={self.lam:g} is outside the region the conditioned '
-                f'policy was trained on (mu in {mu_low:g}..{mu_high:g}, L in '
-                f"{lam_low:g}..{lam_high:g}, mu (L^2 - 1) <= {case['stiffness']:g})")
+        outside = outside_region(self.mu, self.lam, case)
+        if outside:
+            self.get_logger().warning(outside)
 
     def announce(self, **extra):
         super().announce(checkpoint=self.checkpoint, **extra)

@@ -4,10 +4,11 @@ one call (gymnasium 1.x has no plugin entry points)."""
 
 import gymnasium
 
-from .env import ENV_ID, OBSERVATION, Episode, ForcedVanDerPolEnv, Randomization
+from .env import ENV_ID, OBSERVATION, Episode, ForcedVanDerPolEnv, Randomization, observation
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(ENV_ID, entry_point='vdp_gym.env:ForcedVanDerPolEnv',
                        disable_env_checker=True)  # held to check_env by the tests instead
 
-__all__ = ['ENV_ID', 'OBSERVATION', 'Episode', 'ForcedVanDerPolEnv', 'Randomization']
+__all__ = ['ENV_ID', 'OBSERVATION', 'Episode', 'ForcedVanDerPolEnv', 'Randomization',
+           'observation']

@@ -29,6 +29,13 @@ FORCE_WEIGHT = 1e-3
 DIVERGED_REWARD = -1e3
 
 
+def observation(t: float, x: float, v: float, mu: float, lam: float) -> np.ndarray:
+    """OBSERVATION of a measured state (x, x') at t: its errors, the desired state, the
+    case.  A controller node builds what its policy saw in training with it."""
+    xd, vd, ad = desired_trajectory(t, lam)
+    return np.array([x - xd, v - vd, xd, vd, ad, mu, lam])
+
+
 @dataclass(frozen=True)
 class Randomization:
     """What each episode draws, as the conditioned DPC's training does (vdp_dpc
@@ -130,12 +137,10 @@ class ForcedVanDerPolEnv(gymnasium.Env):
         return self.observe(), reward, False, truncated, {**self.info(), 'applied': applied}
 
     def observe(self) -> np.ndarray:
-        """What the policy sees of state k: the measured state's errors, the desired state,
-        the case."""
+        """What the policy sees of state k (`observation`), from its measured state."""
         t = self.grid.t(self.k)
-        x, v = self.chain.measure(t, self.x, self.v)
-        xd, vd, ad = desired_trajectory(t, self.episode.lam)
-        return np.array([x - xd, v - vd, xd, vd, ad, self.episode.mu, self.episode.lam])
+        return observation(t, *self.chain.measure(t, self.x, self.v), self.episode.mu,
+                           self.episode.lam)
 
     def info(self) -> dict:
         return {'t': self.grid.t(self.k), 'x': self.x, 'v': self.v,
