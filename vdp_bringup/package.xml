@@ -11,6 +11,7 @@
   <exec_depend>vdp_controllers</exec_depend>
   <exec_depend>vdp_pidoc</exec_depend>
   <exec_depend>vdp_dpc</exec_depend>
+  <exec_depend>vdp_rl</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>

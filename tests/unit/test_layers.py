@@ -10,13 +10,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 # Bottom to top: a package may import those before it, never one after it.
-LAYERS = ['vdp_plant', 'vdp_controllers', 'vdp_pidoc', 'vdp_dpc', 'vdp_gym', 'vdp_bringup']
+LAYERS = ['vdp_plant', 'vdp_controllers', 'vdp_pidoc', 'vdp_dpc', 'vdp_gym', 'vdp_rl',
+          'vdp_bringup']
 BELOW = {name: set(LAYERS[:i]) for i, name in enumerate(LAYERS)}
 # The two learned controllers are peers on one layer: what they share (the checkpoint
 # format) lives below both, so neither imports the other.
 BELOW['vdp_dpc'] -= {'vdp_pidoc'}
 # The environment is their peer too: a learned controller's loop without ROS.
 BELOW['vdp_gym'] -= {'vdp_pidoc', 'vdp_dpc'}
+# The model-free policy is trained in the environment, beside the other two.
+BELOW['vdp_rl'] -= {'vdp_pidoc', 'vdp_dpc'}
 
 
 def imported_packages(package):

@@ -1,6 +1,6 @@
 """The controllers of the project, the one place that maps each name to the rest.
 
-A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'ampc', 'dpc'): the
+A controller has one name ('ff', 'fb', 'c', 'pidoc', 'mpc', 'ampc', 'dpc', 'rl'): the
 `--controller` choice, the executable (`ros2 run vdp_controllers c`), the node
 (`/c_controller`) and, in capitals, its label in tables ('C').  The launcher starts
 executables by (package, executable), exactly as `ros2 run` does; the composed mode
@@ -27,6 +27,7 @@ from vdp_pidoc import PARAMETERS as PIDOC
 from vdp_plant.errors import ParameterError
 from vdp_plant.parameters import PLANT_TIMEOUT
 from vdp_plant.topics import MU_ESTIMATE, REFERENCE, controller_node
+from vdp_rl import PARAMETERS as RL
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,9 @@ BUILTIN = {spec.name: spec for spec in (
     ControllerSpec('dpc', 'vdp_dpc', 'vdp_dpc.dpc_node:DpcController', False, needs_dt=True,
                    checkpoints='vdp_dpc.checkpoint', parameters=DPC,
                    description='learned policy'),
+    ControllerSpec('rl', 'vdp_rl', 'vdp_rl.rl_node:RlController', False, needs_dt=True,
+                   checkpoints='vdp_rl.checkpoint', parameters=RL,
+                   description='model-free policy (SAC)'),
 )}
 EXTERNAL_SPEC = ExternalSpec(EXTERNAL, 'vdp_bringup', '', False,
                              description='a node of your own: docs/protocol.md')

@@ -5,6 +5,7 @@ from pathlib import Path
 
 from vdp_controllers.learned_checkpoint import (
     CheckpointError,
+    TrainingSummary,
     load_state,
     read_checkpoint,
     shipped_folder,
@@ -17,7 +18,7 @@ from .policy import N_FEATURES, DpcPolicy
 FORMAT = 'vdp-dpc/1'
 CONDITIONED_NAME = 'dpc_conditioned.pt'  # the one policy for every case
 __all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'is_conditioned', 'load', 'save',
-           'shipped_checkpoint', 'shipped_conditioned']
+           'shipped_checkpoint', 'shipped_conditioned', 'training_summary']
 
 
 def checkpoint_name(mu: float, lam: float) -> str:
@@ -71,3 +72,14 @@ def describe(metadata: dict) -> str:
             f"{config['horizon']} steps, {metadata['wall_s']:.0f} s wall, "
             f"{metadata['cpu_s']:.0f} s CPU; validation loss {metadata['validation_loss']:.4g} "
             f"(best at iteration {metadata['best_iteration']}); stop: {metadata['stop']}")
+
+
+def training_summary(metadata: dict) -> TrainingSummary:
+    """The report's training row: every step of every rollout through the model, and the
+    best validation loss."""
+    config = metadata['config']
+    return TrainingSummary(
+        metadata['iterations'] * config['batch'] * config['horizon'],
+        'rollout steps through the model', metadata['wall_s'], metadata['cpu_s'],
+        metadata['validation_loss'],
+        "validation loss: mean ((x - x_d)^2 + (x' - x_d')^2) / L^2 over its rollouts")

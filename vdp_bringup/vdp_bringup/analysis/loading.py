@@ -3,7 +3,8 @@ a Dask cluster (on_cluster.py), with the problem line of each bag that cannot be
 
 from pathlib import Path
 
-from .runs import AnalyzedRun, analyzed_or_problem, find_bags, folder_list, training_time
+from .runs import AnalyzedRun, analyzed_or_problem, find_bags, folder_list
+from .training import training_time
 
 
 def load_runs(folders: str | Path | list, jobs: int = 1,

@@ -32,6 +32,7 @@ from .tables import (
     robust_table,
     robustness_table,
     table_rows,
+    training_table,
     write_csv,
 )
 
@@ -68,6 +69,9 @@ def write_report(run_dirs: str | Path | list, out_dir: str | Path, jobs: int = 1
     map_axes = robustness_map_axes(every_run)
     if map_axes:
         tables['converged_share'] = converged_share_table(every_run)
+    trained = training_table(every_run)
+    if trained[1]:
+        tables['training'] = trained
     timed = [r for r in every_run if r.wall_clock]
     if timed:
         tables['timing'] = timing_table(every_run)
@@ -130,6 +134,11 @@ SECTIONS = (
             "MPC's solve, a network's inference); training: the PIDOC network's or the DPC "
             "policy's training wall time from its checkpoint; total / FF relative to FF on "
             "the same case, as the paper's Table 3."),
+    Section('training', 'Training of the learned feedback policies',
+            "Each checkpoint the runs used: its training's wall and CPU time, the samples "
+            'it took (DPC: every step of every rollout through the model; RL: environment '
+            'steps) and the error it reached on its own validation set, as each defines it '
+            '(docs/dpc.md, docs/rl.md). The runs\' own errors are in the tables above.'),
     Section('paper_comparison', 'Against the paper',
             "The paper's verdicts are its text's: FF converges except at L = 1 and mu = 10, "
             'PIDOC converges for every L at mu = 1 and fails for mu != 1, FB and C fail. Ours '

@@ -6,8 +6,6 @@ of one or more sweeps with the bags that could not be read, in parallel or on a 
 tables.py, figures.py and report.py turn them into the report.
 """
 
-import functools
-import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,7 +15,6 @@ from vdp_plant.bag import bag_closed, salvageable_messages
 from vdp_plant.dynamics import vdp_acceleration
 from vdp_plant.errors import ParameterError
 
-from ..controllers import CONTROLLERS
 from ..study import Case, recorded_variant
 from .metrics import DIVERGED_METRICS, RunMetrics, run_metrics
 from .real_time import with_desired_filled, with_wall_clock
@@ -58,17 +55,6 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
     return AnalyzedRun(name, controller, Case(mu, lam), status,
                        run_metrics(t, x, v, xd, force, lam, vd, force_limit), network,
                        timing or {}, arrays, variant or {})
-
-
-@functools.lru_cache(maxsize=256)  # every run of a case shares its checkpoint
-def training_time(controller: str, checkpoint: str) -> float:
-    """Wall seconds a learned controller's network took to train, from its checkpoint's
-    metadata (the checkpoint module of the controller loads it)."""
-    try:
-        loader = importlib.import_module(CONTROLLERS[controller].checkpoints)
-        return float(loader.load(checkpoint)[1]['wall_s'])
-    except Exception:  # noqa: BLE001 - the table then shows no training time
-        return float('nan')
 
 
 def analyze_bag(path: str | Path) -> AnalyzedRun:

@@ -3,6 +3,7 @@ metrics, the comparison with the paper and the robustness table."""
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -10,6 +11,7 @@ from ..axes import robustness_axes
 from ..controllers import label
 from ..study import PAPER_LAMS, PAPER_MUS, relative_label, variant_label
 from .metrics import HOLDS_REFERENCE, holds
+from .training import training_summary
 
 ORDER = ('pidoc', 'ff', 'fb', 'c')  # the paper's column order
 
@@ -139,6 +141,23 @@ def computation_table(rows, controllers):
                           fmt(timing['control_compute_s'] / steps * 1e3, 4),
                           fmt(timing['training_s'], 1),
                           fmt(total, 3), fmt(total / ff_total, 2)])
+    return header, lines
+
+
+def training_table(runs):
+    """A row per checkpoint of a learned feedback policy among the runs: its training's
+    cost in time and samples, and the error it reached, each as its package counts it."""
+    header = ['controller', 'checkpoint', 'wall (s)', 'CPU (s)', 'samples', 'samples are',
+              'error reached', 'error is']
+    seen, lines = set(), []
+    for run in runs:
+        key = (run.controller, run.timing.get('checkpoint', ''))
+        summary = None if key in seen else training_summary(*key)
+        seen.add(key)
+        if summary:
+            lines.append([label(run.controller), Path(key[1]).name, fmt(summary.wall_s, 0),
+                          fmt(summary.cpu_s, 0), str(summary.samples), summary.samples_are,
+                          f'{summary.error:.4g}', summary.error_is])
     return header, lines
 
 

@@ -28,9 +28,9 @@ from . import (
     switch,
 )
 
-VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, sweep, analyze, replay, switch,
-         learned.PIDOC_INFO, learned.DPC_INFO, cluster_certs, new_controller, new_perturbation,
-         check_controller)
+VERBS = (run, show, learned.TRAIN_PIDOC, learned.TRAIN_DPC, learned.TRAIN_RL, sweep, analyze,
+         replay, switch, learned.PIDOC_INFO, learned.DPC_INFO, learned.RL_INFO, cluster_certs,
+         new_controller, new_perturbation, check_controller)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,35 @@
+"""RL inference: a controller node that answers each state with the trained SAC policy's
+deterministic force for the node's (mu, lam), evaluated in numpy (policy.py)."""
+
+from vdp_controllers.controller_node import ControllerNode
+from vdp_controllers.learned_checkpoint import outside_region
+from vdp_plant.protocol import main_for
+from vdp_plant.validation import check
+
+from . import PARAMETERS
+from .checkpoint import CheckpointError, load, shipped_checkpoint
+from .policy import NumpyRlPolicy
+
+
+class RlController(ControllerNode):
+    controller = 'rl'
+
+    def make_force_law(self):
+        values = self.declare(PARAMETERS)
+        path = values['checkpoint'] or shipped_checkpoint()
+        dt = check('dt', values['dt'])
+        policy, meta = load(path)
+        self.checkpoint = str(path)
+        if meta['case']['dt'] != dt:
+            raise CheckpointError(f"checkpoint: {path} was trained for dt={meta['case']['dt']:g}"
+                                  f', not dt={dt:g}')
+        outside = outside_region(self.mu, self.lam, meta['case'])
+        if outside:
+            self.get_logger().warning(outside)
+        return NumpyRlPolicy(policy, self.mu, self.lam)
+
+    def announce(self, **extra):
+        super().announce(checkpoint=self.checkpoint, **extra)
+
+
+main = main_for(RlController)
