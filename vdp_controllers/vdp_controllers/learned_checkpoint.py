@@ -85,3 +85,12 @@ def outside_region(mu: float, lam: float, case: dict) -> str:
     return (f'mu={mu:g}, L={lam:g} is outside the region the policy was trained on '
             f'(mu in {mu_low:g}..{mu_high:g}, L in {lam_low:g}..{lam_high:g}, '
             f"mu (L^2 - 1) <= {case['stiffness']:g})")
+
+
+def check_trained_step(path, metadata: dict, dt: float) -> None:
+    """Refuse a policy trained with another loop step than the run's: it learned the force
+    held over its own."""
+    trained = metadata['case']['dt']
+    if trained != dt:
+        raise CheckpointError(f'checkpoint: {path} was trained for dt={trained:g}, not '
+                              f'dt={dt:g}')

@@ -1,5 +1,6 @@
-"""DPC's verbs of the `vdp` command: `train-dpc` and `dpc-info`.  They live with DPC; the
-command line above registers them.  torch is imported only when one runs."""
+"""DPC's training verb of the `vdp` command, `train-dpc` (its `dpc-info` reads the
+checkpoint module).  It lives with DPC; the command line above registers it.  torch is
+imported only when it runs."""
 
 from vdp_plant.arguments import number, run_parameter, whole_number
 
@@ -71,16 +72,3 @@ def train_command(args):
     print(f"{meta['stop']}: {meta['iterations']} iterations in {meta['wall_s']:.1f} s "
           f"(validation loss {meta['validation_loss']:.4e}); saved {out}")
     return 0
-
-
-def add_info_arguments(info):
-    info.add_argument('checkpoints', nargs='*', metavar='CHECKPOINT',
-                      help='checkpoint files (default: the shipped policies)')
-
-
-def info_command(args):
-    from vdp_controllers.learned_checkpoint import print_descriptions, shipped_folder
-
-    from .checkpoint import describe, load
-    return print_descriptions(args.checkpoints, shipped_folder('vdp_dpc'),
-                              lambda path: load(path)[1], describe)

@@ -4,7 +4,7 @@ evaluated in numpy.  By default the one conditioned policy (conditioned.py) for 
 
 from vdp_controllers.controller_node import ControllerNode
 from vdp_controllers.laws import desired_trajectory
-from vdp_controllers.learned_checkpoint import outside_region
+from vdp_controllers.learned_checkpoint import check_trained_step, outside_region
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check, one_of
 
@@ -32,9 +32,7 @@ class DpcController(ControllerNode):
         dt = check('dt', values['dt'])
         policy, meta = load(path)
         self.checkpoint = str(path)
-        if meta['case']['dt'] != dt:
-            raise CheckpointError(f"checkpoint: {path} was trained for dt={meta['case']['dt']:g}"
-                                  f', not dt={dt:g}')
+        check_trained_step(path, meta, dt)
         if is_conditioned(meta):
             self.warn_outside(meta['case'])
             self.policy = NumpyConditionedPolicy(policy, self.mu, self.lam)

@@ -1,5 +1,6 @@
-"""PIDOC's verbs of the `vdp` command: `train-pidoc` and `pidoc-info`.  They live with
-PIDOC; the command line above registers them.  torch is imported only when one runs."""
+"""PIDOC's training verb of the `vdp` command, `train-pidoc` (its `pidoc-info` reads the
+checkpoint module).  It lives with PIDOC; the command line above registers it.  torch is
+imported only when it runs."""
 
 from vdp_plant.arguments import number, run_parameter, whole_number
 
@@ -80,16 +81,3 @@ def train_command(args):
     print(f"{meta['stop']}: {meta['iterations']} iterations in {meta['wall_s']:.1f} s "
           f"({terms}); saved {out}")
     return 0
-
-
-def add_info_arguments(info):
-    info.add_argument('checkpoints', nargs='*', metavar='CHECKPOINT',
-                      help='checkpoint files (default: the shipped networks)')
-
-
-def info_command(args):
-    from vdp_controllers.learned_checkpoint import print_descriptions, shipped_folder
-
-    from .checkpoint import describe, load
-    return print_descriptions(args.checkpoints, shipped_folder('vdp_pidoc'),
-                              lambda path: load(path)[1], describe)

@@ -1,6 +1,6 @@
-"""The RL baseline's verbs of the `vdp` command: `train-rl` and `rl-info`.  They live with
-the policy; the command line above registers them.  torch and stable-baselines3 are
-imported only when one runs."""
+"""The RL baseline's training verb of the `vdp` command, `train-rl` (its `rl-info` reads
+the checkpoint module).  It lives with the policy; the command line above registers it.
+torch and stable-baselines3 are imported only when it runs."""
 
 from vdp_plant.arguments import number, run_parameter, whole_number
 
@@ -61,16 +61,3 @@ def train_command(args):
     print(f"{meta['stop']}: {meta['env_steps']} steps in {meta['wall_s']:.1f} s "
           f"(validation error {meta['validation_error']:.4e} of L); saved {args.out}")
     return 0
-
-
-def add_info_arguments(info):
-    info.add_argument('checkpoints', nargs='*', metavar='CHECKPOINT',
-                      help='checkpoint files (default: the shipped policy)')
-
-
-def info_command(args):
-    from vdp_controllers.learned_checkpoint import print_descriptions, shipped_folder
-
-    from .checkpoint import describe, load
-    return print_descriptions(args.checkpoints, shipped_folder('vdp_rl'),
-                              lambda path: load(path)[1], describe)

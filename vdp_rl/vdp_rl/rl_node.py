@@ -2,12 +2,12 @@
 deterministic force for the node's (mu, lam), evaluated in numpy (policy.py)."""
 
 from vdp_controllers.controller_node import ControllerNode
-from vdp_controllers.learned_checkpoint import outside_region
+from vdp_controllers.learned_checkpoint import check_trained_step, outside_region
 from vdp_plant.protocol import main_for
 from vdp_plant.validation import check
 
 from . import PARAMETERS
-from .checkpoint import CheckpointError, load, shipped_checkpoint
+from .checkpoint import load, shipped_checkpoint
 from .policy import NumpyRlPolicy
 
 
@@ -20,9 +20,7 @@ class RlController(ControllerNode):
         dt = check('dt', values['dt'])
         policy, meta = load(path)
         self.checkpoint = str(path)
-        if meta['case']['dt'] != dt:
-            raise CheckpointError(f"checkpoint: {path} was trained for dt={meta['case']['dt']:g}"
-                                  f', not dt={dt:g}')
+        check_trained_step(path, meta, dt)
         outside = outside_region(self.mu, self.lam, meta['case'])
         if outside:
             self.get_logger().warning(outside)
