@@ -140,3 +140,28 @@ def test_the_reports_training_table_has_a_row_per_learned_feedback_checkpoint():
                                                             'environment steps')
     assert rows[1]['wall (s)'] == f"{rl['wall_s']:.0f}"
     assert rows[1]['error reached'] == f"{rl['validation_error']:.4g}"
+
+
+def test_a_law_on_the_environments_observation_gives_the_environments_rollout():
+    """docs/rl.md's own agent as a plugin law: the loop computed directly (and so its
+    bag) is the environment's rollout of the same policy, bit for bit, perturbed."""
+    from vdp_controllers.plugin import ControlLaw
+    from vdp_gym import observation
+    from vdp_plant.closed_loop import simulate
+    from vdp_plant.perturbations import Perturbations
+    from vdp_plant.timebase import time_grid
+
+    policy = NumpyRlPolicy(load(shipped_checkpoint())[0], 6.0, 4.0)
+
+    class MyAgentLaw(ControlLaw):
+        def __init__(self, mu, lam):
+            self.mu, self.lam, self.act = mu, lam, policy.force_of
+
+        def force(self, t, x, v):
+            return self.act(observation(t, x, v, self.mu, self.lam))
+    settings = {'noise_std': 0.02, 'noise_seed': 5, 'delay_steps': 1}
+    loop = simulate(MyAgentLaw(6.0, 4.0).force, time_grid(0.01, 5.0), 5.0,
+                    perturbations=Perturbations.from_settings(settings))
+    want = rollout(policy, ForcedVanDerPolEnv(mu=6.0, lam=4.0, plant_mu=5.0,
+                                              perturbations=settings, t_end=5.0))
+    assert loop.x == want['x'].tolist() and loop.v == want['v'].tolist()
