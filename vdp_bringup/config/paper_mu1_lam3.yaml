@@ -27,6 +27,10 @@
   ros__parameters:
     lam: 3.0
     mu: 1.0
+/rl_controller:
+  ros__parameters:
+    lam: 3.0
+    mu: 1.0
 /plant:
   ros__parameters:
     mu: 1.0

@@ -27,6 +27,10 @@
   ros__parameters:
     lam: 5.0
     mu: 5.0
+/rl_controller:
+  ros__parameters:
+    lam: 5.0
+    mu: 5.0
 /plant:
   ros__parameters:
     mu: 5.0
