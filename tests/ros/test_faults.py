@@ -235,13 +235,21 @@ def test_ctrl_c_or_sigterm_on_a_sweep_stops_every_run_and_keeps_finished_bags(tm
 
 @pytest.mark.alone
 def test_a_run_past_its_wall_limit_is_stopped_and_says_so(bag_path):
-    config = RunConfig(bag=bag_path(), controller='ff', t_end=50.0, timeout=3.0,
-                       params={'controller': {'step_delay': 0.01}})
+    # The limit is the whole run's, start-up included: one shorter than this machine's
+    # start-up would rightly leave no bag (the run never started).  So it is sized from a
+    # start-up measured here: a run of one step, then 3 s of loop beyond it.
+    short = run(RunConfig(bag=bag_path('start-up'), controller='ff', t_end=0.01))
+    assert short.status == 'finished', short.reason
+    limit = round(short.wall_s + 3.0)
+    config = RunConfig(bag=bag_path(), controller='ff', t_end=50.0, timeout=limit,
+                       params={'controller': {'step_delay': 0.01}})  # 50 s of wall at least
     started = time.monotonic()
     result = run(config)
-    assert time.monotonic() - started < 15
-    assert result.status == 'failed' and result.reason == 'the run did not end within its 3 s limit'
-    assert read_run(config.bag).counts['/vdp/state'] > 0  # what was recorded is kept
+    assert time.monotonic() - started < limit + 12
+    assert result.status == 'failed' and \
+        result.reason == f'the run did not end within its {limit:g} s limit'
+    recorded = read_run(config.bag).counts['/vdp/state']
+    assert 0 < recorded < 5001  # what was recorded is kept; the run was cut short
 
 
 @skip_unless(os.geteuid() == 0, 'tmpfs')

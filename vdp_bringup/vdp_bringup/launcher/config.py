@@ -46,7 +46,9 @@ class RunSettings:
     switch_at: tuple = ()  # ((t, controller), ...): switches of the active controller
     domain_id: int = None  # None: a free one
     standby: tuple = ()  # more controllers side by side, to switch to at run time
-    timeout: float = None  # wall seconds for the whole run; default from the number of steps
+    # Wall seconds for the whole run, start-up included (a limit that ends the run before
+    # its step 0 leaves no bag); default from the number of steps.
+    timeout: float = None
     compression: str = DEFAULT_COMPRESSION  # of the bag's chunks: zstd, lz4 or none
     controller_cmd: str = ''  # with controller 'external': the command that starts it
     # {axis: value} of the plugged-in perturbations' axes (docs/plugins.md)
