@@ -115,3 +115,51 @@ def test_a_stamp_is_new_once_in_whatever_order_two_writers_deliver():
     assert stamps.add(4) and stamps.add(3)  # out of order: 3 after 4 is new
     assert not stamps.add(4) and not stamps.add(3) and stamps.last == 4
     assert stamps.add(5) and not stamps.add(5)  # 1 is forgotten now; resends are recent
+
+
+@pytest.mark.parametrize('compression', COMPRESSIONS)
+def test_a_block_written_at_once_reads_back_as_written_one_by_one(tmp_path, compression):
+    """write_block, the direct backend's writer: messages of a topic at once, mixed with
+    single ones in the same chunks, over several chunks (6,000 states of ~300 bytes are
+    ~1.8 MB: chunks close at 1 MiB), give a bag that rosbags, the mcap library and the
+    column reader read as the same messages written one at a time, with the same counts
+    and times in its metadata."""
+    import numpy as np
+
+    from vdp_plant.bag_columns import read_columns
+    n = 12000
+    payloads = [serialize_message(state(k * 10_000_000, 0.5 * k, -1.0 * k)) for k in range(n)]
+    payloads = [raw + bytes(-len(raw) % 4) for raw in payloads]  # one size
+    assert len({len(raw) for raw in payloads}) == 1
+    for how in ('single', 'block'):
+        (tmp_path / how).mkdir()
+        writer = BagWriter(tmp_path / how / 'bag', compression)
+        writer.add_topic('/vdp/state', 'sensor_msgs/msg/JointState',
+                         offered_qos('keep_all', 0, 'reliable', 'volatile'))
+        writer.add_topic('/vdp/run_info', 'std_msgs/msg/String',
+                         offered_qos('keep_last', 16, 'reliable', 'transient_local'))
+        writer.write('/vdp/run_info', 0, serialize_message(String(data='{"role": "plant"}')))
+        writer.write('/vdp/state', 0, payloads[0])
+        if how == 'single':
+            for k in range(1, n):
+                writer.write('/vdp/state', k * 10_000_000, payloads[k])
+        else:
+            for part in (range(1, 2500), range(2500, n)):  # the first fits a chunk
+                writer.write_block('/vdp/state', np.array([k * 10_000_000 for k in part]),
+                                   np.frombuffer(b''.join(payloads[k] for k in part),
+                                                 np.uint8).reshape(len(part), -1))
+        writer.close()
+    (single,), (block,) = ((tmp_path / how / 'bag').glob('*.mcap') for how in ('single', 'block'))
+    assert single.read_bytes() == block.read_bytes()  # the same records, the same file
+    topics, _ = read_messages(tmp_path / 'block' / 'bag')
+    assert topics['/vdp/state'].times_ns == [k * 10_000_000 for k in range(n)]
+    assert [m.position[0] for m in topics['/vdp/state'].messages] == [0.5 * k for k in range(n)]
+    with open(block, 'rb') as stream:
+        reader = make_reader(stream)
+        assert len(reader.get_summary().chunk_indexes) == 2
+        assert [m.log_time for _, c, m in reader.iter_messages(log_time_order=True)
+                if c.topic == '/vdp/state'] == [k * 10_000_000 for k in range(n)]
+    columns = read_columns(tmp_path / 'block' / 'bag', {'/vdp/state': {'velocity.0'}}, set())
+    assert columns.read_by == 'columns'
+    assert columns.columns['/vdp/state']['velocity.0'].tolist() == [-1.0 * k for k in range(n)]
+    assert bag_metadata(tmp_path / 'block' / 'bag') == bag_metadata(tmp_path / 'single' / 'bag')

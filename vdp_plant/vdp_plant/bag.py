@@ -101,6 +101,17 @@ class BagWriter:
         if time_ns > writer.max_timestamp:
             writer.max_timestamp = time_ns
 
+    def write_block(self, topic: str, times_ns, payloads) -> None:
+        """Messages of `topic` at once: `payloads` (a numpy array, n x size bytes: one
+        layout) at `times_ns` (int64, in time order), as `write` of each would write them."""
+        if not len(times_ns):
+            return
+        connection, writer = self._connections[topic], self._writer
+        self._storage.write_block(connection, times_ns, payloads)
+        self._counts[connection.id] += len(times_ns)
+        writer.min_timestamp = min(writer.min_timestamp, int(times_ns[0]))
+        writer.max_timestamp = max(writer.max_timestamp, int(times_ns[-1]))
+
     def set_custom_data(self, key: str, value: Any) -> None:
         self._writer.set_custom_data(key, value if isinstance(value, str) else json.dumps(value))
 
