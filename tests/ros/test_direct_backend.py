@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from paper_hashes import HASHES, record_hash
 
-from helpers import assert_same_bag
+from helpers import assert_same_bag, step_payloads
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
@@ -138,3 +138,75 @@ def test_sigterm_ends_a_direct_run_with_its_bag_closed(tmp_path):
     assert stdout.startswith('interrupted: ')
     record = read_run(bag)
     assert 100 < len(record.t) < 500001 and custom_data(bag)['vdp.recorder']['complete'] is False
+
+
+def counting_deliveries(monkeypatch):
+    """A list that grows by one for each message the direct transport delivers."""
+    from vdp_plant.direct import DirectTransport
+    delivered, deliver = [], DirectTransport.deliver
+    monkeypatch.setattr(DirectTransport, 'deliver',
+                        lambda self, *args: (delivered.append(1), deliver(self, *args))[1])
+    return delivered
+
+
+def test_the_steps_after_the_handshake_are_computed_not_delivered(bag_path, monkeypatch):
+    """A run of 5,001 steps delivers the handshake's messages and its end's, not its steps'
+    (vdp_plant.computed_steps), with every perturbation, and with a switch to a
+    controller side by side."""
+    delivered = counting_deliveries(monkeypatch)
+    for name, fields in (('ff', {}), ('perturbed', {**EVERY_PERTURBATION, 'model_mu': 1.5}),
+                         ('switch', {'switch_at': ((20.0, 'c'),), 'standby': ('fb',)})):
+        delivered.clear()
+        result = run(RunConfig(bag=bag_path(name), backend='direct', controller='ff', **fields))
+        assert result.status == 'finished' and result.steps == 5001, result.summary()
+        assert len(delivered) < 100, name  # ~20,000 messages a run were delivered before
+
+
+def test_a_run_handed_back_to_messages_gives_the_bag_of_messages(bag_path, monkeypatch):
+    """Where the computed loop stops (a controller that no longer answers; a state that
+    two controllers may answer, none being active), the transport goes on with messages:
+    the run ends as it does when every step is delivered, with the same bag."""
+    from vdp_controllers.ff_node import FeedforwardController
+    from vdp_plant.computed_steps import ComputedSteps
+    monkeypatch.setattr(FeedforwardController, 'accepts', lambda self, t: t < 0.5)
+    cases = {'silent': {'params': {'plant': {'step_timeout': 0.5}}},
+             'two answer': {'standby': ('c',), 'params': {'plant': {'active_controller': ''}}}}
+    bags, results = {}, {}
+    for how in ('computed', 'messages'):
+        if how == 'messages':
+            monkeypatch.setattr(ComputedSteps, 'applies', classmethod(lambda *_: False))
+        for name, fields in cases.items():
+            config = RunConfig(bag=bag_path(f'{name} {how}'), backend='direct', controller='ff',
+                               t_end=1.0, **fields)
+            results[name, how], bags[name, how] = run(config), config.bag
+    for name in cases:
+        computed, messages = results[name, 'computed'], results[name, 'messages']
+        assert (computed.status, computed.reason) == (messages.status, messages.reason)
+        assert step_payloads(bags[name, 'computed']) == step_payloads(bags[name, 'messages'])
+        for key in ('vdp.status', 'vdp.recorder'):
+            assert custom_data(bags[name, 'computed'])[key] == \
+                custom_data(bags[name, 'messages'])[key]
+    assert results['silent', 'computed'].reason.endswith(
+        'no command from the controller for step 50 t=0.5 within 0.5 s; last step done: 49')
+    assert results['two answer', 'computed'].status == 'finished'  # the first answer counts
+
+
+def test_a_computed_stretch_longer_than_a_timeout_is_not_a_silent_plant(bag_path,
+                                                                       monkeypatch):
+    """Timers do not fire within the computed loop: the peers' plant_timeout (0.3 s here)
+    counts from its end, as each step's state would have reset it.  The controller stops
+    answering at t = 5 s, after over 0.5 s of computed steps (a step_delay of 1 ms); the
+    plant resends the state every 0.2 s from then on.  The run ends by the plant's
+    step_timeout, not by a peer that found the plant silent."""
+    from vdp_controllers.ff_node import FeedforwardController
+    monkeypatch.setattr(FeedforwardController, 'accepts', lambda self, t: t < 5.0)
+    quick = {'plant_timeout': 0.3}
+    result = run(RunConfig(bag=bag_path(), backend='direct', controller='ff', t_end=10.0,
+                           params={'controller': {**quick, 'step_delay': 0.001},
+                                   'recorder': quick,
+                                   'plant': {'step_timeout': 1.0, 'resend_period': 0.2}}))
+    assert result.status == 'failed' and result.reason.endswith(
+        'no command from the controller for step 500 t=5 within 1 s; last step done: 499'), \
+        result.summary()
+    assert 'fell silent' not in result.logs['composed']
+    assert read_run(result.bag).counts['/vdp/state'] == 501

@@ -5,6 +5,7 @@ message, for every layout the loop sends and for values that fill every bit."""
 import random
 import struct
 
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -80,3 +81,24 @@ def test_every_double_is_written_bit_for_bit(value):
     assert raw == dds_sample(msg, 'sensor_msgs/msg/JointState')
     back = deserialize_message(raw, JointState)
     assert struct.pack('<d', back.position[0]) == struct.pack('<d', value)
+
+
+def test_a_block_of_messages_is_each_ones_serialization():
+    """fill_block, the computed loop's serializer: n messages of one layout at once, each
+    row the bytes of serialize() for that message (stamps and values at random)."""
+    from vdp_plant.cdr import LAYOUTS
+    rng, serializer = random.Random(11), Serializer()
+    for topic in STEP_TOPIC_TYPES:
+        rows, expected = [], []
+        for _ in range(50):
+            msg = dict(messages(rng))[topic]
+            if topic == '/vdp/state':  # one layout: the frame_id is in it
+                msg.header.frame_id = 'c_controller'
+            key, sec, nanosec, numbers = LAYOUTS[STEP_TOPIC_TYPES[topic]](msg)
+            rows.append((sec, nanosec, tuple(numbers)))
+            expected.append(serializer.serialize(topic, msg))
+        template = serializer.template(topic, key, msg)
+        sec, nanosec, numbers = zip(*rows)
+        block = template.fill_block(np.array(sec), np.array(nanosec),
+                                    np.array(numbers, dtype=np.float64).reshape(50, -1))
+        assert [bytes(row) for row in block] == expected, topic

@@ -70,26 +70,34 @@ class ControllerNode(LoopNode):
         if msg.header.frame_id and msg.header.frame_id != self.get_name():
             return  # another controller is active for this step
         ns, x, v = read_state(msg)
-        if ns != self.last_ns:  # a resent state is answered with the same messages
-            t = seconds(ns)
-            if not self.accepts(t):
-                return
-            self.last_ns = ns
-            # compute_s times the control law alone, as the paper's computation time
-            # does; filling the messages is the same ROS work for every controller.
-            started = time.perf_counter()
-            force = self.force_law(t, x, v)
-            self.compute_s += time.perf_counter() - started
-            self.fill_messages(msg.header.stamp, t, force)
-            self.steps += 1
-            if self.step_delay:
-                time.sleep(self.step_delay)
+        # A resent state is answered with the same messages.
+        if ns != self.last_ns and not self.answer(ns, msg.header.stamp, x, v):
+            return
         try:
             for publisher, message in self.outgoing:
                 publisher.publish(message)
         except RCLError as error:  # a writer's history is full: a reader has stopped
             self.finish(1, f'publishing failed ({error}): a reader stopped acknowledging',
                         ack_timeout=FAILED_ACK_TIMEOUT_S)
+
+    def answer(self, ns, stamp, x, v) -> bool:
+        """Compute the answer to the state (x, v) stamped `ns` (`stamp`) into the outgoing
+        messages; False where this controller does not answer it (it has ended the run).
+        The direct backend's computed loop calls it as on_state does."""
+        t = seconds(ns)
+        if not self.accepts(t):
+            return False
+        self.last_ns = ns
+        # compute_s times the control law alone, as the paper's computation time does;
+        # filling the messages is the same ROS work for every controller.
+        started = time.perf_counter()
+        force = self.force_law(t, x, v)
+        self.compute_s += time.perf_counter() - started
+        self.fill_messages(stamp, t, force)
+        self.steps += 1
+        if self.step_delay:
+            time.sleep(self.step_delay)
+        return True
 
     def accepts(self, t):
         """Whether this controller answers a state at t (False: it has ended the run)."""
@@ -121,9 +129,9 @@ def trajectory_message():
 def fill_trajectory_point(msg, stamp, values):
     """(x, x', x'') into a message from trajectory_message(), written in place: the field
     setters validate every new list (about 1 us each), an element write does not."""
-    copy_stamp(stamp, msg.header.stamp)
-    point = msg.points[0]
-    point.positions[0], point.velocities[0], point.accelerations[0] = values
+    copy_stamp(stamp, msg._header._stamp)
+    point = msg._points[0]  # the slots, as protocol.stamp_from_ns writes them
+    point._positions[0], point._velocities[0], point._accelerations[0] = values
 
 
 def declare_gains(node):

@@ -12,6 +12,7 @@ of another layout, or of another type, goes through rclpy as it is.
 
 import struct
 
+import numpy as np
 from rclpy.serialization import serialize_message
 
 from .bag import TYPESTORE, deserialize
@@ -47,15 +48,21 @@ def wrench_layout(msg):
 def trajectory_layout(msg):
     """trajectory_msgs/JointTrajectory of points without durations: every number but
     time_from_start (a template constant, in the key)."""
-    header, points = msg._header, msg._points
+    header = msg._header
     stamp = header._stamp
-    key = (header._frame_id, tuple(msg._joint_names),
-           tuple((len(p._positions), len(p._velocities), len(p._accelerations), len(p._effort),
-                  p._time_from_start._sec, p._time_from_start._nanosec) for p in points))
-    return key, stamp._sec, stamp._nanosec, tuple(
-        value for p in points
-        for values in (p._positions, p._velocities, p._accelerations, p._effort)
-        for value in values)
+    points, numbers = [], []
+    for point in msg._points:
+        positions, velocities = point._positions, point._velocities
+        accelerations, effort = point._accelerations, point._effort
+        duration = point._time_from_start
+        points.append((len(positions), len(velocities), len(accelerations), len(effort),
+                       duration._sec, duration._nanosec))
+        numbers += positions
+        numbers += velocities
+        numbers += accelerations
+        numbers += effort
+    return (header._frame_id, tuple(msg._joint_names), tuple(points)), stamp._sec, \
+        stamp._nanosec, numbers
 
 
 def clock_layout(msg):
@@ -104,6 +111,21 @@ class Template:
             DOUBLE.pack_into(buffer, offset, number)
         return bytes(buffer)
 
+    def fill_block(self, sec: np.ndarray, nanosec: np.ndarray, numbers: np.ndarray) -> np.ndarray:
+        """fill() of n messages at once (their stamps, and their numbers as n rows): the
+        messages' bytes as the rows of an n x size array."""
+        rows = np.tile(np.frombuffer(self.raw, dtype=np.uint8), (len(sec), 1))
+        rows[:, STAMP_OFFSET:STAMP_OFFSET + 4] = column_bytes(sec, '<i4')
+        rows[:, STAMP_OFFSET + 4:STAMP_OFFSET + 8] = column_bytes(nanosec, '<u4')
+        for i, offset in enumerate(self.offsets):
+            rows[:, offset:offset + 8] = column_bytes(numbers[:, i], '<f8')
+        return rows
+
+
+def column_bytes(values: np.ndarray, dtype: str) -> np.ndarray:
+    """The little-endian bytes of each value, a row each."""
+    return np.ascontiguousarray(values, dtype=dtype).view(np.uint8).reshape(len(values), -1)
+
 
 def dds_sample(msg, msgtype: str | None) -> bytes:
     """The CDR bytes of the rclpy message `msg` as a Fast DDS sample carries them."""
@@ -125,8 +147,13 @@ class Serializer:
         if layout is None:
             return dds_sample(msg, TOPIC_TYPES.get(topic))
         key, sec, nanosec, numbers = layout(msg)
+        return self.template(topic, key, msg).fill(sec, nanosec, numbers)
+
+    def template(self, topic, key, msg) -> Template:
+        """The template of the step topic's layout `key`, made from `msg` (of that layout)
+        the first time."""
         template = self.templates.get((topic, key))
         if template is None:
-            template = self.templates[(topic, key)] = Template(msg, STEP_TOPIC_TYPES[topic],
-                                                               layout)
-        return template.fill(sec, nanosec, numbers)
+            template = self.templates[(topic, key)] = Template(
+                msg, STEP_TOPIC_TYPES[topic], LAYOUTS[STEP_TOPIC_TYPES[topic]])
+        return template

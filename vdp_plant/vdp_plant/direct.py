@@ -8,6 +8,10 @@ a run of 5,001 steps would otherwise nest 5,001 calls deep), and the recorder ge
 message serialized (cdr.py), as DDS hands a raw subscription its samples.  So a direct
 bag holds the DDS bag's messages, byte for byte.
 
+After the handshake, the lockstep steps themselves are not delivered but computed
+(computed_steps.py): the same nodes' methods, called in the order their messages would
+call them, the recorded messages written a block at a time.
+
 Timers (the resends, heartbeats and timeouts that guard a loop over DDS, the recorder's
 closing check) fire only when nothing is left to deliver, on a clock of their own that
 jumps to the next one due.  In lockstep the loop never waits, so during a run they never
@@ -24,6 +28,7 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from .cdr import Serializer
+from .computed_steps import ComputedSteps
 from .protocol import refused
 
 LATCHED_DEPTH = 16  # what a late subscriber to a latched topic gets, as LATCHED_QOS keeps
@@ -79,6 +84,8 @@ class DirectTransport:
         self.serializer = Serializer()
         self.versions = {}  # id(message): how many times it was published
         self.raw_topics = {}  # topic: whether a subscriber takes it serialized
+        self.nodes = []  # those spun
+        self.lockstep = None  # (plant, force of step 0): the steps to compute next
 
     def publisher(self, topic, qos):
         self.publisher_counts[topic] += 1
@@ -143,16 +150,32 @@ class DirectTransport:
             return True
         return False
 
+    def compute_lockstep(self, plant):
+        """The plant has left step 0 for state 1: once nothing is left to deliver, its
+        steps are computed from there (computed_steps.py), or, where they cannot be, go
+        on by messages as over DDS."""
+        self.lockstep = plant
+
+    def run_lockstep(self):
+        plant, self.lockstep = self.lockstep, None
+        if ComputedSteps.applies(self, self.nodes):
+            ComputedSteps(self, self.nodes, plant).run()
+        else:
+            plant.publish_step()
+
     def spin_until_done(self, nodes):
         """Deliver until every node is done or one refuses its configuration (exit 2); the
         exit code, as protocol.spin_until_done gives it (130 on Ctrl-C), the nodes closed."""
-        queue = self.queue
+        queue, self.nodes = self.queue, nodes
         try:
             while True:
                 while queue:
                     subscription, payload, version, raw = queue.popleft()
                     if subscription.alive:
                         self.deliver(subscription, payload, version, raw)
+                if self.lockstep is not None:
+                    self.run_lockstep()
+                    continue
                 if all(node.done.done() for node in nodes) or refused(nodes) or \
                         not self.fire_next_timer():
                     break

@@ -47,8 +47,13 @@ class LockstepClock:
         plant.advance(force)
 
     def start(self):
-        """Step 0 is left: its command acts."""
-        self.plant.advance(self.plant.pending_force)
+        """Step 0 is left: its command acts (on the direct backend, in the loop that its
+        transport computes)."""
+        plant = self.plant
+        if plant.transport is None:
+            plant.advance(plant.pending_force)
+        elif plant.integrate(plant.pending_force):
+            plant.transport.compute_lockstep(plant)  # from state 1 on
 
     def finish(self) -> tuple[dict, int | None]:
         """(the timing summary, the number of commands that came; None: every one)."""

@@ -168,6 +168,10 @@ class PlantNode(LoopNode):
         self.clock_msg = message_type(CLOCK)()
         self.state_msg = state_message()
         self.true_state_msg = state_message(effort=False)
+        # (publisher, message) of each step topic, in the order sent, written in place.
+        true_state = [(self.true_state_pub, self.true_state_msg)] if self.true_state_pub else []
+        self.outgoing = [(self.clock_pub, self.clock_msg), *true_state,
+                         (self.state_pub, self.state_msg)]
         self.clock.create_interfaces()
 
     def on_set_parameters(self, parameters):
@@ -182,17 +186,26 @@ class PlantNode(LoopNode):
         return SetParametersResult(successful=True)
 
     def publish_step(self, resend=False):
-        ns = self.grid.stamp_ns(self.k)
         if not resend:  # a resent state carries the same noise sample
-            self.measured = self.perturbations.measure(self.grid.t(self.k), self.x, self.v)
-            # A step boundary: a requested or scheduled switch takes effect now; the state
-            # names who is to answer it.
-            self.state_msg.header.frame_id = self.handover.at_step(self.grid.t(self.k))
-        stamp_from_ns(ns, self.clock_msg.clock)
-        self.clock_pub.publish(self.clock_msg)
+            self.next_state()
+        self.publish_state()
+
+    def next_state(self):
+        """Write step k's messages: the clock, the true state and the measured state, which
+        names the controller that is to answer it."""
+        ns, t = self.grid.stamp_ns(self.k), self.grid.t(self.k)
+        self.measured = self.perturbations.measure(t, self.x, self.v)
+        # A step boundary: a requested or scheduled switch takes effect now.
+        self.state_msg.header.frame_id = self.handover.at_step(t)
+        stamp_from_ns(ns, self.clock_msg._clock)
         if self.true_state_pub:
-            self.true_state_pub.publish(write_state(self.true_state_msg, ns, self.x, self.v))
-        self.state_pub.publish(write_state(self.state_msg, ns, *self.measured))
+            write_state(self.true_state_msg, ns, self.x, self.v)
+        write_state(self.state_msg, ns, *self.measured)
+
+    def publish_state(self):
+        """Send step k's messages (again, for a resend)."""
+        for publisher, message in self.outgoing:
+            publisher.publish(message)
         self.clock.published(self.k)
 
     def on_command(self, msg):
@@ -252,9 +265,22 @@ class PlantNode(LoopNode):
         self.clock.start()
 
     def advance(self, force):
+        if not self.integrate(force):
+            return
+        try:
+            self.publish_step()
+        except RCLError as error:  # a writer's history is full: a reader has stopped
+            self.end_run('failed', f'publishing step {self.k} failed ({error}): a reader of the '
+                         'state stopped acknowledging, the recorder or a standby controller; '
+                         f'last step done: {self.k - 1}')
+
+
+    def integrate(self, force) -> bool:
+        """Hold `force` over step k to the state k+1; False once the run has ended there
+        (k was the last step, or the state diverged)."""
         if self.k == self.grid.n_steps:
             self.end_run('finished')
-            return
+            return False
         t = self.grid.t(self.k)
         actuated = self.perturbations.actuate(t, self.dt, force)
         x, v = self.step(self.x, self.v, self.perturbations.load(t, self.dt, actuated), self.dt)
@@ -263,16 +289,10 @@ class PlantNode(LoopNode):
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '
                          f'(state_bound {self.state_bound:g})')
-            return
+            return False
         self.k += 1
         self.x, self.v = x, v
-        try:
-            self.publish_step()
-        except RCLError as error:  # a writer's history is full: a reader has stopped
-            self.end_run('failed', f'publishing step {self.k} failed ({error}): a reader of the '
-                         'state stopped acknowledging, the recorder or a standby controller; '
-                         f'last step done: {self.k - 1}')
-
+        return True
 
     def on_watchdog(self):
         if self.status:

@@ -96,10 +96,15 @@ def qos_for(topic):
     return LATCHED_QOS if topic in LATCHED_TOPIC_TYPES else STEP_QOS
 
 
-def stamp_from_ns(ns, stamp=None):
+# The writers below set the slots rosidl's generated classes keep each field in (its name
+# after an underscore), not the properties in front of them: a property checks the value's
+# type and range, ~0.4 us a field, several times a step in every node, for values that
+# are ints of the time grid and floats of the loop.  (cdr.py reads the same slots.)
+
+def stamp_from_ns(ns: int, stamp=None):
     """A builtin_interfaces/Time for `ns` nanoseconds, written into `stamp` if given."""
     stamp = stamp if stamp is not None else Time()
-    stamp.sec, stamp.nanosec = split_ns(ns)
+    stamp._sec, stamp._nanosec = split_ns(int(ns))
     return stamp
 
 
@@ -107,7 +112,7 @@ def copy_stamp(stamp, into):
     """Write `stamp`'s time into the Time `into`: a message's field set to another's stamp
     would share that object, and change when its owner writes the next one in place (in
     one process, before the message is read: vdp_plant.direct)."""
-    into.sec, into.nanosec = stamp.sec, stamp.nanosec
+    into._sec, into._nanosec = stamp._sec, stamp._nanosec
     return into
 
 
@@ -123,10 +128,10 @@ def state_message(effort: bool = True):
 
 def write_state(msg, ns, x, v, effort=None, frame_id=None):
     """Write the state (x, v) at `ns` nanoseconds into a message from state_message()."""
-    stamp_from_ns(ns, msg.header.stamp)
-    msg.position[0], msg.velocity[0] = x, v
+    stamp_from_ns(ns, msg._header._stamp)
+    msg._position[0], msg._velocity[0] = x, v
     if effort is not None:
-        msg.effort[0] = effort
+        msg._effort[0] = effort
     if frame_id is not None:
         msg.header.frame_id = frame_id
     return msg

@@ -99,6 +99,13 @@ class NewStamps:
         self.last = max(self.last, ns)
         return True
 
+    def add_newest(self, stamps: list[int]) -> None:
+        """Remember `stamps` (new ones, in time order) as `add` of each would."""
+        if stamps:
+            self._recent.extend(stamps[-self._recent.maxlen:])
+            self._seen = set(self._recent)
+            self.last = max(self.last, stamps[-1])
+
 
 def split_ns(ns: int) -> tuple[int, int]:
     """(sec, nanosec) of a time in nanoseconds."""
