@@ -101,3 +101,27 @@ def test_a_worker_that_dies_is_started_again_and_its_run_retried(worker, tmp_pat
     fresh = RunConfig(bag=str(tmp_path / 'fresh'), controller='ff', t_end=20.0)
     assert run(fresh).ok
     same_bag(config.bag, fresh.bag)
+
+
+def test_the_worker_reads_the_metrics_of_the_bag_it_wrote(worker, tmp_path, monkeypatch):
+    """A sweep's index metrics of a run on a persistent graph come from its worker, which
+    reads the bag it has just written (so the sweep's jobs read theirs side by side): this
+    process is kept from reading any, and the result still has the bag's metrics, a
+    diverged run's infinite error too, as analyze_bag gives them."""
+    import numpy as np
+
+    from vdp_bringup.analysis.runs import analyze_bag
+    from vdp_bringup.launcher import result as result_module
+    monkeypatch.setattr(result_module, 'analyzed_or_problem',
+                        lambda bag: pytest.fail(f'{bag} was read in the sweep\'s process'))
+    for status, config in (
+            ('finished', RunConfig(bag=str(tmp_path / 'c'), controller='c', t_end=3.0,
+                                   noise_std=0.05, backend='direct')),
+            ('finished', RunConfig(bag=str(tmp_path / 'ff'), controller='ff', t_end=3.0)),
+            ('diverged', RunConfig(bag=str(tmp_path / 'diverged'), controller='c', t_end=20.0,
+                                   params={'plant': {'state_bound': 3.0}}))):
+        result = worker.run(config)
+        assert result.status == status, result.summary()
+        np.testing.assert_equal(result.metrics.to_dict(),
+                                analyze_bag(config.bag).metrics.to_dict())
+    assert result.metrics.rms_last20 == float('inf')

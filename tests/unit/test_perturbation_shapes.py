@@ -29,6 +29,21 @@ def test_noise_is_seeded():
     assert SensorNoise(0.0, 5).measure(0.0, 1.5, -2.0) == (1.5, -2.0)
 
 
+def test_noise_drawn_in_batches_is_the_noise_drawn_a_step_at_a_time():
+    """The generator's numbers, bit for bit, as one pair a step gave them before batches
+    (over three batches), so that bags recorded before are recorded again the same."""
+    import numpy as np
+    for seed in (0, 3, 12345):
+        noise, rng = SensorNoise(0.05, seed), np.random.default_rng(seed)
+        steps = 3 * SensorNoise.BATCH + 5
+        got = [noise.measure(0.0, 1.0, -2.0) for _ in range(steps)]
+        want = []
+        for _ in range(steps):
+            nx, nv = rng.normal(0.0, 0.05, 2)
+            want.append((1.0 + float(nx), -2.0 + float(nv)))
+        assert got == want
+
+
 def test_each_distinct_run_once():
     from vdp_bringup.study import Case
     from vdp_bringup.sweep import SweepSpec

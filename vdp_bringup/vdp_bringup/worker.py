@@ -5,8 +5,11 @@ its imports (rclpy, rosbags, torch).
 Each episode gets a new ROS context, new nodes and a new executor: nothing of one run
 can leak into the next, and every bag is the bag of a fresh composed run.  The protocol
 is one JSON line per episode on stdin, {"args": [the composed command line], "log":
-path, "direct": whether on the direct backend (vdp_plant.direct)}, answered by one JSON
-line on stdout, {"exit_code": n}; the episode's own output goes to its log.  End of input
+path, "direct": whether on the direct backend (vdp_plant.direct), "bag": its path},
+answered by one JSON line on stdout, {"exit_code": n, "metrics": {the bag's metrics}};
+the episode's own output goes to its log.  The metrics are read here, where the bag was
+just written, so that a sweep's jobs read their bags side by side (in the sweep's own
+process its threads would take turns); they are left out where the bag has none.  End of input
 ends the worker.  An episode whose teardown hangs once its bag is whole is answered with
 {"exit_code": n, "teardown": why}, and the worker ends (exit 3): its ROS state is not to
 be trusted with another run.  Where that teardown holds the GIL, the worker ends with
@@ -19,10 +22,12 @@ import sys
 
 from rclpy.context import Context
 
+from vdp_plant.bag import bag_closed
 from vdp_plant.direct import DirectTransport
 from vdp_plant.protocol import run_nodes
 from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT, exit_now
 
+from .analysis.runs import analyzed_or_problem
 from .composed import graph
 from .launcher.output import output_to
 
@@ -46,12 +51,23 @@ def episode(request, replies):
             return error.code if isinstance(error.code, int) else 2
 
 
+def bag_metrics(request) -> dict:
+    """{'metrics': the RunMetrics of the episode's bag, as a dict}, or {} where it has
+    none (no bag, a run that never started, a bag that cannot be analysed)."""
+    bag = request.get('bag')
+    if not bag or not bag_closed(bag):
+        return {}
+    analyzed = analyzed_or_problem(bag)
+    return {} if isinstance(analyzed, str) else {'metrics': analyzed.metrics.to_dict()}
+
+
 def main():
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
     try:
         for line in sys.stdin:
-            code = episode(json.loads(line), replies)
-            reply(replies, code)
+            request = json.loads(line)
+            code = episode(request, replies)
+            reply(replies, code, **(bag_metrics(request) if code in (0, 1) else {}))
             if code == 130:  # interrupted: the sweep is being stopped
                 break
     except KeyboardInterrupt:  # between the nodes' own handling of it: still an answer

@@ -24,7 +24,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, bag_writer
+from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, YAML_DUMPER, bag_writer
 from .errors import ParameterError
 from .timebase import NS_PER_S
 from .validation import one_of
@@ -34,7 +34,6 @@ BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
 ROS_DISTRO = 'jazzy'
 _NO_TIME = QosTime(0, 0)
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 _INFINITE = QosTime(2147483647, 4294967295)
 
 
@@ -126,7 +125,7 @@ class BagWriter:
                 document = yaml.load(stream, Loader=_YAML_LOADER)
             document['rosbag2_bagfile_information']['ros_distro'] = ROS_DISTRO
             with open(meta_path, 'w') as stream:
-                yaml.dump(document, stream, Dumper=_YAML_DUMPER, sort_keys=False)
+                yaml.dump(document, stream, Dumper=YAML_DUMPER, sort_keys=False)
 
 
 def bag_metadata(path: str | Path) -> dict:

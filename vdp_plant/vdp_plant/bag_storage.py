@@ -18,14 +18,17 @@ from pathlib import Path
 
 import lz4.frame
 import numpy as np
+import yaml
 from backports import zstd  # what rosbags compresses and decompresses zstd with
 from rosbags.rosbag2 import CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import writer as rosbags_writer
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
 # The chunk record's compression field, as the MCAP specification names it, and its codec.
 COMPRESSIONS = {'zstd': ('zstd', zstd.compress), 'lz4': ('lz4', lz4.frame.compress),
                 'none': ('', bytes)}
 DEFAULT_COMPRESSION = 'zstd'
+YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
 # An MCAP Message record's opcode and length, then its channel, sequence, log and publish time.
@@ -158,6 +161,23 @@ def index_entries(entries: list) -> bytes:
     if singles:
         parts.append(np.array(singles, dtype='<u8'))
     return b''.join(part.tobytes() for part in parts)
+
+
+class LibyamlMetadata:
+    """What rosbags' Writer dumps metadata.yaml (and the MCAP file's copy of it) with, in
+    place of ruamel.yaml: the same document through PyYAML's libyaml dumper.  ruamel's
+    representer is pure Python (its tags are decoded for every node): closing a bag took
+    65 ms of its 240 ms on the direct backend; with libyaml 3 ms."""
+
+    def __init__(self, typ='safe'):
+        self.default_flow_style = False
+
+    def dump(self, data, stream):
+        yaml.dump(data, stream, Dumper=YAML_DUMPER, default_flow_style=self.default_flow_style,
+                  sort_keys=False)
+
+
+rosbags_writer.YAML = LibyamlMetadata
 
 
 def bag_writer(path: Path, version: int, compression: str) -> Writer:

@@ -29,31 +29,39 @@ BLOCK_STEPS = 4096  # rows kept before they are written: about 1.5 MB of message
 
 
 class TopicRows:
-    """The messages of one recorded topic kept since the last block: a row each, and where
-    a run of one layout starts (a switch changes the state's frame_id, its layout)."""
+    """The messages of one recorded topic kept since the last block, as columns: stamps,
+    the numbers of each (flat), and where a run of one layout starts (a switch changes the
+    state's frame_id, its layout)."""
 
     def __init__(self, topic, serializer):
         self.topic, self.serializer = topic, serializer
         self.layout = LAYOUTS[STEP_TOPIC_TYPES[topic]]
-        self.rows, self.starts = [], []  # starts: (first row, layout key)
+        self.forget()
+
+    def forget(self):
+        self.sec, self.nanosec, self.numbers = [], [], []
+        self.starts = []  # (first row, its numbers' first index, layout key)
 
     def keep(self, message):
-        row = self.layout(message)
-        if not self.starts or row[0] != self.starts[-1][1]:
-            self.serializer.template(self.topic, row[0], message)  # a new layout: made once
-            self.starts.append((len(self.rows), row[0]))
-        self.rows.append(row)
+        key, sec, nanosec, numbers = self.layout(message)
+        if not self.starts or key != self.starts[-1][2]:
+            self.serializer.template(self.topic, key, message)  # a new layout: made once
+            self.starts.append((len(self.sec), len(self.numbers), key))
+        self.sec.append(sec)
+        self.nanosec.append(nanosec)
+        self.numbers += numbers
 
     def blocks(self):
         """(times in ns, payloads) of each run of one layout, and forget them."""
-        ends = [first for first, _ in self.starts[1:]] + [len(self.rows)]
-        for (first, key), end in zip(self.starts, ends):
-            _, sec, nanosec, numbers = zip(*self.rows[first:end])
-            sec, nanosec = np.array(sec, dtype=np.int64), np.array(nanosec, dtype=np.int64)
-            numbers = np.array(numbers, dtype=np.float64).reshape(len(sec), -1)
+        ends = [start[:2] for start in self.starts[1:]] + [(len(self.sec), len(self.numbers))]
+        for (first, first_number, key), (end, end_number) in zip(self.starts, ends):
+            sec = np.array(self.sec[first:end], dtype=np.int64)
+            nanosec = np.array(self.nanosec[first:end], dtype=np.int64)
+            numbers = np.array(self.numbers[first_number:end_number], dtype=np.float64)
             yield sec * 1_000_000_000 + nanosec, \
-                self.serializer.templates[(self.topic, key)].fill_block(sec, nanosec, numbers)
-        self.rows, self.starts = [], []
+                self.serializer.templates[(self.topic, key)].fill_block(
+                    sec, nanosec, numbers.reshape(len(sec), -1))
+        self.forget()
 
 
 class ComputedSteps:

@@ -33,7 +33,7 @@ from .executables import commands, executable
 from .params_file import write_params_files
 from .prepare import prepare_bag_path, run_timeout
 from .processes import dump_stacks
-from .result import RunResult, outcome
+from .result import RunResult, measured, outcome
 from .start import keep_logs, run_environment
 
 WORKER_DIED = None  # what an episode gives when its worker went away
@@ -63,16 +63,17 @@ class GraphWorker:
                 pass_fds=(self.domain_id.lock_fd,))
         self.started += 1
 
-    def episode(self, args, log, timeout, interrupt, direct=False):
+    def episode(self, args, log, timeout, interrupt, direct=False, bag=None):
         """Run one episode (on the direct backend: `direct`); (its exit code, 'timeout', or
-        WORKER_DIED; why its teardown was cut short, or None)."""
+        WORKER_DIED; why its teardown was cut short, or None; the metrics of its `bag` as
+        the worker read them, or None)."""
         self.ensure_started()
         try:
             self.proc.stdin.write(json.dumps({'args': args, 'log': str(log),
-                                              'direct': direct}) + '\n')
+                                              'direct': direct, 'bag': bag}) + '\n')
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError):
-            return WORKER_DIED, None
+            return WORKER_DIED, None, None
         deadline = time.monotonic() + timeout
         while True:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.05)
@@ -83,7 +84,7 @@ class GraphWorker:
                 answer = json.loads(line)
                 if answer.get('teardown'):
                     self.retire()
-                return answer['exit_code'], answer.get('teardown')
+                return answer['exit_code'], answer.get('teardown'), answer.get('metrics')
             if interrupt is not None and interrupt.is_set():
                 self.proc.send_signal(signal.SIGINT)  # the episode closes its bag
                 interrupt = None
@@ -91,15 +92,15 @@ class GraphWorker:
             if time.monotonic() > deadline:
                 dump_stacks('composed', self.proc, self.workdir)
                 self.kill()
-                return 'timeout', None
+                return 'timeout', None, None
 
     def died(self):
         """The worker went away without an answer: killed (WORKER_DIED), or it ended itself
         after a teardown that held the GIL, its run done (then the bag tells how it went)."""
         self.retire()
         if self.proc.returncode == GRAPH_CUT_SHORT_EXIT:
-            return 0, 'teardown cut short in native code holding the GIL (see the log)'
-        return WORKER_DIED, None
+            return 0, 'teardown cut short in native code holding the GIL (see the log)', None
+        return WORKER_DIED, None, None
 
     def retire(self):
         """The worker ends itself after a teardown it cut short: wait for it (kill it if
@@ -120,8 +121,9 @@ class GraphWorker:
         argv = commands(config, write_params_files(self.workdir, config))['composed']
         stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
-            code, teardown = self.episode(argv, log, timeout, interrupt,
-                                          direct=config.backend == 'direct')
+            code, teardown, metrics = self.episode(argv, log, timeout, interrupt,
+                                                   direct=config.backend == 'direct',
+                                                   bag=str(config.bag))
             if code is not WORKER_DIED or stopping():
                 break  # an interrupted run is not retried: its bag stays as it is
             self.kill()
@@ -139,7 +141,7 @@ class GraphWorker:
                          stuck=stuck, stacks=stacks)
         if teardown:
             result.warnings.append(f'the graph was replaced: {teardown}')
-        return result
+        return measured(result, metrics)
 
     def kill(self):
         if self.proc is not None and self.proc.poll() is None:

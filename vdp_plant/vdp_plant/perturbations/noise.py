@@ -17,9 +17,14 @@ class SensorNoise(Perturbation):
         Setting('noise_seed', 0, 'seed of the sensor noise',
                 lambda v: whole_number('noise_seed', v)))
 
+    # Samples drawn at once: numpy's generator gives a batch the numbers it gives one pair
+    # at a time (tests/unit/test_perturbation_shapes.py), for ~0.2 us a step, not 2 us.
+    BATCH = 1024
+
     def __init__(self, noise_std: float = 0.0, noise_seed: int = 0):
         self.std = check('noise_std', noise_std)
         self._rng = np.random.default_rng(int(noise_seed))
+        self._drawn, self._next = [], 0
 
     @property
     def active(self) -> bool:
@@ -28,5 +33,8 @@ class SensorNoise(Perturbation):
     def measure(self, t: float, x: float, v: float) -> tuple[float, float]:
         if self.std == 0.0:
             return x, v
-        nx, nv = self._rng.normal(0.0, self.std, 2)
-        return x + float(nx), v + float(nv)
+        if self._next == len(self._drawn):
+            self._drawn, self._next = self._rng.normal(0.0, self.std, (self.BATCH, 2)).tolist(), 0
+        nx, nv = self._drawn[self._next]
+        self._next += 1
+        return x + nx, v + nv
