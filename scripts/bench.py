@@ -568,6 +568,56 @@ def bench_env(args):
               '(target >= 30,000 steps/s)')
 
 
+def block_writer_cost_per_step(messages, steps, repeat):
+    """writer_cost_per_step of BagWriter.write_block, as the direct backend writes: each
+    topic's run of one message size at once (the arrays made before the clock starts)."""
+    import numpy as np
+
+    from vdp_plant.bag import BagWriter, offered_qos
+    qos = offered_qos('keep_all', 0, 'reliable', 'volatile')
+    blocks = []
+    for topic, msgtype in dict.fromkeys((m[0], m[1]) for m in messages):
+        mine = [m for m in messages if m[0] == topic]
+        for start in [i for i in range(len(mine)) if i == 0 or
+                      len(mine[i][3]) != len(mine[i - 1][3])]:
+            same = [m for m in mine[start:] if len(m[3]) == len(mine[start][3])]
+            blocks.append((topic, msgtype, np.array([m[2] for m in same], dtype=np.int64),
+                           np.frombuffer(b''.join(m[3] for m in same), np.uint8).reshape(
+                               len(same), -1)))
+    best = float('inf')
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(repeat):
+            writer = BagWriter(Path(folder, str(i)))
+            started = time.perf_counter()
+            for topic, msgtype in dict.fromkeys((b[0], b[1]) for b in blocks):
+                writer.add_topic(topic, msgtype, qos)
+            for topic, _, times_ns, payloads in blocks:
+                writer.write_block(topic, times_ns, payloads)
+            writer.close()
+            best = min(best, (time.perf_counter() - started) / steps)
+    return best
+
+
+def direct_writer(steps, repeat):
+    """The bag writer's cost a step of a C run with noise (5 messages a step), one message
+    at a time (as the recorder node writes) and in blocks (as the direct backend does)."""
+    from rosbags.rosbag2 import Reader
+
+    from vdp_plant.bag import BagWriter
+    with tempfile.TemporaryDirectory() as folder:
+        bag = Path(folder, 'c')
+        checked(run(RunConfig(bag=str(bag), controller='c', t_end=steps * 0.01,
+                              noise_std=0.05, backend='direct')))
+        with Reader(bag) as reader:
+            messages = [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()
+                        if c.topic not in ('/vdp/run_info', '/vdp/run_status')]
+    single = writer_cost_per_step(messages, steps + 1, BagWriter, repeat)
+    block = block_writer_cost_per_step(messages, steps + 1, repeat)
+    print(f'direct: the bag writer a step (C with noise, {len(messages)} messages, zstd, '
+          f'closing included): {single * 1e6:.1f} us a message at a time, '
+          f'{block * 1e6:.1f} us in blocks ({single / block:.1f}x)')
+
+
 def direct_against_dds(controller, steps, repeat):
     """(direct steps/s, DDS composed steps/s, the law's share of the direct loop) of a
     lockstep run of `controller`, best of `repeat` each, from the plant's own count."""
@@ -610,10 +660,11 @@ def bench_direct(args):
     over DDS, the faster of its two modes), the law's share, a lone run's wall, the bytes
     a run, and a Monte Carlo study both ways."""
     print(f'# direct backend against DDS (composed), {args.steps} steps, best of {args.repeat}')
-    for controller in ('ff', 'c', 'mpc'):
+    for controller in ('ff', 'c', 'mpc', 'ampc', 'dpc'):
         direct, dds, share = direct_against_dds(controller, args.steps, args.repeat)
         print(f'direct: {controller} {direct:,.0f} steps/s, DDS {dds:,.0f}: {direct / dds:.2f}x; '
               f'the law {share:.0%} of the direct loop')
+    direct_writer(args.steps, args.repeat)
     walls = []
     with tempfile.TemporaryDirectory() as folder:
         for i in range(args.repeat + 1):  # the first imports what a run needs

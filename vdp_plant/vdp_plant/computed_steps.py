@@ -13,9 +13,8 @@ the same, message for message (tests/ros/test_direct_backend.py).
 What this loop does not do it hands back to the transport, which goes on with messages:
 a state that no controller, or more than one, may answer (controllers side by side with
 none active); a controller that does not answer (it has ended the run); a graph whose step
-topics have readers other than the loop's own (then nothing is computed).  /clock reaches
-the nodes' simulated-time clocks once a block, its newest message: nothing in a node reads
-ROS time within a step (its timeouts run on the steady clock).
+topics have readers other than the loop's own (then nothing is computed: on the direct
+backend the nodes do not follow /clock, launcher/config.py).
 """
 
 import time
@@ -23,7 +22,7 @@ import time
 import numpy as np
 
 from .cdr import LAYOUTS
-from .topics import CLOCK, COMMAND, STATE, STEP_TOPIC_TYPES
+from .topics import COMMAND, STATE, STEP_TOPIC_TYPES
 
 BLOCK_STEPS = 4096  # rows kept before they are written: about 1.5 MB of messages
 
@@ -77,8 +76,7 @@ class ComputedSteps:
     @classmethod
     def applies(cls, transport, nodes) -> bool:
         """Whether the step topics have no readers but the recorder (raw), the controllers
-        (the state), the plant (the command) and any on /clock: the exchange this loop
-        computes."""
+        (the state) and the plant (the command): the exchange this loop computes."""
         controllers = {id(node) for node in nodes if hasattr(node, 'answer')}
         if not controllers or not any(node.role == 'recorder' for node in nodes):
             return False
@@ -88,7 +86,7 @@ class ComputedSteps:
                 if any(id(getattr(s.callback, '__self__', None)) not in controllers
                        for s in readers):
                     return False
-            elif topic not in (CLOCK, COMMAND) and readers:
+            elif topic != COMMAND and readers:
                 return False
         return True
 
@@ -146,9 +144,6 @@ class ComputedSteps:
                     continue
                 recorder.counts[topic] += len(times_ns)
                 recorder.stamps[topic].add_newest(times_ns.tolist())
-        for subscription in self.transport.subscriptions[CLOCK]:
-            if not subscription.raw:
-                subscription.callback(self.plant.clock_msg)
 
     def awake(self):
         """Every node saw the plant and the recorder alive just now, as each step's
