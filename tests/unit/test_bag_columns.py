@@ -11,6 +11,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from vdp_plant.bag import BagWriter, offered_qos
 from vdp_plant.bag_columns import (
     LayoutMismatch,
+    RawTopic,
     _read_columns_slowly,
     decode_columns,
     read_columns,
@@ -93,7 +94,7 @@ def test_a_type_the_walk_does_not_fit_is_read_the_slow_way(tmp_path):
         writer.write('/pose', k, messages[-1])
     writer.close()
     with pytest.raises(LayoutMismatch, match='fixed-size arrays'):
-        decode_columns(messages, 'geometry_msgs/msg/PoseWithCovarianceStamped',
+        decode_columns(RawTopic.of('geometry_msgs/msg/PoseWithCovarianceStamped', messages),
                        {'pose.pose.position.x'})
     fields = {'/pose': {'pose.pose.position.x', 'header.stamp.nanosec'}}
     read = read_columns(tmp_path / 'bag', fields, set())
@@ -108,4 +109,4 @@ def test_a_field_missing_from_some_messages_is_a_mismatch():
     empty = JointState(name=['x'], position=[], velocity=[])
     data = [serialize_message(full), serialize_message(empty)]
     with pytest.raises(LayoutMismatch, match='no field position.0 in some messages'):
-        decode_columns(data, 'sensor_msgs/msg/JointState', {'position.0'})
+        decode_columns(RawTopic.of('sensor_msgs/msg/JointState', data), {'position.0'})

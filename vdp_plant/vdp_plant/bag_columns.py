@@ -39,9 +39,59 @@ class LayoutMismatch(Exception):
 
 @dataclass
 class RawTopic:
+    """A topic's serialized messages: slices of byte buffers (the chunks' records), kept
+    as arrays of where each message starts and how long it is, not a Python object each;
+    `data` gives them one by one."""
+
     msgtype: str
     log_ns: list = field(default_factory=list)
-    data: list = field(default_factory=list)  # serialized CDR, in log-time order
+    buffers: list = field(default_factory=list)  # numpy uint8 arrays
+    starts: list = field(default_factory=list)  # per buffer: its messages' offsets
+    lengths: list = field(default_factory=list)  # per buffer: their lengths
+
+    @classmethod
+    def of(cls, msgtype: str, data: list, log_ns: list | None = None) -> 'RawTopic':
+        """A topic of the serialized messages `data` (at `log_ns`, by default in order)."""
+        topic = cls(msgtype)
+        for i, raw in enumerate(data):
+            topic.add(np.frombuffer(bytes(raw), dtype=np.uint8),
+                      [log_ns[i] if log_ns else i], [0], [len(raw)])
+        return topic
+
+    def add(self, buffer: np.ndarray, log_ns, starts: np.ndarray, lengths: np.ndarray):
+        self.log_ns += list(log_ns)
+        self.buffers.append(buffer)
+        self.starts.append(np.asarray(starts, dtype=np.int64))
+        self.lengths.append(np.asarray(lengths, dtype=np.int64))
+
+    def extend(self, other: 'RawTopic'):
+        for buffer, log_ns, starts, lengths in zip(other.buffers, other.split_log_ns(),
+                                                   other.starts, other.lengths):
+            self.add(buffer, log_ns, starts, lengths)
+
+    def split_log_ns(self):
+        """log_ns as one list per buffer."""
+        ends = np.cumsum([len(starts) for starts in self.starts]).tolist()
+        return [self.log_ns[a:b] for a, b in zip([0] + ends[:-1], ends)]
+
+    def gathered(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(one buffer, each message's start in it, its length), in log-time order."""
+        if not self.buffers:
+            empty = np.empty(0, dtype=np.int64)
+            return np.empty(0, dtype=np.uint8), empty, empty
+        offsets = np.cumsum([0] + [len(b) for b in self.buffers[:-1]])
+        buffer = np.concatenate(self.buffers)
+        starts = np.concatenate([s + o for s, o in zip(self.starts, offsets)])
+        lengths = np.concatenate(self.lengths)
+        order = np.argsort(np.array(self.log_ns, dtype=np.int64), kind='stable')
+        return buffer, starts[order], lengths[order]
+
+    @property
+    def data(self) -> list:
+        """The messages' CDR bytes, in log-time order."""
+        buffer, starts, lengths = self.gathered()
+        view = memoryview(buffer)
+        return [view[a:a + n] for a, n in zip(starts.tolist(), lengths.tolist())]
 
 
 def read_raw(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawTopic],
@@ -63,13 +113,10 @@ def read_raw(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawTopi
                 stream.read(index.chunk_length - _RECORD_HEAD))))
             reader, size = get_chunk_data_stream(chunk)
             records = reader.read(size)
+            buffer = np.frombuffer(records, dtype=np.uint8)
             for cid, offset in index.message_index_offsets.items():
                 if cid in wanted:
-                    _add_messages(stream, offset, records, wanted[cid])
-    for topic in wanted.values():
-        order = np.argsort(np.array(topic.log_ns, dtype=np.int64), kind='stable').tolist()
-        topic.log_ns = [topic.log_ns[i] for i in order]
-        topic.data = [topic.data[i] for i in order]
+                    _add_messages(stream, offset, buffer, wanted[cid])
     counts = {channels[cid].topic: count
               for cid, count in summary.statistics.channel_message_counts.items()}
     return {channels[cid].topic: topic for cid, topic in wanted.items()}, counts
@@ -89,54 +136,49 @@ def read_stream(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawT
             topic, msgtype = channels[record.channel_id]
             counts[topic] = counts.get(topic, 0) + 1
             if topic in topics:
-                entry = raw.setdefault(topic, RawTopic(msgtype))
-                entry.log_ns.append(record.log_time)
-                entry.data.append(record.data)
+                raw.setdefault(topic, RawTopic(msgtype)).extend(
+                    RawTopic.of(msgtype, [record.data], [record.log_time]))
     return raw, counts
 
 
-def _add_messages(stream, index_offset, records, topic):
+def _add_messages(stream, index_offset, buffer, topic):
     """Add the messages that a MessageIndex record (at `index_offset` in the file) points
-    to in the chunk's `records`."""
+    to in the chunk's records (`buffer`)."""
     stream.seek(index_offset + _RECORD_HEAD + 2)  # past the channel id
     size = int.from_bytes(stream.read(4), 'little')
     entries = np.frombuffer(stream.read(size), dtype='<u8').reshape(-1, 2)  # (log, offset)
     starts = entries[:, 1].astype(np.int64)
-    buffer = np.frombuffer(records, dtype=np.uint8)
     if len(starts) and (starts.max() + _RECORD_HEAD > len(buffer) or
                         (buffer[starts] != _MESSAGE).any()):
         raise LayoutMismatch('a message index does not point to message records')
     lengths = buffer[starts[:, None] + np.arange(1, _RECORD_HEAD)].copy().view('<u8')[:, 0]
-    view, head = memoryview(records), _RECORD_HEAD + _MESSAGE_HEAD
-    topic.log_ns += entries[:, 0].tolist()
-    topic.data += [view[start + head:start + _RECORD_HEAD + length]
-                   for start, length in zip(starts.tolist(), lengths.tolist())]
+    topic.add(buffer, entries[:, 0].tolist(), starts + _RECORD_HEAD + _MESSAGE_HEAD,
+              lengths.astype(np.int64) - _MESSAGE_HEAD)
 
 
-def decode_columns(data: list, msgtype: str, wanted: set[str]) -> dict[str, np.ndarray]:
+def decode_columns(topic: RawTopic, wanted: set[str]) -> dict[str, np.ndarray]:
     """{path: column} of the fields `wanted` ('header.stamp.sec', 'position.0',
-    'header.frame_id', ...) of every message in `data`; LayoutMismatch where the walk
+    'header.frame_id', ...) of every message of `topic`; LayoutMismatch where the walk
     does not fit.  A string column is an object array of str."""
     columns, filled = {}, dict.fromkeys(wanted, 0)
-    sizes = np.fromiter((len(d) for d in data), dtype=np.int64, count=len(data))
+    buffer, starts, sizes = topic.gathered()
     for size in np.unique(sizes):
         rows = np.flatnonzero(sizes == size)
-        block = np.frombuffer(b''.join(data[i] for i in rows), dtype=np.uint8)
-        block = block.reshape(len(rows), int(size))
+        block = buffer[starts[rows, None] + np.arange(size)]  # a message a row
         if (block[:, 1] != 1).any():
             raise LayoutMismatch('not little-endian CDR')
         walk = _Walk(block[:, 4:], wanted)
-        for group, found in walk.run([('message', msgtype, '')]):
-            _check_against_rosbags(data, rows[group], msgtype, found)
+        for group, found in walk.run([('message', topic.msgtype, '')]):
+            _check_against_rosbags(block[group], topic.msgtype, found)
             for path, values in found.items():
-                columns.setdefault(path, np.empty(len(data), dtype=values.dtype))
+                columns.setdefault(path, np.empty(len(sizes), dtype=values.dtype))
                 columns[path][rows[group]] = values
                 filled[path] += len(group)
     # A field no message has (an element of an empty sequence, e.g. a state's effort in a
     # bag from before it was recorded) is left out; one that only some have is a mismatch.
-    missing = sorted(path for path, count in filled.items() if 0 < count < len(data))
+    missing = sorted(path for path, count in filled.items() if 0 < count < len(sizes))
     if missing:
-        raise LayoutMismatch(f'{msgtype} has no field {missing[0]} in some messages')
+        raise LayoutMismatch(f'{topic.msgtype} has no field {missing[0]} in some messages')
     return columns
 
 
@@ -191,7 +233,14 @@ class _Walk:
         width = np.dtype(dtype).itemsize
         if offset + width > self.body.shape[1]:
             raise LayoutMismatch('the walk runs past the message')
-        return np.ascontiguousarray(self.body[rows, offset:offset + width]).view(dtype)[:, 0]
+        return self.cells(rows, offset, offset + width).view(dtype)[:, 0]
+
+    def cells(self, rows, start, stop):
+        """Bytes start:stop of the block's `rows` (ascending), contiguous: of all rows, most
+        often, a slice (indexing by row numbers costs several times more)."""
+        whole = len(rows) == len(self.body)
+        return np.ascontiguousarray(self.body[:, start:stop] if whole else
+                                    self.body[rows, start:stop])
 
     def primitive(self, rows, offset, typename, path, found):
         if typename not in _PRIMITIVES:
@@ -205,7 +254,7 @@ class _Walk:
     def strings(self, rows, offset, length):
         if length <= 1:
             return np.full(len(rows), '', dtype=object)
-        raw = np.ascontiguousarray(self.body[rows, offset:offset + length - 1])  # no NUL
+        raw = self.cells(rows, offset, offset + length - 1)  # no NUL
         distinct, which = np.unique(raw.view(f'S{length - 1}')[:, 0], return_inverse=True)
         return np.array([text.decode() for text in distinct], dtype=object)[which]
 
@@ -234,9 +283,11 @@ def _element_item(node):
     raise LayoutMismatch('unsupported sequence element')
 
 
-def _check_against_rosbags(data, rows, msgtype, found):
-    for position in {0, len(rows) - 1}:
-        message = deserialize(bytes(data[rows[position]]), msgtype)
+def _check_against_rosbags(block, msgtype, found):
+    """The first and last message of a group of one layout (rows of `block`), read by
+    rosbags, hold the values the walk found."""
+    for position in {0, len(block) - 1}:
+        message = deserialize(block[position].tobytes(), msgtype)
         for path, values in found.items():
             want, got = _attribute(message, path), values[position]
             if want != got and not (want != want and got != got):  # NaN is NaN
@@ -270,12 +321,10 @@ def read_columns(bag: str | Path, fields: dict[str, set[str]], whole: set[str]) 
         for mcap_file in files:
             parts, part_counts = read(mcap_file, set(fields) | whole)
             for topic, part in parts.items():
-                merged = raw.setdefault(topic, RawTopic(part.msgtype))
-                merged.log_ns += part.log_ns
-                merged.data += part.data
+                raw.setdefault(topic, RawTopic(part.msgtype)).extend(part)
             for topic, count in part_counts.items():
                 counts[topic] = counts.get(topic, 0) + count
-        columns = {topic: decode_columns(raw[topic].data, raw[topic].msgtype, wanted)
+        columns = {topic: decode_columns(raw[topic], wanted)
                    for topic, wanted in fields.items() if topic in raw}
         messages = {topic: [deserialize(bytes(d), raw[topic].msgtype) for d in raw[topic].data]
                     for topic in whole if topic in raw}

@@ -123,15 +123,15 @@ def read_run(path: str | Path) -> RunRecord:
     measured = bag.columns.get(STATE, empty)
     # With sensor noise the plant's true state has a topic of its own.
     states = bag.columns.get(TRUE_STATE) or measured
-    stamps = stamps_of(states)
-    index = {ns: i for i, ns in enumerate(stamps.tolist())}
+    stamps = stamps_of(states)  # in time order: the bag's
 
     def aligned(topic, name):
         out = np.full(len(stamps), np.nan)
         if topic in bag.columns:
-            rows = np.array([index.get(ns, -1) for ns in stamps_of(bag.columns[topic]).tolist()],
-                            dtype=np.int64)
-            known = rows >= 0
+            wanted = stamps_of(bag.columns[topic])
+            # The last state of each stamp (a state is recorded once: the only one).
+            rows = np.searchsorted(stamps, wanted, side='right') - 1
+            known = (rows >= 0) & (stamps[np.maximum(rows, 0)] == wanted)
             out[rows[known]] = bag.columns[topic][name][known]  # a repeated stamp: the last
         return out
 
