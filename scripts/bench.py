@@ -383,9 +383,9 @@ def bench_cluster(args):
               f'({per_run:.2f} s a run, the client {min(overhead) * 1e3:.0f} ms a task)')
 
 
-def writer_cost_per_step(messages, steps, writer_for, repeat):
-    """Best of `repeat` wall seconds per step of writing a run's `messages` ((topic,
-    msgtype, time, raw)) into a new bag with `writer_for(path)`, closing it included."""
+def timed_writes(topics, write, steps, writer_for, repeat):
+    """Best of `repeat` wall seconds per step of `write(writer)` into a new bag with
+    `writer_for(path)` and the `topics` ((topic, msgtype)), closing it included."""
     from vdp_plant.bag import offered_qos
     qos = offered_qos('keep_all', 0, 'reliable', 'volatile')
     best = float('inf')
@@ -393,13 +393,21 @@ def writer_cost_per_step(messages, steps, writer_for, repeat):
         for i in range(repeat):
             writer = writer_for(Path(folder, str(i)))
             started = time.perf_counter()
-            for topic, msgtype in dict.fromkeys((m[0], m[1]) for m in messages):
+            for topic, msgtype in topics:
                 writer.add_topic(topic, msgtype, qos)
-            for topic, _, time_ns, raw in messages:
-                writer.write(topic, time_ns, raw)
+            write(writer)
             writer.close()
             best = min(best, (time.perf_counter() - started) / steps)
     return best
+
+
+def writer_cost_per_step(messages, steps, writer_for, repeat):
+    """timed_writes of a run's `messages` ((topic, msgtype, time, raw)), one at a time."""
+    def write(writer):
+        for topic, _, time_ns, raw in messages:
+            writer.write(topic, time_ns, raw)
+    return timed_writes(dict.fromkeys((m[0], m[1]) for m in messages), write, steps,
+                        writer_for, repeat)
 
 
 def bench_bags(args):
@@ -569,33 +577,27 @@ def bench_env(args):
 
 
 def block_writer_cost_per_step(messages, steps, repeat):
-    """writer_cost_per_step of BagWriter.write_block, as the direct backend writes: each
-    topic's run of one message size at once (the arrays made before the clock starts)."""
+    """writer_cost_per_step with BagWriter.write_block, as the direct backend writes: each
+    topic's runs of one message size at once (the arrays made before the clock starts)."""
+    from itertools import groupby
+
     import numpy as np
 
-    from vdp_plant.bag import BagWriter, offered_qos
-    qos = offered_qos('keep_all', 0, 'reliable', 'volatile')
+    from vdp_plant.bag import BagWriter
+    topics = dict.fromkeys((m[0], m[1]) for m in messages)
     blocks = []
-    for topic, msgtype in dict.fromkeys((m[0], m[1]) for m in messages):
+    for topic, _ in topics:
         mine = [m for m in messages if m[0] == topic]
-        for start in [i for i in range(len(mine)) if i == 0 or
-                      len(mine[i][3]) != len(mine[i - 1][3])]:
-            same = [m for m in mine[start:] if len(m[3]) == len(mine[start][3])]
-            blocks.append((topic, msgtype, np.array([m[2] for m in same], dtype=np.int64),
+        for _, same in groupby(mine, key=lambda m: len(m[3])):
+            same = list(same)
+            blocks.append((topic, np.array([m[2] for m in same], dtype=np.int64),
                            np.frombuffer(b''.join(m[3] for m in same), np.uint8).reshape(
                                len(same), -1)))
-    best = float('inf')
-    with tempfile.TemporaryDirectory() as folder:
-        for i in range(repeat):
-            writer = BagWriter(Path(folder, str(i)))
-            started = time.perf_counter()
-            for topic, msgtype in dict.fromkeys((b[0], b[1]) for b in blocks):
-                writer.add_topic(topic, msgtype, qos)
-            for topic, _, times_ns, payloads in blocks:
-                writer.write_block(topic, times_ns, payloads)
-            writer.close()
-            best = min(best, (time.perf_counter() - started) / steps)
-    return best
+
+    def write(writer):
+        for topic, times_ns, payloads in blocks:
+            writer.write_block(topic, times_ns, payloads)
+    return timed_writes(topics, write, steps, BagWriter, repeat)
 
 
 def direct_writer(steps, repeat):
