@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import recorder_progress
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.switch import switch_controller
@@ -41,13 +42,13 @@ def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
     config = RunConfig(bag=bag_path(), controller='ff', standby=('c',), t_end=100.0,
                        domain_id=domain, params={'controller': {'step_delay': 0.001}})
     results = []
-    thread = threading.Thread(target=lambda: results.append(run(config)))
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not list(Path(config.bag).glob('*.mcap')):
-        assert time.monotonic() < deadline
-        time.sleep(0.1)
-    time.sleep(1.0)
+    with recorder_progress(domain) as recorded:
+        thread = threading.Thread(target=lambda: results.append(run(config)))
+        thread.start()
+        deadline = time.monotonic() + 60
+        while recorded() <= 0:  # step 0 left: both controllers have announced themselves
+            assert time.monotonic() < deadline and thread.is_alive()
+            time.sleep(0.1)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     # A typo is refused by the plant through the parameter service, and vdp switch says

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
@@ -79,6 +80,12 @@ def test_bag_is_standard_mcap_readable_by_the_mcap_library(tmp_path, compression
     assert [d[3].velocity[0] for d in states] == [-1.0 * k for k in range(5)]
     info = [d[3] for d in decoded if d[0] == '/vdp/run_info'][0]
     assert json.loads(info.data) == {'role': 'plant'}
+    # The MCAP file's copy of metadata.yaml, as rosbag2 writes it: for Jazzy, like the file.
+    with open(mcap_file, 'rb') as stream:
+        (record,) = make_reader(stream).iter_metadata()
+    copy = yaml.safe_load(record.metadata['serialized_metadata'])
+    assert copy['ros_distro'] == bag_metadata(tmp_path / 'bag')['ros_distro'] == 'jazzy'
+    assert copy['message_count'] == 6
 
 
 def test_existing_bag_is_never_overwritten(tmp_path):

@@ -3,7 +3,7 @@
 import pytest
 
 from vdp_plant.errors import ParameterError
-from vdp_plant.handover import Handover, parse_switches
+from vdp_plant.handover import Handover, parse_standby, parse_switches
 
 
 def test_schedule_and_requests_take_effect_at_step_boundaries():
@@ -31,3 +31,13 @@ def test_only_an_announced_controller_can_take_over():
 def test_a_bad_schedule_is_one_line():
     with pytest.raises(ParameterError, match="switch_at: must be 'T:NODE;T:NODE'"):
         parse_switches('20-fb')
+
+
+def test_the_controllers_side_by_side_are_awaited_before_step_0():
+    """A standby controller must have announced itself before the run starts: a switch
+    to it at run time is then never refused for want of its run info."""
+    handover = Handover('ff_controller', [], parse_standby('c_controller; fb_controller;'))
+    assert handover.awaited == {'c_controller', 'fb_controller'}
+    handover.announced('/c_controller')
+    handover.announced('/fb_controller')
+    assert not handover.awaited and handover.refusal('fb_controller') is None

@@ -24,14 +24,13 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, YAML_DUMPER, bag_writer
+from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, bag_writer
 from .errors import ParameterError
 from .timebase import NS_PER_S
 from .validation import one_of
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
-ROS_DISTRO = 'jazzy'
 _NO_TIME = QosTime(0, 0)
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 _INFINITE = QosTime(2147483647, 4294967295)
@@ -116,16 +115,8 @@ class BagWriter:
 
     def close(self) -> None:
         if self._writer is not None:
-            self._writer.close()
+            self._writer.close()  # metadata.yaml as bag_storage.LibyamlMetadata dumps it
             self._writer = None
-            # rosbags names itself as the distribution; say what the bag is for, as
-            # rosbag2 of ROS 2 Jazzy writes it.
-            meta_path = self.path / 'metadata.yaml'
-            with open(meta_path) as stream:
-                document = yaml.load(stream, Loader=_YAML_LOADER)
-            document['rosbag2_bagfile_information']['ros_distro'] = ROS_DISTRO
-            with open(meta_path, 'w') as stream:
-                yaml.dump(document, stream, Dumper=YAML_DUMPER, sort_keys=False)
 
 
 def bag_metadata(path: str | Path) -> dict:
@@ -140,11 +131,12 @@ def bag_closed(path: str | Path) -> bool:
     return Path(path, 'metadata.yaml').exists()
 
 
-def custom_data(path: str | Path) -> dict[str, Any]:
-    """The bag's custom data with our JSON values decoded ({} for a bag never closed)."""
+def custom_data(path: str | Path, metadata: dict | None = None) -> dict[str, Any]:
+    """The bag's custom data with our JSON values decoded ({} for a bag never closed),
+    from its `metadata` (bag_metadata) where the caller has read it already."""
     if not bag_closed(path):
         return {}
-    raw = bag_metadata(path).get('custom_data') or {}
+    raw = (metadata if metadata is not None else bag_metadata(path)).get('custom_data') or {}
     decoded = {}
     for key, value in raw.items():
         try:

@@ -29,6 +29,7 @@ COMPRESSIONS = {'zstd': ('zstd', zstd.compress), 'lz4': ('lz4', lz4.frame.compre
                 'none': ('', bytes)}
 DEFAULT_COMPRESSION = 'zstd'
 YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+ROS_DISTRO = 'jazzy'
 
 
 # An MCAP Message record's opcode and length, then its channel, sequence, log and publish time.
@@ -164,15 +165,22 @@ def index_entries(entries: list) -> bytes:
 
 
 class LibyamlMetadata:
-    """What rosbags' Writer dumps metadata.yaml (and the MCAP file's copy of it) with, in
-    place of ruamel.yaml: the same document through PyYAML's libyaml dumper.  ruamel's
+    """What rosbags' Writer dumps metadata.yaml (and the MCAP file's copy of it, and each
+    connection's QoS profiles) with, in place of ruamel.yaml: the same document through PyYAML's libyaml dumper.  ruamel's
     representer is pure Python (its tags are decoded for every node): closing a bag took
-    65 ms of its 240 ms on the direct backend; with libyaml 3 ms."""
+    65 ms of its 240 ms on the direct backend; with libyaml 3 ms.  It also names the
+    distribution the bag is for, as rosbag2 of ROS 2 Jazzy writes it, where rosbags
+    names itself."""
 
     def __init__(self, typ='safe'):
         self.default_flow_style = False
 
     def dump(self, data, stream):
+        # The metadata (the file's, the copy's) or a connection's QoS profiles (a list).
+        information = data.get('rosbag2_bagfile_information', data) \
+            if isinstance(data, dict) else {}
+        if information.get('ros_distro') == 'rosbags':
+            information['ros_distro'] = ROS_DISTRO
         yaml.dump(data, stream, Dumper=YAML_DUMPER, default_flow_style=self.default_flow_style,
                   sort_keys=False)
 

@@ -7,6 +7,11 @@ from .errors import ParameterError
 from .validation import finite_number
 
 
+def parse_standby(text: str) -> tuple[str, ...]:
+    """'fb_controller;c_controller' -> ('fb_controller', 'c_controller')."""
+    return tuple(filter(None, (part.strip() for part in text.split(';'))))
+
+
 def parse_switches(text: str) -> list[tuple[float, str]]:
     """'20:fb_controller;35:ff_controller' -> [(20.0, 'fb_controller'), ...], in time order."""
     switches = []
@@ -21,12 +26,15 @@ def parse_switches(text: str) -> list[tuple[float, str]]:
 class Handover:
     """The active controller node ('' = whichever answers) and the switches to come."""
 
-    def __init__(self, active: str, schedule: list[tuple[float, str]]):
+    def __init__(self, active: str, schedule: list[tuple[float, str]],
+                 standby: tuple[str, ...] = ()):
         self.active = active
         self.requested: str | None = None
         self.schedule = list(schedule)
-        # Every controller a scheduled switch hands over to must be there before step 0.
-        self.awaited = {node for _, node in schedule}
+        # Every controller a switch may hand over to must be there before step 0: those of
+        # the schedule, and those side by side for a switch at run time (a switch to one
+        # whose run info had not yet come would be refused).
+        self.awaited = {node for _, node in schedule} | set(standby)
         self.controllers: set[str] = set()  # the controller nodes that announced themselves
 
     def refusal(self, node: object) -> str | None:

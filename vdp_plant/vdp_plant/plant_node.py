@@ -18,7 +18,7 @@ from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
 from .dynamics import INTEGRATORS, STATE_BOUND, diverged, make_integrator
-from .handover import Handover, parse_switches
+from .handover import Handover, parse_standby, parse_switches
 from .perturbations import Perturbations, check_perturbation_plugins, perturbation_settings
 from .plant_clocks import STRATEGIES
 from .protocol import (
@@ -66,7 +66,10 @@ class PlantNode(LoopNode):
             'active_controller', '', "name of the controller node that commands the plant; ''"
             ': whichever answers.  Settable at run time (ros2 param set, vdp switch): the change '
             'takes effect at the next step', read_only=False), parse_switches(self.parameter(
-                'switch_at', '', "scheduled switches 'T:NODE;T:NODE', e.g. '20:fb_controller'")))
+                'switch_at', '', "scheduled switches 'T:NODE;T:NODE', e.g. '20:fb_controller'")),
+            parse_standby(self.parameter(
+                'standby', '', "controllers side by side 'NODE;NODE' that a switch at run time "
+                'may hand over to: each must announce itself before step 0')))
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.declare_perturbations()
         self.step = make_integrator(integrator, self.mu, rtol, atol).step

@@ -231,6 +231,8 @@ class RunSettings:
             params['controller']['gains'] = self.gains
         if len(self.controllers()) > 1:
             params['plant']['active_controller'] = CONTROLLERS[self.controller].node_name
+            params['plant']['standby'] = ';'.join(
+                CONTROLLERS[c].node_name for c in self.controllers()[1:])
             params['recorder']['require_controllers'] = len(self.controllers())
         if self.switch_at:
             params['plant']['switch_at'] = ';'.join(

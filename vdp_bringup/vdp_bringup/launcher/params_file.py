@@ -84,7 +84,8 @@ _PLANT = {
     **dict.fromkeys(('mu', 'x0', 'v0', 'dt', 't_end', 'rtol', 'atol', 'step_timeout',
                      'startup_timeout', 'resend_period', 'recorder_timeout', 'state_bound',
                      'real_time_factor'), 'double'),
-    **dict.fromkeys(('integrator', 'active_controller', 'switch_at', 'clock'), 'string'),
+    **dict.fromkeys(('integrator', 'active_controller', 'switch_at', 'standby', 'clock'),
+                    'string'),
     'wait_for_recorder': 'bool'}
 _RECORDER = {'bag': 'string', 'topics': 'string[]', 'require_info': 'string[]',
              'require_stats': 'string[]', 'close_timeout': 'double',

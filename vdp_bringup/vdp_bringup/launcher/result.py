@@ -77,8 +77,9 @@ def bag_outcome(bag: str) -> tuple[dict, int]:
     """(custom data, state count) from a bag's metadata; ({}, 0) for a missing or broken
     bag."""
     try:
-        custom = custom_data(bag)
-        states = [t for t in bag_metadata(bag)['topics_with_message_count']
+        metadata = bag_metadata(bag)
+        custom = custom_data(bag, metadata)
+        states = [t for t in metadata['topics_with_message_count']
                   if t['topic_metadata']['name'] == STATE]
     except (OSError, KeyError, TypeError, ValueError):  # a missing or broken bag is reported
         return {}, 0
