@@ -166,9 +166,10 @@ def index_entries(entries: list) -> bytes:
 
 class LibyamlMetadata:
     """What rosbags' Writer dumps metadata.yaml (and the MCAP file's copy of it, and each
-    connection's QoS profiles) with, in place of ruamel.yaml: the same document through PyYAML's libyaml dumper.  ruamel's
-    representer is pure Python (its tags are decoded for every node): closing a bag took
-    65 ms of its 240 ms on the direct backend; with libyaml 3 ms.  It also names the
+    connection's QoS profiles) with, in place of ruamel.yaml: the same document through
+    PyYAML's libyaml dumper.  ruamel's representer is pure Python (its tags are decoded
+    for every node): closing a bag took 65 ms of its 240 ms on the direct backend; with
+    libyaml 3 ms.  It also names the
     distribution the bag is for, as rosbag2 of ROS 2 Jazzy writes it, where rosbags
     names itself."""
 
