@@ -193,20 +193,21 @@ def test_a_run_handed_back_to_messages_gives_the_bag_of_messages(bag_path, monke
 
 def test_a_computed_stretch_longer_than_a_timeout_is_not_a_silent_plant(bag_path,
                                                                        monkeypatch):
-    """Timers do not fire within the computed loop: the peers' plant_timeout (0.3 s here)
+    """Timers do not fire within the computed loop: the peers' plant_timeout (1 s here)
     counts from its end, as each step's state would have reset it.  The controller stops
-    answering at t = 5 s, after over 0.5 s of computed steps (a step_delay of 1 ms); the
-    plant resends the state every 0.2 s from then on.  The run ends by the plant's
-    step_timeout, not by a peer that found the plant silent."""
+    answering at t = 5 s, after over 1.5 s of computed steps (a step_delay of 3 ms); the
+    plant resends the state every 0.2 s from then on (0.8 s within the peers' timeout,
+    for a loaded machine).  The run ends by the plant's step_timeout, not by a peer that
+    found the plant silent."""
     from vdp_controllers.ff_node import FeedforwardController
     monkeypatch.setattr(FeedforwardController, 'accepts', lambda self, t: t < 5.0)
-    quick = {'plant_timeout': 0.3}
+    quick = {'plant_timeout': 1.0}
     result = run(RunConfig(bag=bag_path(), backend='direct', controller='ff', t_end=10.0,
-                           params={'controller': {**quick, 'step_delay': 0.001},
+                           params={'controller': {**quick, 'step_delay': 0.003},
                                    'recorder': quick,
-                                   'plant': {'step_timeout': 1.0, 'resend_period': 0.2}}))
+                                   'plant': {'step_timeout': 2.0, 'resend_period': 0.2}}))
     assert result.status == 'failed' and result.reason.endswith(
-        'no command from the controller for step 500 t=5 within 1 s; last step done: 499'), \
+        'no command from the controller for step 500 t=5 within 2 s; last step done: 499'), \
         result.summary()
     assert 'fell silent' not in result.logs['composed']
     assert read_run(result.bag).counts['/vdp/state'] == 501

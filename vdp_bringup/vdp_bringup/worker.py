@@ -6,11 +6,11 @@ Each episode gets a new ROS context, new nodes and a new executor: nothing of on
 can leak into the next, and every bag is the bag of a fresh composed run.  The protocol
 is one JSON line per episode on stdin, {"args": [the composed command line], "log":
 path, "direct": whether on the direct backend (vdp_plant.direct), "bag": its path},
-answered by one JSON line on stdout, {"exit_code": n, "metrics": {the bag's metrics}};
-the episode's own output goes to its log.  The metrics are read here, where the bag was
-just written, so that a sweep's jobs read their bags side by side (in the sweep's own
-process its threads would take turns); they are left out where the bag has none.  End of input
-ends the worker.  An episode whose teardown hangs once its bag is whole is answered with
+answered by one JSON line on stdout, {"exit_code": n, "metrics": {the bag's metrics}, or
+why it has none}; the episode's own output goes to its log.  The metrics are read here,
+where the bag was just written, so that a sweep's jobs read their bags side by side (in
+the sweep's own process its threads would take turns).  End of input ends the worker.
+An episode whose teardown hangs once its bag is whole is answered with
 {"exit_code": n, "teardown": why}, and the worker ends (exit 3): its ROS state is not to
 be trusted with another run.  Where that teardown holds the GIL, the worker ends with
 exit 3 without an answer, and the bag tells how the run went.
@@ -52,13 +52,14 @@ def episode(request, replies):
 
 
 def bag_metrics(request) -> dict:
-    """{'metrics': the RunMetrics of the episode's bag, as a dict}, or {} where it has
-    none (no bag, a run that never started, a bag that cannot be analysed)."""
+    """{'metrics': the RunMetrics of the episode's bag as a dict, or why it cannot be
+    analysed}, or {} where there is no closed bag (none asked for, a run that never
+    started)."""
     bag = request.get('bag')
     if not bag or not bag_closed(bag):
         return {}
     analyzed = analyzed_or_problem(bag)
-    return {} if isinstance(analyzed, str) else {'metrics': analyzed.metrics.to_dict()}
+    return {'metrics': analyzed if isinstance(analyzed, str) else analyzed.metrics.to_dict()}
 
 
 def main():

@@ -44,7 +44,7 @@ class RawTopic:
     `data` gives them one by one."""
 
     msgtype: str
-    log_ns: list = field(default_factory=list)
+    log_ns: list = field(default_factory=list)  # per buffer: its messages' log times
     buffers: list = field(default_factory=list)  # numpy uint8 arrays
     starts: list = field(default_factory=list)  # per buffer: its messages' offsets
     lengths: list = field(default_factory=list)  # per buffer: their lengths
@@ -59,20 +59,14 @@ class RawTopic:
         return topic
 
     def add(self, buffer: np.ndarray, log_ns, starts: np.ndarray, lengths: np.ndarray):
-        self.log_ns += list(log_ns)
+        self.log_ns.append(list(log_ns))
         self.buffers.append(buffer)
         self.starts.append(np.asarray(starts, dtype=np.int64))
         self.lengths.append(np.asarray(lengths, dtype=np.int64))
 
     def extend(self, other: 'RawTopic'):
-        for buffer, log_ns, starts, lengths in zip(other.buffers, other.split_log_ns(),
-                                                   other.starts, other.lengths):
-            self.add(buffer, log_ns, starts, lengths)
-
-    def split_log_ns(self):
-        """log_ns as one list per buffer."""
-        ends = np.cumsum([len(starts) for starts in self.starts]).tolist()
-        return [self.log_ns[a:b] for a, b in zip([0] + ends[:-1], ends)]
+        for part in zip(other.buffers, other.log_ns, other.starts, other.lengths):
+            self.add(*part)
 
     def gathered(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(one buffer, each message's start in it, its length), in log-time order."""
@@ -83,7 +77,8 @@ class RawTopic:
         buffer = np.concatenate(self.buffers)
         starts = np.concatenate([s + o for s, o in zip(self.starts, offsets)])
         lengths = np.concatenate(self.lengths)
-        order = np.argsort(np.array(self.log_ns, dtype=np.int64), kind='stable')
+        log_ns = np.array([ns for part in self.log_ns for ns in part], dtype=np.int64)
+        order = np.argsort(log_ns, kind='stable')
         return buffer, starts[order], lengths[order]
 
     @property

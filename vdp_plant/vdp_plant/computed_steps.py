@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from .cdr import LAYOUTS
+from .timebase import NS_PER_S
 from .topics import COMMAND, STATE, STEP_TOPIC_TYPES
 
 BLOCK_STEPS = 4096  # rows kept before they are written: about 1.5 MB of messages
@@ -57,7 +58,7 @@ class TopicRows:
             sec = np.array(self.sec[first:end], dtype=np.int64)
             nanosec = np.array(self.nanosec[first:end], dtype=np.int64)
             numbers = np.array(self.numbers[first_number:end_number], dtype=np.float64)
-            yield sec * 1_000_000_000 + nanosec, \
+            yield sec * NS_PER_S + nanosec, \
                 self.serializer.templates[(self.topic, key)].fill_block(
                     sec, nanosec, numbers.reshape(len(sec), -1))
         self.forget()

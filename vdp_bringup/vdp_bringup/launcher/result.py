@@ -46,16 +46,16 @@ class RunResult:
         return f"{line} ({'; '.join(notes)})" if notes else line
 
 
-def measured(result: RunResult, metrics: dict | None = None) -> RunResult:
+def measured(result: RunResult, metrics: dict | str | None = None) -> RunResult:
     """`result` with the metrics of its bag where the run finished or diverged, computed
-    where the run ran (a persistent graph's worker, which read them into `metrics`; a
-    sweep's thread; a cluster's worker); a bag that cannot be analysed says why in the
-    warnings."""
+    where the run ran (a persistent graph's worker, which read them into `metrics`, or
+    why it could not; a sweep's thread; a cluster's worker); a bag that cannot be
+    analysed says why in the warnings."""
     if result.status not in ('finished', 'diverged') or result.metrics is not None:
         return result
-    if metrics is not None:
-        return replace(result, metrics=RunMetrics.from_dict(metrics))
-    analyzed = analyzed_or_problem(result.bag)
+    analyzed = metrics if metrics is not None else analyzed_or_problem(result.bag)
+    if isinstance(analyzed, dict):
+        return replace(result, metrics=RunMetrics.from_dict(analyzed))
     if isinstance(analyzed, str):
         return replace(result, warnings=[*result.warnings, f'no metrics: {analyzed}'])
     return replace(result, metrics=analyzed.metrics)
