@@ -59,7 +59,7 @@ class RawTopic:
         return topic
 
     def add(self, buffer: np.ndarray, log_ns, starts: np.ndarray, lengths: np.ndarray):
-        self.log_ns.append(list(log_ns))
+        self.log_ns.append(log_ns)
         self.buffers.append(buffer)
         self.starts.append(np.asarray(starts, dtype=np.int64))
         self.lengths.append(np.asarray(lengths, dtype=np.int64))
@@ -68,25 +68,25 @@ class RawTopic:
         for part in zip(other.buffers, other.log_ns, other.starts, other.lengths):
             self.add(*part)
 
-    def gathered(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(one buffer, each message's start in it, its length), in log-time order."""
+    def gathered(self) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+        """(the buffers, each message's buffer, its start there, its length), in log-time
+        order.  The buffers are left apart: joining them copied every chunk for each topic."""
+        empty = np.empty(0, dtype=np.int64)
         if not self.buffers:
-            empty = np.empty(0, dtype=np.int64)
-            return np.empty(0, dtype=np.uint8), empty, empty
-        offsets = np.cumsum([0] + [len(b) for b in self.buffers[:-1]])
-        buffer = np.concatenate(self.buffers)
-        starts = np.concatenate([s + o for s, o in zip(self.starts, offsets)])
-        lengths = np.concatenate(self.lengths)
-        log_ns = np.array([ns for part in self.log_ns for ns in part], dtype=np.int64)
+            return [], empty, empty, empty
+        which = np.concatenate([np.full(len(s), i) for i, s in enumerate(self.starts)])
+        log_ns = np.concatenate([np.asarray(part, dtype=np.int64) for part in self.log_ns])
         order = np.argsort(log_ns, kind='stable')
-        return buffer, starts[order], lengths[order]
+        return self.buffers, which[order], np.concatenate(self.starts)[order], \
+            np.concatenate(self.lengths)[order]
 
     @property
     def data(self) -> list:
         """The messages' CDR bytes, in log-time order."""
-        buffer, starts, lengths = self.gathered()
-        view = memoryview(buffer)
-        return [view[a:a + n] for a, n in zip(starts.tolist(), lengths.tolist())]
+        buffers, which, starts, lengths = self.gathered()
+        views = [memoryview(buffer) for buffer in buffers]
+        return [views[b][a:a + n]
+                for b, a, n in zip(which.tolist(), starts.tolist(), lengths.tolist())]
 
 
 def read_raw(mcap_path: str | Path, topics: set[str]) -> tuple[dict[str, RawTopic],
@@ -147,7 +147,7 @@ def _add_messages(stream, index_offset, buffer, topic):
                         (buffer[starts] != _MESSAGE).any()):
         raise LayoutMismatch('a message index does not point to message records')
     lengths = buffer[starts[:, None] + np.arange(1, _RECORD_HEAD)].copy().view('<u8')[:, 0]
-    topic.add(buffer, entries[:, 0].tolist(), starts + _RECORD_HEAD + _MESSAGE_HEAD,
+    topic.add(buffer, entries[:, 0], starts + _RECORD_HEAD + _MESSAGE_HEAD,
               lengths.astype(np.int64) - _MESSAGE_HEAD)
 
 
@@ -156,10 +156,10 @@ def decode_columns(topic: RawTopic, wanted: set[str]) -> dict[str, np.ndarray]:
     'header.frame_id', ...) of every message of `topic`; LayoutMismatch where the walk
     does not fit.  A string column is an object array of str."""
     columns, filled = {}, dict.fromkeys(wanted, 0)
-    buffer, starts, sizes = topic.gathered()
+    buffers, which, starts, sizes = topic.gathered()
     for size in np.unique(sizes):
         rows = np.flatnonzero(sizes == size)
-        block = buffer[starts[rows, None] + np.arange(size)]  # a message a row
+        block = _message_rows(buffers, which[rows], starts[rows], int(size))
         if (block[:, 1] != 1).any():
             raise LayoutMismatch('not little-endian CDR')
         walk = _Walk(block[:, 4:], wanted)
@@ -175,6 +175,36 @@ def decode_columns(topic: RawTopic, wanted: set[str]) -> dict[str, np.ndarray]:
     if missing:
         raise LayoutMismatch(f'{topic.msgtype} has no field {missing[0]} in some messages')
     return columns
+
+
+MAX_STRIDED_RUNS = 64  # more runs of one stride than this: gathered byte by byte
+
+
+def _message_rows(buffers: list, which: np.ndarray, starts: np.ndarray,
+                  size: int) -> np.ndarray:
+    """The messages of `size` bytes at `starts` in `buffers[which]`, a message a row.  A
+    topic's messages in a chunk most often lie at one stride (a step writes the same
+    records): each such run is a strided view of its buffer, copied once into the block.
+    Gathering every byte by index from the buffers joined made a bag's analysis twice as
+    slow."""
+    runs, first, count = [], 0, len(starts)
+    while first < count and len(runs) < MAX_STRIDED_RUNS:
+        last = first
+        if first + 1 < count and which[first + 1] == which[first]:
+            stride = int(starts[first + 1] - starts[first])
+            if stride > 0:
+                off = np.flatnonzero((np.diff(starts[first:]) != stride)
+                                     | (which[first + 1:] != which[first]))
+                last = first + (int(off[0]) if len(off) else count - 1 - first)
+        runs.append(np.lib.stride_tricks.as_strided(
+            buffers[which[first]][starts[first]:], shape=(last - first + 1, size),
+            strides=(max(int(starts[min(first + 1, last)] - starts[first]), 1), 1),
+            writeable=False))
+        first = last + 1
+    if first < count:  # no runs to speak of: byte by byte
+        offsets = np.cumsum([0] + [len(buffer) for buffer in buffers[:-1]])
+        return np.concatenate(buffers)[(offsets[which] + starts)[:, None] + np.arange(size)]
+    return runs[0] if len(runs) == 1 else np.concatenate(runs)
 
 
 class _Walk:
