@@ -102,3 +102,65 @@ def test_a_block_of_messages_is_each_ones_serialization():
         block = template.fill_block(np.array(sec), np.array(nanosec),
                                     np.array(numbers, dtype=np.float64).reshape(50, -1))
         assert [bytes(row) for row in block] == expected, topic
+
+
+def written_again(rng, bound):
+    """Write new stamps and values into the messages of messages(), in place, as the nodes
+    write them each step."""
+    ns = rng.randrange(0, 2**31) * 10**9 + rng.randrange(0, 10**9)
+    x, v, e = (rng.uniform(-1e6, 1e6) for _ in range(3))
+    for topic, msg in bound:
+        if topic == '/vdp/state':
+            write_state(msg, ns, x, v, e)
+        elif topic == '/vdp/true_state':
+            write_state(msg, ns, v, x)
+        elif topic == '/vdp/command':
+            stamp_from_ns(ns, msg.header.stamp)
+            msg.wrench.force.x = e
+        elif topic in ('/vdp/desired', '/vdp/reference'):
+            fill_trajectory_point(msg, stamp_from_ns(ns), (e, x, v))
+        elif topic == '/clock':
+            stamp_from_ns(ns, msg.clock)
+        else:  # the estimate, the timing: arrays of other lengths, written element-wise
+            stamp_from_ns(ns, msg.header.stamp)
+            msg._position[0] = x
+
+
+def test_a_reader_reads_what_the_layout_reads_of_a_message_written_in_place():
+    """The computed loop's readers (cdr.READERS), bound once to each message, then read
+    after every step's writes: the stamp and numbers the layout function reads, bit for
+    bit, for every step topic (the lengths the loop sends and others)."""
+    from vdp_plant.cdr import LAYOUTS, READERS
+    rng = random.Random(5)
+    bound = messages(rng)
+    bound.append(('/vdp/desired', message_type('/vdp/desired')(
+        joint_names=['x'], points=[trajectory_message().points[0]] * 2)))  # two points
+    readers = [READERS[STEP_TOPIC_TYPES[topic]](msg) for topic, msg in bound]
+    for _ in range(SAMPLES):
+        written_again(rng, bound)
+        for (topic, msg), read in zip(bound, readers):
+            _, sec, nanosec, numbers = LAYOUTS[STEP_TOPIC_TYPES[topic]](msg)
+            row = read()
+            assert row[:2] == (sec, nanosec), topic
+            assert struct.pack(f'<{len(numbers)}d', *row[2:]) == \
+                struct.pack(f'<{len(numbers)}d', *numbers), topic
+
+
+def test_the_computed_loop_notices_a_field_replaced_rather_than_written_in_place():
+    """A reader holds the message's arrays: a node that replaced one (msg.position = [...])
+    would be recorded with the old values.  TopicRows.check, run on each block's first
+    rows, says so."""
+    from vdp_plant.computed_steps import TopicRows
+    state = write_state(state_message(), 10**9, 1.0, 2.0, 3.0, frame_id='c_controller')
+    rows = TopicRows('/vdp/state', Serializer())
+    rows.use(state)
+    read = rows.reader(state)
+    rows.rows.extend(read())
+    rows.check(state)  # as written
+    write_state(state, 2 * 10**9, 4.0, 5.0, 6.0)
+    rows.rows.extend(read())
+    rows.check(state)  # written in place
+    state.position = [7.0]
+    rows.rows.extend(read())
+    with pytest.raises(RuntimeError, match='not what its message holds'):
+        rows.check(state)

@@ -77,6 +77,60 @@ LAYOUTS = {'sensor_msgs/msg/JointState': joint_state_layout,
            'rosgraph_msgs/msg/Clock': clock_layout}
 
 
+# Each reader binds a message written in place (its stamp and arrays are set, not
+# replaced, protocol.py) and gives a function of no argument: (sec, nanosec, *numbers) of
+# what the message holds now, in its layout's order.  The computed loop calls it once a
+# step for every recorded message, ~0.3 us where the layout function and keeping its
+# result cost ~1.2 us; it checks a reader against the layout (same_as_layout) as it goes.
+
+def joint_state_reader(msg):
+    stamp, position, velocity, effort = msg._header._stamp, msg._position, msg._velocity, \
+        msg._effort
+    lengths = len(position), len(velocity), len(effort)
+    if lengths == (1, 1, 1):  # a state
+        return lambda: (stamp._sec, stamp._nanosec, position[0], velocity[0], effort[0])
+    if lengths == (1, 1, 0):  # a true state
+        return lambda: (stamp._sec, stamp._nanosec, position[0], velocity[0])
+    return lambda: (stamp._sec, stamp._nanosec, *position, *velocity, *effort)
+
+
+def wrench_reader(msg):
+    stamp, force, torque = msg._header._stamp, msg._wrench._force, msg._wrench._torque
+    return lambda: (stamp._sec, stamp._nanosec, force._x, force._y, force._z,
+                    torque._x, torque._y, torque._z)
+
+
+def trajectory_reader(msg):
+    stamp, points = msg._header._stamp, msg._points
+    if len(points) == 1 and not len(points[0]._effort):  # the desired point
+        point = points[0]
+        positions, velocities, accelerations = point._positions, point._velocities, \
+            point._accelerations
+        if (len(positions), len(velocities), len(accelerations)) == (1, 1, 1):
+            return lambda: (stamp._sec, stamp._nanosec, positions[0], velocities[0],
+                            accelerations[0])
+    return lambda: (stamp._sec, stamp._nanosec, *trajectory_layout(msg)[3])
+
+
+def clock_reader(msg):
+    stamp = msg._clock
+    return lambda: (stamp._sec, stamp._nanosec)
+
+
+READERS = {'sensor_msgs/msg/JointState': joint_state_reader,
+           'geometry_msgs/msg/WrenchStamped': wrench_reader,
+           'trajectory_msgs/msg/JointTrajectory': trajectory_reader,
+           'rosgraph_msgs/msg/Clock': clock_reader}
+
+
+def same_as_layout(row: tuple, layout: tuple) -> bool:
+    """Whether a reader's row says what the layout function read of the same message
+    (its stamp and numbers; NaN equal to NaN)."""
+    _, sec, nanosec, numbers = layout
+    return row[:2] == (sec, nanosec) and len(row) == 2 + len(numbers) and \
+        np.array_equal(row[2:], numbers, equal_nan=True)
+
+
 class Template:
     """One layout's serialized bytes and where its numbers go."""
 

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .cdr import LAYOUTS
+from .cdr import LAYOUTS, READERS, same_as_layout
 from .timebase import NS_PER_S
 from .topics import COMMAND, STATE, STEP_TOPIC_TYPES
 
@@ -29,39 +29,53 @@ BLOCK_STEPS = 4096  # rows kept before they are written: about 1.5 MB of message
 
 
 class TopicRows:
-    """The messages of one recorded topic kept since the last block, as columns: stamps,
-    the numbers of each (flat), and where a run of one layout starts (a switch changes the
-    state's frame_id, its layout)."""
+    """The messages of one recorded topic kept since the last block, as rows (sec,
+    nanosec, *numbers) read from the message by its reader (cdr.READERS), one after the
+    other in one flat list, and where a run of one layout starts: a switch changes the
+    state's frame_id, its layout, and the next controller answers with messages of its
+    own."""
 
     def __init__(self, topic, serializer):
         self.topic, self.serializer = topic, serializer
         self.layout = LAYOUTS[STEP_TOPIC_TYPES[topic]]
-        self.forget()
+        self.reader = READERS[STEP_TOPIC_TYPES[topic]]
+        self.rows = []  # flat; cleared, not replaced: the loop holds its extend
+        self.starts = []  # (first row's first item, layout key, items a row)
 
-    def forget(self):
-        self.sec, self.nanosec, self.numbers = [], [], []
-        self.starts = []  # (first row, its numbers' first index, layout key)
+    def use(self, message):
+        """The rows from here on are of `message`'s layout."""
+        key, _, _, numbers = self.layout(message)
+        if self.starts and key == self.starts[-1][1]:
+            return
+        self.serializer.template(self.topic, key, message)  # a new layout: made once
+        if self.starts and self.starts[-1][0] == len(self.rows):
+            self.starts.pop()  # no row of the layout before
+        self.starts.append((len(self.rows), key, 2 + len(numbers)))
 
-    def keep(self, message):
-        key, sec, nanosec, numbers = self.layout(message)
-        if not self.starts or key != self.starts[-1][2]:
-            self.serializer.template(self.topic, key, message)  # a new layout: made once
-            self.starts.append((len(self.sec), len(self.numbers), key))
-        self.sec.append(sec)
-        self.nanosec.append(nanosec)
-        self.numbers += numbers
+    def check(self, message):
+        """The last row is what `message` holds: its reader reads the slots its node writes
+        (a field replaced, not written in place, would leave the reader on the old one)."""
+        row = tuple(self.rows[-self.starts[-1][2]:])
+        if not same_as_layout(row, self.layout(message)):
+            raise RuntimeError(f'the computed loop read {row} of {self.topic}, not what its '
+                               f'message holds: {self.layout(message)}')
 
     def blocks(self):
         """(times in ns, payloads) of each run of one layout, and forget them."""
-        ends = [start[:2] for start in self.starts[1:]] + [(len(self.sec), len(self.numbers))]
-        for (first, first_number, key), (end, end_number) in zip(self.starts, ends):
-            sec = np.array(self.sec[first:end], dtype=np.int64)
-            nanosec = np.array(self.nanosec[first:end], dtype=np.int64)
-            numbers = np.array(self.numbers[first_number:end_number], dtype=np.float64)
+        ends = [start[0] for start in self.starts[1:]] + [len(self.rows)]
+        for (first, key, width), end in zip(self.starts, ends):
+            if end == first:
+                continue
+            # Stamps are exact in float64 (seconds of int32, nanoseconds under 1e9).
+            table = np.array(self.rows[first:end], dtype=np.float64).reshape(-1, width)
+            sec, nanosec = table[:, 0].astype(np.int64), table[:, 1].astype(np.int64)
             yield sec * NS_PER_S + nanosec, \
                 self.serializer.templates[(self.topic, key)].fill_block(
-                    sec, nanosec, numbers.reshape(len(sec), -1))
-        self.forget()
+                    sec, nanosec, table[:, 2:])
+        self.rows.clear()
+        self.starts = self.starts[-1:]
+        if self.starts:
+            self.starts[0] = (0, *self.starts[0][1:])
 
 
 class ComputedSteps:
@@ -92,9 +106,23 @@ class ComputedSteps:
         return True
 
     def kept(self, outgoing):
-        """(TopicRows, message) of each recorded message among (publisher, message) pairs."""
-        return [(self.topics[publisher.topic], message) for publisher, message in outgoing
-                if publisher.topic in self.topics]
+        """(TopicRows, message, its reader) of each recorded message among (publisher,
+        message) pairs."""
+        return [(self.topics[publisher.topic], message,
+                 self.topics[publisher.topic].reader(message))
+                for publisher, message in outgoing if publisher.topic in self.topics]
+
+    @staticmethod
+    def use(kept):
+        """The layouts of the messages `kept` (TopicRows.use); (rows' extend, reader) pairs."""
+        for rows, message, _ in kept:
+            rows.use(message)
+        return [(rows.rows.extend, read) for rows, _, read in kept]
+
+    @staticmethod
+    def check(kept):
+        for rows, message, _ in kept:
+            rows.check(message)
 
     def run(self):
         """From the plant's present step (not yet sent) until the run ends or the loop
@@ -104,26 +132,36 @@ class ComputedSteps:
                    for controller in self.controllers}
         alone = next(iter(answers.values())) if len(answers) == 1 else (None, ())
         plant_kept, state, steps = self.kept(plant.outgoing), plant.state_msg, 0
+        frame, controller, keep_plant, keep_answer, check = None, None, (), (), True
         try:
             while True:
                 plant.next_state()
-                frame = state._header._frame_id
-                controller, controller_kept = answers.get(frame, (None, ())) if frame \
-                    else alone
+                if state._header._frame_id != frame or controller is None:
+                    # The first step, or a switch: who answers, in which layouts.
+                    frame = state._header._frame_id
+                    controller, controller_kept = answers.get(frame, (None, ())) if frame \
+                        else alone
+                    keep_plant, keep_answer = self.use(plant_kept), self.use(controller_kept)
+                    check = True
                 if controller is None or controller.done.done():
                     self.flush()
                     plant.publish_state()  # as a message: the transport takes it from here
                     return
-                for rows, message in plant_kept:
-                    rows.keep(message)
+                for keep, read in keep_plant:
+                    keep(read())
                 if not controller.answer(grid.stamp_ns(plant.k), state._header._stamp,
                                          *plant.measured):
                     return  # unanswered, as over DDS: the plant's timeouts take it from here
-                for rows, message in controller_kept:
-                    rows.keep(message)
+                for keep, read in keep_answer:
+                    keep(read())
+                if check:  # each block's first rows, and a switch's
+                    self.check(plant_kept)
+                    self.check(controller_kept)
+                    check = False
                 steps += 1
                 if steps % BLOCK_STEPS == 0:
                     self.flush()
+                    check = True
                 if not plant.integrate(controller.command_msg.wrench.force.x):
                     return  # the run has ended: the plant has said so through the transport
         finally:
