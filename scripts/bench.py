@@ -643,18 +643,30 @@ def direct_against_dds(controller, steps, repeat):
     return rates['direct'], rates['dds'], share
 
 
-def monte_carlo(runs, backend, folder):
-    """(sweep wall s, report wall s) of `runs` runs of C (5001 steps, noise std 0.05, seeds
-    0..runs-1) with --jobs 2 on `backend`, and its report."""
-    from vdp_bringup.analysis.report import write_report
+def monte_carlo_spec(runs, backend):
+    """The Monte Carlo study of the direct bench: `runs` runs of C (5001 steps, noise std
+    0.05, seeds 0..runs-1) on `backend`."""
     from vdp_bringup.study import Case
     from vdp_bringup.sweep import SweepSpec
-    spec = SweepSpec(cases=[Case(1.0, 5.0)], controllers=['c'], backend=backend,
+    return SweepSpec(cases=[Case(1.0, 5.0)], controllers=['c'], backend=backend,
                      vary={'noise_std': ['0.05'], 'noise_seed': list(range(runs))})
-    wall, _ = timed_sweep(spec, Path(folder, backend), jobs=2)
+
+
+def monte_carlo(runs, backend, folder):
+    """(sweep wall s, report wall s) of monte_carlo_spec(runs, backend) with --jobs 2, and
+    its report."""
+    from vdp_bringup.analysis.report import write_report
+    wall, _ = timed_sweep(monte_carlo_spec(runs, backend), Path(folder, backend), jobs=2)
     started = time.perf_counter()
     write_report(Path(folder, backend), Path(folder, f'{backend}-report'), jobs=2)
     return wall, time.perf_counter() - started
+
+
+def monte_carlo_on_cluster(runs, folder):
+    """The sweep wall s of monte_carlo_spec(runs, 'direct') on 2 local Dask workers."""
+    with local_cluster(2) as address:
+        return timed_sweep(monte_carlo_spec(runs, 'direct'), Path(folder, 'cluster'),
+                           address)[0]
 
 
 def bench_direct(args):
@@ -681,11 +693,14 @@ def bench_direct(args):
     with tempfile.TemporaryDirectory() as folder:
         took = {backend: monte_carlo(runs, backend, folder) for backend in ('direct', 'dds')}
         size = sum(f.stat().st_size for f in Path(folder, 'direct').glob('*/*'))
+        cluster = monte_carlo_on_cluster(runs, folder)
     (direct, report), (dds, _) = took['direct'], took['dds']
     print(f'monte carlo: {runs} runs of C (5001 steps, noise seeds) with --jobs 2: direct '
           f'{direct:.0f} s, DDS {dds:.0f} s: {dds / direct:.2f}x (target for 1,000: <= 60 s); '
           f'its report {report:.0f} s (target for 1,000: <= 20 s); {size / runs / 1e3:.0f} kB '
           'a run')
+    print(f'monte carlo: the same {runs} runs direct on 2 local Dask workers {cluster:.0f} s, '
+          f'with --jobs 2 {direct:.0f} s (target for 1,000: <= 60 s)')
 
 
 def interrupt(signum, frame):
