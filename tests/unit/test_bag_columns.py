@@ -110,3 +110,21 @@ def test_a_field_missing_from_some_messages_is_a_mismatch():
     data = [serialize_message(full), serialize_message(empty)]
     with pytest.raises(LayoutMismatch, match='no field position.0 in some messages'):
         decode_columns(RawTopic.of('sensor_msgs/msg/JointState', data), {'position.0'})
+
+
+@pytest.mark.parametrize('count', [1, 10, 200])
+def test_messages_apart_in_buffers_of_their_own_are_read_as_in_a_chunk(count):
+    """Messages at no common stride (one buffer each): a strided run each up to
+    MAX_STRIDED_RUNS, byte by byte beyond; the same columns as rosbags gives either way."""
+    from vdp_plant.bag import deserialize
+    from vdp_plant.bag_columns import MAX_STRIDED_RUNS, _columns_of
+    assert 10 < MAX_STRIDED_RUNS < 200
+    rng = np.random.default_rng(3)
+    data = [serialize_message(stamped(JointState(name=['x'], position=[x], velocity=[-x]), k))
+            for k, x in enumerate(rng.normal(size=count))]
+    wanted = {'position.0', 'velocity.0', 'header.stamp.nanosec'}
+    columns = decode_columns(RawTopic.of('sensor_msgs/msg/JointState', data), wanted)
+    slow = _columns_of([deserialize(d, 'sensor_msgs/msg/JointState') for d in data], wanted)
+    assert columns.keys() == slow.keys()
+    for path in wanted:
+        assert np.array_equal(columns[path], slow[path]), path
