@@ -128,3 +128,13 @@ def test_messages_apart_in_buffers_of_their_own_are_read_as_in_a_chunk(count):
     assert columns.keys() == slow.keys()
     for path in wanted:
         assert np.array_equal(columns[path], slow[path]), path
+
+
+def test_message_rows_follow_each_change_of_stride_and_of_buffer():
+    from vdp_plant.bag_columns import _message_rows
+    first, second = np.arange(100, dtype=np.uint8), np.arange(100, 200, dtype=np.uint8)
+    starts = np.array([0, 10, 20, 35, 45, 55, 0, 7, 60])
+    which = np.array([0, 0, 0, 0, 0, 0, 1, 1, 0])
+    rows = _message_rows([first, second], which, starts, 4)
+    expected = [[b, b + 1, b + 2, b + 3] for b in (0, 10, 20, 35, 45, 55, 100, 107, 60)]
+    assert rows.tolist() == expected
