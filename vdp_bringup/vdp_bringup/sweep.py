@@ -5,6 +5,7 @@ import csv
 import itertools
 import os
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -169,6 +170,13 @@ def read_index(out):
         return {row['name']: row for row in csv.DictReader(stream)}
 
 
+# The index is written whole: after every run, a sweep of n runs wrote n^2 / 2 rows (10,000
+# runs: ~5 minutes of the sweep's thread).  It is written after the first run, then at
+# most this often, and whenever the sweep ends, by an interrupt or an error too; the bags are
+# there before their rows.
+INDEX_PERIOD_S = 1.0
+
+
 def write_index(out, rows):
     path = Path(out, 'index.csv')
     with open(path.with_suffix('.tmp'), 'w', newline='') as stream:
@@ -299,6 +307,7 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     if scheduler:
         bar.write(runner.dashboard_line())
     futures = {runner.submit(config): row for row, config in todo}
+    written = 0.0  # when the index was last written
     try:
         for future in runner.as_completed(list(futures)):
             done = record(futures[future], future)
@@ -311,17 +320,17 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
                 bar.write(f"warning: {done['name']}: {done['warnings']}")
             bar.update()
             bar.set_postfix(failed=failed)
-            write_index(out, ordered())
+            if time.monotonic() - written >= INDEX_PERIOD_S:
+                write_index(out, ordered())
+                written = time.monotonic()
     except KeyboardInterrupt:
         runner.stop(list(futures))
         for future, row in futures.items():
             if future.done() and not future.cancelled() and row['name'] not in rows:
                 record(row, future)
-        write_index(out, ordered())
         raise
     finally:
+        write_index(out, ordered())  # whatever ends the sweep, no finished run's row is lost
         runner.close()
         bar.close()
-    final = ordered()
-    write_index(out, final)
-    return final
+    return ordered()
