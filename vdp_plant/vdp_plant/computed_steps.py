@@ -67,7 +67,9 @@ class TopicRows:
             if end == first:
                 continue
             # Stamps are exact in float64 (seconds of int32, nanoseconds under 1e9).
-            table = np.array(self.rows[first:end], dtype=np.float64).reshape(-1, width)
+            # Read in place where one layout holds them all (a slice is a copy of the list).
+            rows = self.rows if end - first == len(self.rows) else self.rows[first:end]
+            table = np.fromiter(rows, np.float64, end - first).reshape(-1, width)
             sec, nanosec = table[:, 0].astype(np.int64), table[:, 1].astype(np.int64)
             yield sec * NS_PER_S + nanosec, \
                 self.serializer.templates[(self.topic, key)].fill_block(

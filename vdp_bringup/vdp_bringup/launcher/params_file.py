@@ -5,6 +5,7 @@ from pathlib import Path
 
 import yaml
 
+from vdp_plant.bag_storage import YAML_DUMPER
 from vdp_plant.errors import ParameterError
 from vdp_plant.parameters import PLANT_TIMEOUT, parameter_types
 from vdp_plant.perturbations import perturbation_settings
@@ -51,10 +52,16 @@ def write_params_files(folder, config) -> list[str]:
     document = {f'/{node}': {'ros__parameters': values}
                 for node, values in node_sections(config).items()}
     path = Path(folder, 'params.yaml')
-    path.write_text(yaml.safe_dump(document, sort_keys=True))
+    path.write_text(yaml_text(document))
     types = node_parameter_types()
     return [str(path)] + [write_typed_copy(Path(folder, f'user_params_{i}.yaml'), user, types)
                           for i, user in enumerate(config.params_files)]
+
+
+def yaml_text(document) -> str:
+    """`document` as yaml.safe_dump writes it, by libyaml's emitter (PyYAML's own is pure
+    Python: ~1 ms a run's parameter file against ~0.25 ms, at every run of a sweep)."""
+    return yaml.dump(document, Dumper=YAML_DUMPER, sort_keys=True)
 
 
 def typed_section(types: dict, values: dict) -> dict:
@@ -71,7 +78,7 @@ def write_typed_copy(path: Path, user_file: str, types: dict) -> str:
         else:
             known = types.get(node.lstrip('/'), {})
         section['ros__parameters'] = typed_section(known, section['ros__parameters'])
-    path.write_text(yaml.safe_dump(document, sort_keys=True))
+    path.write_text(yaml_text(document))
     return str(path)
 
 
