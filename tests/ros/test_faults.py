@@ -156,6 +156,26 @@ def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, 
         assert 'steps done' in result.reason and result.steps > 1000
 
 
+@pytest.mark.alone  # a bound in wall seconds
+def test_a_hung_recorder_is_named_when_the_history_fills_before_its_heartbeat_is_missed(
+        bag_path):
+    """On a fast loop a stopped recorder's unacknowledged states fill the writer's history
+    before recorder_timeout (a random failure of the test above, on a fast day): made
+    certain here with a recorder_timeout of 60 s, the run ends at the failed publish, and
+    its reason names the recorder by its missed heartbeat all the same."""
+    config = RunConfig(bag=bag_path(), controller='c', t_end=200.0,
+                       params={'plant': {'recorder_timeout': 60.0}})
+    result, after_signal, pids = run_and_kill(config, 'recorder', after_states=3000,
+                                              sig=signal.SIGSTOP)
+    assert result.status == 'failed'
+    assert 'the recorder stopped answering: no heartbeat from it for' in result.reason, \
+        result.reason
+    assert 'publishing step' in result.reason and 'failed' in result.reason
+    print(f'ended {after_signal:.2f} s after the signal: {result.reason[:160]}')
+    assert after_signal <= 30.0, after_signal  # the history, not the 60 s watchdog
+    assert_gone(pids)
+
+
 def test_divergence_ends_the_run_and_is_reported(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=20.0,
                        params={'plant': {'state_bound': 3.0}})

@@ -273,9 +273,20 @@ class PlantNode(LoopNode):
         try:
             self.publish_step()
         except RCLError as error:  # a writer's history is full: a reader has stopped
-            self.end_run('failed', f'publishing step {self.k} failed ({error}): a reader of the '
-                         'state stopped acknowledging, the recorder or a standby controller; '
-                         f'last step done: {self.k - 1}')
+            self.end_run('failed', self.publish_failure(error))
+
+    def publish_failure(self, error) -> str:
+        """Why publishing a step failed.  On a fast loop a hung recorder's unacknowledged
+        samples can fill the history before recorder_timeout: a heartbeat two periods
+        late names the recorder all the same, as its watchdog would have."""
+        silent = time.monotonic() - self.recorder_seen
+        if self.recorder_ready and silent > 2 * PROGRESS_PERIOD_S:
+            return (f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s, '
+                    f'and publishing step {self.k} failed ({error}); last step done: '
+                    f'{self.k - 1}')
+        return (f'publishing step {self.k} failed ({error}): a reader of the state stopped '
+                f'acknowledging (the recorder, a standby controller or a reader of your own); '
+                f'last step done: {self.k - 1}')
 
 
     def integrate(self, force) -> bool:
