@@ -16,9 +16,11 @@
          step against none (the writer before), bytes per step, the paper's 40
          bags' total size, and the analysis's bags/s on compressed bags against
          uncompressed ones.
-  realtime: the loop on the wall clock, FF in separate processes at 100 Hz and 1 kHz:
-         p50/p99/max command latency and the share of late steps, each p99 as a ratio to
-         the bare ping-pong's mean round trip measured in the same run.
+  realtime: the loop on the wall clock, separate processes at 100 Hz and 1 kHz, with FF
+         (Python) and with vdp_native's C controller (rcl): p50/p99/max command latency,
+         the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
+         ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
+         same run.
   env:   steps/s of the gymnasium environment (vdp_gym), one env on one core, the case
          fixed and randomized per episode (noise, delay, limit), against the direct loop
          (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
@@ -523,25 +525,70 @@ def bench_soak(args):
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def wall_clock_timing(dt, t_end):
-    """The plant's timing summary of an FF run on the wall clock, separate processes."""
+def native_round_trip(n_round_trips):
+    """The mean round trip of vdp_native's pingpong (rcl, C; the same messages and QoS as
+    ping_pong), separate processes; None where vdp_native is not built."""
+    from vdp_bringup.launcher.executables import executable
+    from vdp_plant.errors import RunError
+    try:
+        pingpong = executable('vdp_native', 'pingpong')
+    except RunError:
+        return None
+    with domain_lease() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        pong = subprocess.Popen([pingpong, 'pong'], env=env)
+        try:
+            out = subprocess.run([pingpong, 'ping', str(n_round_trips)], env=env, check=True,
+                                 capture_output=True, text=True, timeout=120).stdout
+        finally:
+            pong.terminate()
+            pong.wait()
+    return float(out)
+
+
+def native_controller_cmd():
+    """The command of vdp_native's C controller (docs/protocol.md), or None."""
+    from vdp_bringup.launcher.executables import executable
+    from vdp_plant.errors import RunError
+    try:
+        return executable('vdp_native', 'native_controller')
+    except RunError:
+        return None
+
+
+def wall_clock_timing(dt, t_end, controller_cmd=None):
+    """The plant's timing summary of a run on the wall clock, separate processes: FF, or
+    the external node that `controller_cmd` starts."""
+    controller = dict(controller='external', controller_cmd=controller_cmd) if controller_cmd \
+        else dict(controller='ff')
     with tempfile.TemporaryDirectory() as folder:
-        return checked(run(RunConfig(bag=str(Path(folder, 'bag')), controller='ff', dt=dt,
-                                     t_end=t_end, clock='wall'))).timing
+        return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
+                                     clock='wall', **controller))).timing
 
 
 def bench_realtime(args):
-    print(f'# wall-clock loop: FF, separate processes, best of {args.repeat} by p99 latency, '
+    print(f'# wall-clock loop: separate processes, best of {args.repeat} by p99 latency, '
           f'{os.cpu_count()} CPUs')
     round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
-    print(f'baseline: bare ping-pong mean round trip {round_trip * 1e3:.3f} ms')
-    for rate, dt, t_end in (('100 Hz', 0.01, 20.0), ('1 kHz', 0.001, 5.0)):
-        timing = min((wall_clock_timing(dt, t_end) for _ in range(args.repeat)),
-                     key=lambda summary: summary['latency_p99_s'])
-        print(f"{rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
-              f"{timing['latency_p99_s'] * 1e3:.3f} ms, max {timing['latency_max_s'] * 1e3:.3f}"
-              f" ms; late {timing['late_share']:.2%} of {timing['timed_steps']} steps; p99 / "
-              f"round trip {timing['latency_p99_s'] / round_trip:.2f}")
+    print(f'baseline: bare rclpy ping-pong mean round trip {round_trip * 1e3:.3f} ms')
+    native = [native_round_trip(args.steps) for _ in range(args.repeat)]
+    if None in native:
+        print('baseline: native ping-pong not measured: vdp_native is not built')
+    else:
+        print(f'baseline: bare native (rcl, C) ping-pong mean round trip {min(native) * 1e3:.3f}'
+              f' ms, {min(native) / round_trip:.2f} of rclpy\'s')
+    controllers = [('FF (Python)', None)]
+    if native_controller_cmd():
+        controllers.append(('C (native, rcl)', native_controller_cmd()))
+    for name, command in controllers:
+        for rate, dt, t_end in (('100 Hz', 0.01, 20.0), ('1 kHz', 0.001, 5.0)):
+            timing = min((wall_clock_timing(dt, t_end, command) for _ in range(args.repeat)),
+                         key=lambda summary: summary['latency_p99_s'])
+            print(f"{name} {rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
+                  f"{timing['latency_p99_s'] * 1e3:.3f} ms, max "
+                  f"{timing['latency_max_s'] * 1e3:.3f} ms; late {timing['late_share']:.2%} of "
+                  f"{timing['timed_steps']} steps; rate kept {timing['pace']:.0%}; p99 / "
+                  f"rclpy round trip {timing['latency_p99_s'] / round_trip:.2f}")
 
 
 def env_steps_per_s(env, steps):

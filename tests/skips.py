@@ -24,6 +24,11 @@ def _no_ros2_tools() -> bool:
     return shutil.which('ros2') is None and not (ROOT.parent / 'shared' / 'ros2-tools').exists()
 
 
+def _no_c_toolchain() -> bool:
+    """scripts/setup builds vdp_native only where there are a C compiler and cmake."""
+    return shutil.which('cc') is None or shutil.which('cmake') is None
+
+
 def _nowhere() -> bool:
     return False
 
@@ -45,6 +50,8 @@ SKIPS = {
     'tmpfs': KnownSkip('mounting a small tmpfs needs root'),
     'sched-fifo': KnownSkip('SCHED_FIFO is not permitted on this machine'),
     'setpriv': KnownSkip('setpriv (util-linux) cannot drop CAP_SYS_NICE here'),
+    'native': KnownSkip('vdp_native is not built (scripts/setup needs a C compiler and cmake)',
+                        _no_c_toolchain),
 }
 
 

@@ -8,18 +8,23 @@ import re
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from helpers import free_domain, listening, state_arrivals, wait_for
+from skips import skip
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
+from vdp_bringup.launcher.executables import executable
 from vdp_controllers.laws import cooper2017_gains, make_control_law
 from vdp_plant.bag import custom_data
 from vdp_plant.closed_loop import simulate
+from vdp_plant.errors import RunError
 from vdp_plant.parameters import PLANT_TIMEOUT
 from vdp_plant.timebase import time_grid
 from vdp_plant.topics import RUN_INFO
@@ -34,6 +39,32 @@ def example_node():
     blocks = re.findall(r'```python\n(.*?)```', (ROOT / 'docs' / 'protocol.md').read_text(),
                         re.S)
     return blocks[-1]
+
+
+NATIVE_SOURCE = ROOT / 'vdp_native' / 'src' / 'native_controller.c'
+
+
+def native_controller():
+    """vdp_native's C controller, as colcon installed it; skipped where it is not built."""
+    try:
+        return executable('vdp_native', 'native_controller')
+    except RunError:
+        skip('native')
+
+
+@dataclass(frozen=True)
+class Example:
+    """One of the page's two examples: how it starts, and who it says it is."""
+    command: Callable[[Path], str]
+    controller: str
+    node: str
+
+
+EXAMPLES = {
+    'python': Example(lambda folder: f'{sys.executable} {node_file(folder, example_node())}',
+                      'mine', '/my_controller'),
+    'c': Example(lambda folder: native_controller(), 'native_c', '/native_controller'),
+}
 
 
 def node_file(tmp_path, source, name='my_controller.py'):
@@ -55,11 +86,14 @@ def direct_c(t_end):
     return simulate(law, time_grid(0.01, t_end), 1.0, 1.0, 0.0)
 
 
-def assert_is_the_direct_loop(bag, t_end):
+def assert_is_the_direct_loop(bag, t_end, controller='mine'):
     record, want = read_run(bag), direct_c(t_end)
     for name in ('x', 'v', 'force'):
         assert np.array_equal(getattr(record, name), np.array(getattr(want, name))), name
-    assert record.run_info['controller']['controller'] == 'mine'
+    info = record.run_info['controller']
+    assert info['controller'] == controller
+    assert info['parameters'] == {'mu': 1.0, 'lam': 5.0}
+    assert all(isinstance(value, float) for value in info['parameters'].values())
     return record
 
 
@@ -87,17 +121,28 @@ def test_the_example_started_by_the_user_gives_the_direct_loop(tmp_path):
     assert stats['steps'] == 501 and stats['node'] == '/my_controller'
 
 
-def test_the_example_started_by_the_launcher_is_reported_like_a_built_in(tmp_path):
-    script = node_file(tmp_path, example_node())
+@pytest.mark.parametrize('example', EXAMPLES.values(), ids=EXAMPLES)
+def test_the_example_started_by_the_launcher_is_reported_like_a_built_in(tmp_path, example):
     done = subprocess.run([VDP, 'run', '--controller', 'external', '--controller-cmd',
-                           f'{sys.executable} {script}', '--t-end', '5', '--bag',
+                           example.command(tmp_path), '--t-end', '5', '--bag',
                            str(tmp_path / 'mine')], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert_is_the_direct_loop(tmp_path / 'mine', 5.0)
+    record = assert_is_the_direct_loop(tmp_path / 'mine', 5.0, example.controller)
+    assert record.run_info['controller']['node'] == example.node
+    stats = custom_data(tmp_path / 'mine')['vdp.stats.controller']
+    assert stats['steps'] == 501 and stats['clock_ns'] == 5_000_000_000  # simulated time
     shown = subprocess.run([VDP, 'show', str(tmp_path / 'mine')], capture_output=True,
                            text=True, timeout=120)
-    assert shown.returncode == 0 and shown.stdout.startswith('mine: MINE mu=1 L=5, finished'), \
-        shown.stdout + shown.stderr
+    assert shown.returncode == 0, shown.stdout + shown.stderr
+    assert shown.stdout.startswith(f'mine: {example.controller.upper()} mu=1 L=5, finished'), \
+        shown.stdout
+
+
+def test_the_pages_c_example_is_the_native_controller_colcon_builds():
+    """docs/protocol.md shows vdp_native's source whole, so the page's C example is the one
+    the tests above run."""
+    blocks = re.findall(r'```c\n(.*?)```', (ROOT / 'docs' / 'protocol.md').read_text(), re.S)
+    assert blocks == [NATIVE_SOURCE.read_text()]
 
 
 # One piece of the contract left out at a time, and what the run then says.  The plant
@@ -178,8 +223,9 @@ def check_controller(command):
                           capture_output=True, text=True, timeout=300)
 
 
-def test_the_contract_check_passes_the_example(tmp_path):
-    done = check_controller(f'{sys.executable} {node_file(tmp_path, example_node())}')
+@pytest.mark.parametrize('example', EXAMPLES.values(), ids=EXAMPLES)
+def test_the_contract_check_passes_the_example(tmp_path, example):
+    done = check_controller(example.command(tmp_path))
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
     assert [line.split(':')[0] + ':' + line.split(':')[1] for line in lines[:-1]] == [
