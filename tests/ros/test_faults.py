@@ -3,6 +3,7 @@ determinism under load.  The loop must end promptly, say why, and keep what it r
 
 import csv
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -159,18 +160,22 @@ def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, 
 @pytest.mark.alone  # a bound in wall seconds
 def test_a_hung_recorder_is_named_when_the_history_fills_before_its_heartbeat_is_missed(
         bag_path):
-    """On a fast loop a stopped recorder's unacknowledged states fill the writer's history
+    """On a fast loop a stopped recorder's unacknowledged samples fill a writer's history
     before recorder_timeout (a random failure of the test above, on a fast day): made
-    certain here with a recorder_timeout of 60 s, the run ends at the failed publish, and
-    its reason names the recorder by its missed heartbeat all the same."""
+    certain here with a recorder_timeout of 60 s.  Whichever history fills first, the
+    plant's (its publish fails) or the controller's (the controller fails, and the step's
+    command never comes: seen on a clean clone), the run ends long before the 60 s, and its
+    reason names the recorder by its missed heartbeat all the same."""
     config = RunConfig(bag=bag_path(), controller='c', t_end=200.0,
                        params={'plant': {'recorder_timeout': 60.0}})
     result, after_signal, pids = run_and_kill(config, 'recorder', after_states=3000,
                                               sig=signal.SIGSTOP)
     assert result.status == 'failed'
-    assert 'the recorder stopped answering: no heartbeat from it for' in result.reason, \
+    assert 'plant: failed with' in result.reason and \
+        ': the recorder stopped answering: no heartbeat from it for' in result.reason, \
         result.reason
-    assert 'publishing step' in result.reason and 'failed' in result.reason
+    assert re.search(r'and (publishing step \d+ failed|no command from the controller for '
+                     r'step \d+ t=[\d.]+ within 5 s)', result.reason), result.reason
     print(f'ended {after_signal:.2f} s after the signal: {result.reason[:160]}')
     assert after_signal <= 30.0, after_signal  # the history, not the 60 s watchdog
     assert_gone(pids)

@@ -275,12 +275,19 @@ class PlantNode(LoopNode):
         except RCLError as error:  # a writer's history is full: a reader has stopped
             self.end_run('failed', self.publish_failure(error))
 
-    def publish_failure(self, error) -> str:
-        """Why publishing a step failed.  On a fast loop a hung recorder's unacknowledged
-        samples can fill the history before recorder_timeout: a heartbeat two periods
-        late names the recorder all the same, as its watchdog would have."""
+    def recorder_silence(self) -> float | None:
+        """How long the recorder's heartbeat has been missing, where it is two periods late.
+        On a fast loop a hung recorder's unacknowledged samples fill a writer's history
+        before recorder_timeout: the plant's own (its publish fails) or the controller's
+        (the controller fails, and its command never comes).  Either way the recorder is
+        named, as its watchdog would have named it."""
         silent = time.monotonic() - self.recorder_seen
-        if self.recorder_ready and silent > 2 * PROGRESS_PERIOD_S:
+        return silent if self.recorder_ready and silent > 2 * PROGRESS_PERIOD_S else None
+
+    def publish_failure(self, error) -> str:
+        """Why publishing a step failed."""
+        silent = self.recorder_silence()
+        if silent is not None:
             return (f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s, '
                     f'and publishing step {self.k} failed ({error}); last step done: '
                     f'{self.k - 1}')
@@ -288,6 +295,15 @@ class PlantNode(LoopNode):
                 f'acknowledging (the recorder, a standby controller or a reader of your own); '
                 f'last step done: {self.k - 1}')
 
+    def stalled_step(self) -> str:
+        """Why step k has had no command for step_timeout."""
+        missing = (f'no command from the controller for step {self.k} t={self.grid.t(self.k):.6g}'
+                   f' within {self.step_timeout:g} s')
+        silent = self.recorder_silence()
+        if silent is not None:
+            missing = (f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s,'
+                       f' and {missing}')
+        return f'{missing}; last step done: {self.k - 1}'
 
     def integrate(self, force) -> bool:
         """Hold `force` over step k to the state k+1; False once the run has ended there
@@ -324,9 +340,7 @@ class PlantNode(LoopNode):
             self.end_run('failed', f'the recorder stopped answering: no heartbeat from it for '
                          f'{self.recorder_timeout:g} s; last step done: {self.k - 1}')
         elif now - self.last_progress > self.step_timeout:
-            self.end_run('failed', f'no command from the controller for step {self.k} '
-                         f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s; '
-                         f'last step done: {self.k - 1}')
+            self.end_run('failed', self.stalled_step())
         elif now - self.last_progress > self.resend_period and self.clock.resends_stalled_steps:
             # A stalled step (a controller just switched to may not have had it): again.
             self.publish_step(resend=True)

@@ -1,0 +1,41 @@
+"""The plant's reasons for a stalled or failed step: a hung recorder is named by its late
+heartbeat whichever writer's history filled first (docs/faults.md, the recorder row)."""
+
+import time
+from types import MethodType, SimpleNamespace
+
+from vdp_plant.plant_node import PlantNode
+from vdp_plant.protocol import PROGRESS_PERIOD_S
+from vdp_plant.timebase import time_grid
+
+
+def plant(heartbeat_age_s, recorder_ready=True):
+    """The plant's state that its reasons read: at step 42 of a 0.01 s grid."""
+    node = SimpleNamespace(k=42, grid=time_grid(0.01, 1.0), step_timeout=5.0,
+                           recorder_ready=recorder_ready,
+                           recorder_seen=time.monotonic() - heartbeat_age_s)
+    node.recorder_silence = MethodType(PlantNode.recorder_silence, node)
+    return node
+
+
+def test_a_stalled_step_names_the_recorder_whose_heartbeat_is_two_periods_late():
+    reason = PlantNode.stalled_step(plant(3.0))
+    assert reason.startswith('the recorder stopped answering: no heartbeat from it for 3 s, '
+                             'and no command from the controller for step 42 t=0.42 within '
+                             '5 s; last step done: 41'), reason
+
+
+def test_a_stalled_step_with_the_heartbeat_on_time_names_the_controller():
+    for node in (plant(PROGRESS_PERIOD_S), plant(3.0, recorder_ready=False)):
+        assert PlantNode.stalled_step(node) == ('no command from the controller for step 42 '
+                                                't=0.42 within 5 s; last step done: 41')
+
+
+def test_a_failed_publish_names_the_recorder_only_where_its_heartbeat_is_late():
+    error = RuntimeError('cannot publish data')
+    assert PlantNode.publish_failure(plant(3.0), error).startswith(
+        'the recorder stopped answering: no heartbeat from it for 3 s, and publishing step 42 '
+        'failed (cannot publish data)')
+    assert PlantNode.publish_failure(plant(0.1), error).startswith(
+        'publishing step 42 failed (cannot publish data): a reader of the state stopped '
+        'acknowledging (the recorder, a standby controller or a reader of your own)')
