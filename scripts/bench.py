@@ -17,7 +17,7 @@
          bags' total size, and the analysis's bags/s on compressed bags against
          uncompressed ones.
   realtime: the loop on the wall clock, separate processes at 100 Hz and 1 kHz, with FF
-         (Python) and with vdp_native's C controller (rcl): p50/p99/max command latency,
+         and C (Python) and with vdp_native's C controller (rcl): p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
          ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
          same run.
@@ -556,14 +556,14 @@ def native_controller_cmd():
         return None
 
 
-def wall_clock_timing(dt, t_end, controller_cmd=None):
-    """The plant's timing summary of a run on the wall clock, separate processes: FF, or
-    the external node that `controller_cmd` starts."""
-    controller = dict(controller='external', controller_cmd=controller_cmd) if controller_cmd \
-        else dict(controller='ff')
+def wall_clock_timing(dt, t_end, controller):
+    """The plant's timing summary of a run on the wall clock, separate processes, with
+    `controller`: a built-in's name, or the command of an external node."""
+    chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
+        else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
         return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
-                                     clock='wall', **controller))).timing
+                                     clock='wall', **chosen))).timing
 
 
 def bench_realtime(args):
@@ -577,7 +577,7 @@ def bench_realtime(args):
     else:
         print(f'baseline: bare native (rcl, C) ping-pong mean round trip {min(native) * 1e3:.3f}'
               f' ms, {min(native) / round_trip:.2f} of rclpy\'s')
-    controllers = [('FF (Python)', None)]
+    controllers = [('FF (Python)', 'ff'), ('C (Python)', 'c')]
     if native_controller_cmd():
         controllers.append(('C (native, rcl)', native_controller_cmd()))
     for name, command in controllers:
