@@ -126,7 +126,9 @@ def pong_node():
 
 
 def pong_process():
-    rclpy.init()
+    # main's SIGTERM handler ends it (KeyboardInterrupt): with rclpy's own handler too, its
+    # shutdown raced the one below ('rcl_shutdown already called').
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = pong_node()
     executor = EventsExecutor()
     executor.add_node(node)
