@@ -424,3 +424,15 @@ def assert_switches_to_and_back(overlay, bag, name, node):
     assert done.returncode == 0, done.stdout + done.stderr
     frames = read_run(bag).active
     assert [frames[0], frames[150], frames[250]] == ['c_controller', node, 'c_controller']
+
+
+def native_executable(name):
+    """An executable of vdp_native, as colcon installed it; the test is skipped with the
+    declared key where the package is not built (no C compiler or cmake)."""
+    from skips import skip
+    from vdp_bringup.launcher.executables import executable
+    from vdp_plant.errors import RunError
+    try:
+        return executable('vdp_native', name)
+    except RunError:
+        skip('native')

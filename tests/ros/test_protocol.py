@@ -15,16 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import free_domain, listening, state_arrivals, wait_for
-from skips import skip
+from helpers import free_domain, listening, native_executable, state_arrivals, wait_for
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
-from vdp_bringup.launcher.executables import executable
 from vdp_controllers.laws import cooper2017_gains, make_control_law
 from vdp_plant.bag import custom_data
 from vdp_plant.closed_loop import simulate
-from vdp_plant.errors import RunError
 from vdp_plant.parameters import PLANT_TIMEOUT
 from vdp_plant.timebase import time_grid
 from vdp_plant.topics import RUN_INFO
@@ -44,14 +41,6 @@ def example_node():
 NATIVE_SOURCE = ROOT / 'vdp_native' / 'src' / 'native_controller.c'
 
 
-def native_controller():
-    """vdp_native's C controller, as colcon installed it; skipped where it is not built."""
-    try:
-        return executable('vdp_native', 'native_controller')
-    except RunError:
-        skip('native')
-
-
 @dataclass(frozen=True)
 class Example:
     """One of the page's two examples: how it starts, and who it says it is."""
@@ -63,7 +52,8 @@ class Example:
 EXAMPLES = {
     'python': Example(lambda folder: f'{sys.executable} {node_file(folder, example_node())}',
                       'mine', '/my_controller'),
-    'c': Example(lambda folder: native_controller(), 'native_c', '/native_controller'),
+    'c': Example(lambda folder: native_executable('native_controller'), 'native_c',
+                 '/native_controller'),
 }
 
 

@@ -19,7 +19,7 @@ import psutil
 import pytest
 from numpy.testing import assert_array_equal
 
-from helpers import TAG_VARIABLE, state_arrivals, tagged, wait_for
+from helpers import TAG_VARIABLE, native_executable, state_arrivals, tagged, wait_for
 from skips import skip, skip_unless
 from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
@@ -60,6 +60,23 @@ def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path,
     for name in ('x', 'v'):
         assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
     assert_array_equal(record.applied[:-1], want.applied)  # the plant's recorded effort
+
+
+def test_the_c_controller_on_rcl_holds_the_wall_clocks_proof(tmp_path):
+    """The native controller (docs/protocol.md's C example), as `scripts/bench --only
+    realtime` runs it at 1 kHz: its bag is its own proof, as a Python controller's is."""
+    config = RunConfig(bag=str(tmp_path / 'native'), controller='external',
+                       controller_cmd=native_executable('native_controller'), clock='wall',
+                       dt=0.001, t_end=1.0)
+    result = run(config)
+    assert result.ok, result.summary()
+    record = read_run(config.bag)
+    assert record.run_info['controller']['controller'] == 'native_c'
+    assert result.timing['timed_steps'] == 1000
+    commands = iter(held_commands(record))
+    want = simulate(lambda t, x, v: next(commands, 0.0), time_grid(0.001, 1.0), 1.0)
+    for name in ('x', 'v'):
+        assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
 
 
 def summary_from_the_recorded_steps(timing, tick_s):
