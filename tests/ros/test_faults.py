@@ -164,8 +164,8 @@ def test_a_hung_recorder_is_named_when_the_history_fills_before_its_heartbeat_is
     before recorder_timeout (a random failure of the test above, on a fast day): made
     certain here with a recorder_timeout of 60 s.  Whichever history fills first, the
     plant's (its publish fails) or the controller's (the controller fails, and the step's
-    command never comes: seen on a clean clone), the run ends long before the 60 s, and its
-    reason names the recorder by its missed heartbeat all the same."""
+    command never comes, or its resend fails: both seen on clean clones), the run ends long
+    before the 60 s, and its reason names the recorder by its missed heartbeat all the same."""
     config = RunConfig(bag=bag_path(), controller='c', t_end=200.0,
                        params={'plant': {'recorder_timeout': 60.0}})
     result, after_signal, pids = run_and_kill(config, 'recorder', after_states=3000,

@@ -1,11 +1,14 @@
 """The plant's reasons for a stalled or failed step: a hung recorder is named by its late
-heartbeat whichever writer's history filled first (docs/faults.md, the recorder row)."""
+heartbeat whichever writer's history filled first (docs/faults.md, the recorder row), and
+a step that cannot be sent again ends the run with its reason."""
 
 import time
 from types import MethodType, SimpleNamespace
 
+import pytest
+
 from vdp_plant.plant_node import PlantNode
-from vdp_plant.protocol import PROGRESS_PERIOD_S
+from vdp_plant.protocol import PROGRESS_PERIOD_S, RCLError
 from vdp_plant.timebase import time_grid
 
 
@@ -39,3 +42,34 @@ def test_a_failed_publish_names_the_recorder_only_where_its_heartbeat_is_late():
     assert PlantNode.publish_failure(plant(0.1), error).startswith(
         'publishing step 42 failed (cannot publish data): a reader of the state stopped '
         'acknowledging (the recorder, a standby controller or a reader of your own)')
+
+
+def stalled_plant(handshake_done):
+    """A plant whose step has waited past resend_period, whose resend cannot be published
+    (the state writer's history is full: the recorder hangs); it notes how the run ends."""
+    node = plant(3.0)
+    now = time.monotonic()
+    node.__dict__.update(status=None, handshake_done=handshake_done, started=now,
+                         startup_timeout=30.0, recorder_timeout=60.0, resend_period=0.05,
+                         last_progress=now - 0.1, clock=SimpleNamespace(
+                             resends_stalled_steps=True), ended=[])
+
+    def publish_step(resend=False):
+        raise RCLError('Failed to publish: cannot publish data')
+    node.publish_step = publish_step
+    node.end_run = lambda state, reason='': node.ended.append((state, reason))
+    for method in (PlantNode.ending_on_failed_publish, PlantNode.publish_failure):
+        setattr(node, method.__name__, MethodType(method, node))
+    return node
+
+
+@pytest.mark.parametrize('handshake_done', [False, True], ids=['handshake', 'stalled step'])
+def test_a_resend_that_cannot_be_published_ends_the_run_with_why(handshake_done):
+    """The watchdog's resends, like a step's first send, end the run on a failed publish
+    (one raised out of the timer and ended the plant with a traceback, on a clean clone)."""
+    node = stalled_plant(handshake_done)
+    PlantNode.on_watchdog(node)
+    ((state, reason),) = node.ended
+    assert state == 'failed'
+    assert reason.startswith('the recorder stopped answering: no heartbeat from it for 3 s, '
+                             'and publishing step 42 failed (Failed to publish'), reason

@@ -10,7 +10,7 @@ The strategy names are timing.CLOCKS, the `clock` parameter's values.
 import math
 import time
 
-from .protocol import STEP_QOS, message_type, stamp_from_ns
+from .protocol import STEP_QOS, RCLError, message_type, stamp_from_ns
 from .timing import TIMING_FIELDS, WallClockTiming
 from .topics import TIMING, stamp_ns
 
@@ -106,7 +106,8 @@ class WallClock:
             plant.pending_force = self.held_force  # the first command for t_0: held from now
             plant.try_leave_handshake()
         else:
-            self.report_timing()
+            with plant.ending_on_failed_publish():
+                self.report_timing()
 
     def start(self):
         self.plant.wall_timer(self.tick_period, self.on_tick)
@@ -121,10 +122,17 @@ class WallClock:
             self.timing.tick(plant.k, lag)
         plant.advance(self.held_force)
         if not plant.status:
-            self.report_timing()
+            with plant.ending_on_failed_publish():
+                self.report_timing()
 
     def finish(self) -> tuple[dict, int | None]:
-        self.report_timing(final=True)
+        try:
+            self.report_timing(final=True)
+        except RCLError:
+            if self.plant.status == 'finished':
+                raise
+            # A failed run, most likely as a reader stopped: it takes no more messages;
+            # the summary below still counts every step.
         # The commands after the last one to arrive never came.
         return self.timing.summary(self.tick_period), self.timing.held + 1
 

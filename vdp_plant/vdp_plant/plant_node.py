@@ -10,6 +10,7 @@ records how late each command came on /vdp/timing (timing.py).  See protocol.py 
 handshake before step 0 and for resends.
 """
 
+import contextlib
 import math
 import os
 import time
@@ -270,10 +271,19 @@ class PlantNode(LoopNode):
     def advance(self, force):
         if not self.integrate(force):
             return
-        try:
+        with self.ending_on_failed_publish():
             self.publish_step()
-        except RCLError as error:  # a writer's history is full: a reader has stopped
-            self.end_run('failed', self.publish_failure(error))
+
+    @contextlib.contextmanager
+    def ending_on_failed_publish(self):
+        """Every step message the plant sends, first or resent, its timing too: a failed
+        publish (a writer's history is full: a reader has stopped) ends the run with why,
+        not the plant with a traceback (a resend to a hung recorder did, on a clean clone)."""
+        try:
+            yield
+        except RCLError as error:
+            if not self.status:
+                self.end_run('failed', self.publish_failure(error))
 
     def recorder_silence(self) -> float | None:
         """How long the recorder's heartbeat has been missing, where it is two periods late.
@@ -333,7 +343,8 @@ class PlantNode(LoopNode):
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
                              f"{' and '.join(self.startup_gaps())}")
             else:
-                self.publish_step(resend=True)  # handshake: state 0 until every peer has it
+                with self.ending_on_failed_publish():  # state 0 until every peer has it
+                    self.publish_step(resend=True)
         elif self.recorder_ready and now - self.recorder_seen > self.recorder_timeout:
             # A hung recorder blocks the loop once the history of the samples it does not
             # acknowledge is full (about 2 s here): its heartbeat must come sooner.
@@ -343,7 +354,8 @@ class PlantNode(LoopNode):
             self.end_run('failed', self.stalled_step())
         elif now - self.last_progress > self.resend_period and self.clock.resends_stalled_steps:
             # A stalled step (a controller just switched to may not have had it): again.
-            self.publish_step(resend=True)
+            with self.ending_on_failed_publish():
+                self.publish_step(resend=True)
 
     def end_run(self, state, reason=''):
         """Announce the end of the run, let every reader get it, then stop."""
