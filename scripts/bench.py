@@ -16,7 +16,7 @@
          step against none (the writer before), bytes per step, the paper's 40
          bags' total size, and the analysis's bags/s on compressed bags against
          uncompressed ones.
-  realtime: the loop on the wall clock, separate processes at 100 Hz and 1 kHz, with FF
+  realtime: the loop on the wall clock, separate processes at 100 Hz, 1 and 5 kHz, with FF
          and C (Python) and with vdp_native's C controller (rcl): p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
          ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
@@ -558,14 +558,15 @@ def native_controller_cmd():
         return None
 
 
-def wall_clock_timing(dt, t_end, controller):
+def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0):
     """The plant's timing summary of a run on the wall clock, separate processes, with
     `controller`: a built-in's name, or the command of an external node."""
     chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
         else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
         return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
-                                     clock='wall', **chosen))).timing
+                                     clock='wall', real_time_factor=real_time_factor,
+                                     **chosen))).timing
 
 
 def bench_realtime(args):
@@ -583,8 +584,11 @@ def bench_realtime(args):
     if native_controller_cmd():
         controllers.append(('C (native, rcl)', native_controller_cmd()))
     for name, command in controllers:
-        for rate, dt, t_end in (('100 Hz', 0.01, 20.0), ('1 kHz', 0.001, 5.0)):
-            timing = min((wall_clock_timing(dt, t_end, command) for _ in range(args.repeat)),
+        # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
+        for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),
+                                        ('5 kHz', 0.001, 25.0, 5.0)):
+            timing = min((wall_clock_timing(dt, t_end, command, factor)
+                          for _ in range(args.repeat)),
                          key=lambda summary: summary['latency_p99_s'])
             print(f"{name} {rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
                   f"{timing['latency_p99_s'] * 1e3:.3f} ms, max "
