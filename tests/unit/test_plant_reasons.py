@@ -7,7 +7,7 @@ from types import MethodType, SimpleNamespace
 
 import pytest
 
-from vdp_plant.plant_node import PlantNode
+from vdp_plant.plant_node import EndsRunOnFailedPublish, PlantNode
 from vdp_plant.protocol import PROGRESS_PERIOD_S, RCLError
 from vdp_plant.timebase import time_grid
 
@@ -58,8 +58,8 @@ def stalled_plant(handshake_done):
         raise RCLError('Failed to publish: cannot publish data')
     node.publish_step = publish_step
     node.end_run = lambda state, reason='': node.ended.append((state, reason))
-    for method in (PlantNode.ending_on_failed_publish, PlantNode.publish_failure):
-        setattr(node, method.__name__, MethodType(method, node))
+    node.publish_failure = MethodType(PlantNode.publish_failure, node)
+    node.failed_publish_guard = EndsRunOnFailedPublish(node)
     return node
 
 

@@ -106,7 +106,7 @@ class WallClock:
             plant.pending_force = self.held_force  # the first command for t_0: held from now
             plant.try_leave_handshake()
         else:
-            with plant.ending_on_failed_publish():
+            with plant.failed_publish_guard:
                 self.report_timing()
 
     def start(self):
@@ -122,7 +122,7 @@ class WallClock:
             self.timing.tick(plant.k, lag)
         plant.advance(self.held_force)
         if not plant.status:
-            with plant.ending_on_failed_publish():
+            with plant.failed_publish_guard:
                 self.report_timing()
 
     def finish(self) -> tuple[dict, int | None]:

@@ -10,7 +10,6 @@ records how late each command came on /vdp/timing (timing.py).  See protocol.py 
 handshake before step 0 and for resends.
 """
 
-import contextlib
 import math
 import os
 import time
@@ -56,6 +55,26 @@ from .topics import (
 from .validation import check, finite_number, one_of
 
 
+class EndsRunOnFailedPublish:
+    """Around every step message the plant sends, first or resent, its timing too: a failed
+    publish (a writer's history is full: a reader has stopped) ends the run with why, not
+    the plant with a traceback (a resend to a hung recorder did, on a clean clone).  A
+    class, not contextlib's generator: it is entered twice a tick, at up to 5 kHz."""
+
+    def __init__(self, plant):
+        self.plant = plant
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        if kind is None or not issubclass(kind, RCLError):
+            return False
+        if not self.plant.status:
+            self.plant.end_run('failed', self.plant.publish_failure(error))
+        return True
+
+
 class PlantNode(LoopNode):
     role = 'plant'
 
@@ -86,6 +105,7 @@ class PlantNode(LoopNode):
         self.recorder_ready = not self.wait_for_recorder
         self.recorder_seen = math.inf  # when the recorder last said it is alive
         self.status = None
+        self.failed_publish_guard = EndsRunOnFailedPublish(self)
         self.create_interfaces()
         self.reject_unknown_parameters()
         self.announce(steps=self.grid.n_steps + 1, topics=self.published_topics(),
@@ -271,19 +291,8 @@ class PlantNode(LoopNode):
     def advance(self, force):
         if not self.integrate(force):
             return
-        with self.ending_on_failed_publish():
+        with self.failed_publish_guard:
             self.publish_step()
-
-    @contextlib.contextmanager
-    def ending_on_failed_publish(self):
-        """Every step message the plant sends, first or resent, its timing too: a failed
-        publish (a writer's history is full: a reader has stopped) ends the run with why,
-        not the plant with a traceback (a resend to a hung recorder did, on a clean clone)."""
-        try:
-            yield
-        except RCLError as error:
-            if not self.status:
-                self.end_run('failed', self.publish_failure(error))
 
     def recorder_silence(self) -> float | None:
         """How long the recorder's heartbeat has been missing, where it is two periods late.
@@ -343,7 +352,7 @@ class PlantNode(LoopNode):
                 self.end_run('failed', f"no peers after {self.startup_timeout:g} s: missing "
                              f"{' and '.join(self.startup_gaps())}")
             else:
-                with self.ending_on_failed_publish():  # state 0 until every peer has it
+                with self.failed_publish_guard:  # state 0 until every peer has it
                     self.publish_step(resend=True)
         elif self.recorder_ready and now - self.recorder_seen > self.recorder_timeout:
             # A hung recorder blocks the loop once the history of the samples it does not
@@ -354,7 +363,7 @@ class PlantNode(LoopNode):
             self.end_run('failed', self.stalled_step())
         elif now - self.last_progress > self.resend_period and self.clock.resends_stalled_steps:
             # A stalled step (a controller just switched to may not have had it): again.
-            with self.ending_on_failed_publish():
+            with self.failed_publish_guard:
                 self.publish_step(resend=True)
 
     def end_run(self, state, reason=''):
