@@ -53,6 +53,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.domains import domain_lease
+from vdp_plant.interrupts import interrupt_on
 from vdp_plant.protocol import STEP_QOS, message_type
 from vdp_plant.topics import COMMAND, STATE
 
@@ -756,12 +757,9 @@ def bench_direct(args):
           f'with --jobs 2 {direct:.0f} s (target for 1,000: <= 60 s)')
 
 
-def interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main():
-    signal.signal(signal.SIGTERM, interrupt)  # SIGTERM ends the bench as Ctrl-C does
+    # SIGTERM ends the bench as Ctrl-C does; neither cuts a bag's write in two.
+    interrupt_on(signal.SIGTERM, signal.SIGINT)
     try:
         return benchmarks()
     except KeyboardInterrupt:

@@ -26,6 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, bag_writer
 from .errors import ParameterError
+from .interrupts import WRITING
 from .timebase import NS_PER_S
 from .validation import one_of
 
@@ -92,8 +93,9 @@ class BagWriter:
 
     def write(self, topic: str, time_ns: int, raw: bytes) -> None:
         connection, writer = self._connections[topic], self._writer
-        self._storage.write(connection, time_ns, raw)
-        self._counts[connection.id] += 1
+        with WRITING:
+            self._storage.write(connection, time_ns, raw)
+            self._counts[connection.id] += 1
         if time_ns < writer.min_timestamp:
             writer.min_timestamp = time_ns
         if time_ns > writer.max_timestamp:
@@ -105,8 +107,9 @@ class BagWriter:
         if not len(times_ns):
             return
         connection, writer = self._connections[topic], self._writer
-        self._storage.write_block(connection, times_ns, payloads)
-        self._counts[connection.id] += len(times_ns)
+        with WRITING:
+            self._storage.write_block(connection, times_ns, payloads)
+            self._counts[connection.id] += len(times_ns)
         writer.min_timestamp = min(writer.min_timestamp, int(times_ns[0]))
         writer.max_timestamp = max(writer.max_timestamp, int(times_ns[-1]))
 
@@ -115,8 +118,9 @@ class BagWriter:
 
     def close(self) -> None:
         if self._writer is not None:
-            self._writer.close()  # metadata.yaml as bag_storage.LibyamlMetadata dumps it
-            self._writer = None
+            with WRITING:
+                self._writer.close()  # metadata.yaml as bag_storage.LibyamlMetadata dumps it
+                self._writer = None
 
 
 def bag_metadata(path: str | Path) -> dict:

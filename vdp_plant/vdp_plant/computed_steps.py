@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from .cdr import LAYOUTS, READERS, same_as_layout
+from .interrupts import WRITING
 from .timebase import NS_PER_S
 from .topics import COMMAND, STATE, STEP_TOPIC_TYPES
 
@@ -172,7 +173,11 @@ class ComputedSteps:
 
     def flush(self):
         """Write the rows kept into the bag, and count them as the recorder counts what it
-        records."""
+        records: all of them, or (a Ctrl-C held off until the end) none twice."""
+        with WRITING:
+            self.write_rows()
+
+    def write_rows(self):
         recorder = self.recorder
         for topic, rows in self.topics.items():
             for times_ns, payloads in rows.blocks():

@@ -11,6 +11,7 @@ import signal
 import sys
 
 from vdp_plant.errors import VdpError
+from vdp_plant.interrupts import interrupt_on
 from vdp_plant.perturbations import check_perturbation_plugins
 
 from ..controllers import check_plugins
@@ -43,10 +44,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser()  # its options come from the loop variables, plugins' too
@@ -54,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'vdp: error: {error}', file=sys.stderr)
         return error.exit_code
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _terminate)  # stop the children as on Ctrl-C
+    # SIGTERM stops the children as Ctrl-C does; neither cuts a bag's write in two.
+    interrupt_on(signal.SIGTERM, signal.SIGINT)
     try:
         check_plugins()
         check_perturbation_plugins()
