@@ -43,6 +43,9 @@ def test_time_grid_of_the_paper():
     (0.01, -5, 't_end: must be > 0'),
     (1e-12, 1.0, 'dt: must be a whole number of nanoseconds'),
     ('x', 1.0, "dt: must be a finite number, got 'x'"),
+    # Found by the property test below: an overflow, not a one-line error, before.
+    (1.797693134862316e+299, 1.0, 'dt: must divide t_end'),
+    (0.01, 2.0**31, r"t_end: must be at most 2147483647 s \(a stamp's seconds are an int32\)"),
 ])
 def test_bad_grids_are_refused(dt, t_end, message):
     with pytest.raises(ParameterError, match=message):

@@ -12,6 +12,7 @@ from .errors import ParameterError
 from .validation import finite_number
 
 NS_PER_S = 10**9
+MAX_T_END_S = 2**31 - 1  # a stamp's seconds are an int32 (builtin_interfaces/Time)
 
 
 def seconds(ns: int) -> float:
@@ -49,6 +50,12 @@ def time_grid(dt: float, t_end: float) -> TimeGrid:
     """The grid for step `dt` up to `t_end` (seconds); dt must divide t_end."""
     dt = finite_number('dt', dt, positive=True)
     t_end = finite_number('t_end', t_end, positive=True)
+    if t_end > MAX_T_END_S:
+        raise ParameterError(f"t_end: must be at most {MAX_T_END_S} s (a stamp's seconds are "
+                             f'an int32), got {t_end!r}')
+    if dt > t_end:
+        raise ParameterError(
+            f'dt: must divide t_end into a whole number of steps, got dt={dt!r}, t_end={t_end!r}')
     dt_ns = round(dt * NS_PER_S)
     if dt_ns < 1 or abs(dt_ns - dt * NS_PER_S) > 1e-6 * dt * NS_PER_S:
         raise ParameterError(f'dt: must be a whole number of nanoseconds >= 1 ns, got {dt!r}')
