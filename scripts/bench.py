@@ -528,15 +528,19 @@ def bench_soak(args):
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def native_round_trip(n_round_trips):
-    """The mean round trip of vdp_native's pingpong (rcl, C; the same messages and QoS as
-    ping_pong), separate processes; None where vdp_native is not built."""
+def native_executable(name):
+    """An executable of vdp_native (rcl, C), or None where it is not built."""
     from vdp_bringup.launcher.executables import executable
     from vdp_plant.errors import RunError
     try:
-        pingpong = executable('vdp_native', 'pingpong')
+        return executable('vdp_native', name)
     except RunError:
         return None
+
+
+def native_round_trip(pingpong, n_round_trips):
+    """The mean round trip of vdp_native's `pingpong` (the same messages and QoS as
+    ping_pong), separate processes."""
     with domain_lease() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
         pong = subprocess.Popen([pingpong, 'pong'], env=env)
@@ -547,16 +551,6 @@ def native_round_trip(n_round_trips):
             pong.terminate()
             pong.wait()
     return float(out)
-
-
-def native_controller_cmd():
-    """The command of vdp_native's C controller (docs/protocol.md), or None."""
-    from vdp_bringup.launcher.executables import executable
-    from vdp_plant.errors import RunError
-    try:
-        return executable('vdp_native', 'native_controller')
-    except RunError:
-        return None
 
 
 def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0):
@@ -575,15 +569,16 @@ def bench_realtime(args):
           f'{os.cpu_count()} CPUs')
     round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
     print(f'baseline: bare rclpy ping-pong mean round trip {round_trip * 1e3:.3f} ms')
-    native = [native_round_trip(args.steps) for _ in range(args.repeat)]
-    if None in native:
+    controllers = [('FF (Python)', 'ff'), ('C (Python)', 'c')]
+    pingpong, native_controller = (native_executable(name)
+                                   for name in ('pingpong', 'native_controller'))
+    if pingpong is None:
         print('baseline: native ping-pong not measured: vdp_native is not built')
     else:
-        print(f'baseline: bare native (rcl, C) ping-pong mean round trip {min(native) * 1e3:.3f}'
-              f' ms, {min(native) / round_trip:.2f} of rclpy\'s')
-    controllers = [('FF (Python)', 'ff'), ('C (Python)', 'c')]
-    if native_controller_cmd():
-        controllers.append(('C (native, rcl)', native_controller_cmd()))
+        native = min(native_round_trip(pingpong, args.steps) for _ in range(args.repeat))
+        print(f'baseline: bare native (rcl, C) ping-pong mean round trip {native * 1e3:.3f}'
+              f' ms, {native / round_trip:.2f} of rclpy\'s')
+        controllers.append(('C (native, rcl)', native_controller))
     for name, command in controllers:
         # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
         for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),

@@ -17,7 +17,7 @@ def plant(heartbeat_age_s, recorder_ready=True):
     node = SimpleNamespace(k=42, grid=time_grid(0.01, 1.0), step_timeout=5.0,
                            recorder_ready=recorder_ready,
                            recorder_seen=time.monotonic() - heartbeat_age_s)
-    node.recorder_silence = MethodType(PlantNode.recorder_silence, node)
+    node.failure_reason = MethodType(PlantNode.failure_reason, node)
     return node
 
 

@@ -1,12 +1,13 @@
 """Ctrl-C and SIGTERM held off while a bag's records are written.
 
-The `vdp` command and the node executables turn both signals into KeyboardInterrupt,
-which Python raises at whatever line the main thread is on.  Raised inside a bag's
-writer it left a chunk half-closed, and the run's last flush then wrote into it again: a
-direct run ended with an IndexError and exit 1 instead of 130, and rows already written
-would have been written twice (seen on a clean clone).  Inside `WRITING` the signal is
-noted, and raised where the outermost block ends, the records whole.  Only the main
-thread's blocks hold it off: the signal is raised there, and nowhere else.
+The `vdp` command and the bench turn both signals into KeyboardInterrupt, which Python
+raises at whatever line the main thread is on (the direct backend writes its bags there).
+Raised inside a bag's writer it left a chunk half-closed, and the run's last flush then
+wrote into it again: a direct run ended with an IndexError and exit 1 instead of 130,
+and rows already written would have been written twice (seen on a clean clone).  Inside
+`WRITING` the signal is noted, and raised where the outermost block ends, the records
+whole.  Only the main thread's blocks hold it off: the signal is raised there, and
+nowhere else.
 """
 
 import signal

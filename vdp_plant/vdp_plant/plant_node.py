@@ -294,35 +294,30 @@ class PlantNode(LoopNode):
         with self.failed_publish_guard:
             self.publish_step()
 
-    def recorder_silence(self) -> float | None:
-        """How long the recorder's heartbeat has been missing, where it is two periods late.
-        On a fast loop a hung recorder's unacknowledged samples fill a writer's history
-        before recorder_timeout: the plant's own (its publish fails) or the controller's
-        (the controller fails, and its command never comes).  Either way the recorder is
-        named, as its watchdog would have named it."""
+    def failure_reason(self, what: str, else_why: str = '') -> str:
+        """The reason of a run that fails at step k for `what`.  On a fast loop a hung
+        recorder's unacknowledged samples fill a writer's history before recorder_timeout:
+        the plant's own (its publish fails) or the controller's (the controller fails, and
+        its command never comes).  Either way a heartbeat two periods late names the
+        recorder, as its watchdog would have; else `else_why` follows `what`."""
         silent = time.monotonic() - self.recorder_seen
-        return silent if self.recorder_ready and silent > 2 * PROGRESS_PERIOD_S else None
+        if self.recorder_ready and silent > 2 * PROGRESS_PERIOD_S:
+            what = f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s, ' \
+                f'and {what}'
+        else:
+            what += else_why
+        return f'{what}; last step done: {self.k - 1}'
 
     def publish_failure(self, error) -> str:
         """Why publishing a step failed."""
-        silent = self.recorder_silence()
-        if silent is not None:
-            return (f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s, '
-                    f'and publishing step {self.k} failed ({error}); last step done: '
-                    f'{self.k - 1}')
-        return (f'publishing step {self.k} failed ({error}): a reader of the state stopped '
-                f'acknowledging (the recorder, a standby controller or a reader of your own); '
-                f'last step done: {self.k - 1}')
+        return self.failure_reason(
+            f'publishing step {self.k} failed ({error})', ': a reader of the state stopped '
+            'acknowledging (the recorder, a standby controller or a reader of your own)')
 
     def stalled_step(self) -> str:
         """Why step k has had no command for step_timeout."""
-        missing = (f'no command from the controller for step {self.k} t={self.grid.t(self.k):.6g}'
-                   f' within {self.step_timeout:g} s')
-        silent = self.recorder_silence()
-        if silent is not None:
-            missing = (f'the recorder stopped answering: no heartbeat from it for {silent:.2g} s,'
-                       f' and {missing}')
-        return f'{missing}; last step done: {self.k - 1}'
+        return self.failure_reason(f'no command from the controller for step {self.k} '
+                                   f't={self.grid.t(self.k):.6g} within {self.step_timeout:g} s')
 
     def integrate(self, force) -> bool:
         """Hold `force` over step k to the state k+1; False once the run has ended there

@@ -53,14 +53,14 @@ def time_grid(dt: float, t_end: float) -> TimeGrid:
     if t_end > MAX_T_END_S:
         raise ParameterError(f"t_end: must be at most {MAX_T_END_S} s (a stamp's seconds are "
                              f'an int32), got {t_end!r}')
+    not_a_divisor = ParameterError(
+        f'dt: must divide t_end into a whole number of steps, got dt={dt!r}, t_end={t_end!r}')
     if dt > t_end:
-        raise ParameterError(
-            f'dt: must divide t_end into a whole number of steps, got dt={dt!r}, t_end={t_end!r}')
+        raise not_a_divisor
     dt_ns = round(dt * NS_PER_S)
     if dt_ns < 1 or abs(dt_ns - dt * NS_PER_S) > 1e-6 * dt * NS_PER_S:
         raise ParameterError(f'dt: must be a whole number of nanoseconds >= 1 ns, got {dt!r}')
     n_steps = round(t_end / dt)
     if n_steps < 1 or abs(n_steps * dt - t_end) > 1e-9 * max(t_end, 1.0):
-        raise ParameterError(
-            f'dt: must divide t_end into a whole number of steps, got dt={dt!r}, t_end={t_end!r}')
+        raise not_a_divisor
     return TimeGrid(dt_ns, n_steps)
