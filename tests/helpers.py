@@ -1,13 +1,17 @@
 """Helpers the test modules share: a bag's raw messages, Ctrl-C at the right moment, waiting
-on a run's progress, network hosts, and a run whose cluster task raises."""
+on a run's progress, network hosts, a run whose cluster task raises, a run with a peer
+killed, and a wall-clock run's figures counted from its bag."""
 
 import contextlib
+import itertools
 import os
 import signal
+import statistics
 import time
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numpy as np
 from rosbags.rosbag2 import Reader
 
 from vdp_bringup.launcher import RunConfig
@@ -436,3 +440,55 @@ def native_executable(name):
         return executable('vdp_native', name)
     except RunError:
         skip('native')
+
+
+def summary_from_the_recorded_steps(timing, tick_s):
+    """The run's figures counted here from the per-step values its bag records (not by
+    vdp_plant.timing): what the plant's and the analysis's summaries must both say."""
+    late = timing['late'][1:].astype(bool)  # t_0's message is a placeholder
+    latency = timing['latency_s'][1:]
+    arrived = sorted(latency[~np.isnan(latency)])
+    runs = [len(list(group)) for flag, group in itertools.groupby(late) if flag]
+    scheduled = len(late) * tick_s
+    return {'timed_steps': len(late), 'late_steps': int(np.count_nonzero(late)),
+            'late_share': np.count_nonzero(late) / len(late),
+            'longest_late_run': max(runs, default=0), 'unanswered': len(latency) - len(arrived),
+            'latency_p50_s': statistics.median(arrived),
+            'latency_p99_s': statistics.quantiles(arrived, n=100, method='inclusive')[98],
+            'latency_max_s': arrived[-1],
+            'tick_lag_p99_s': statistics.quantiles(timing['tick_lag_s'][1:], n=100,
+                                                   method='inclusive')[98],
+            'pace': scheduled / (scheduled + max(timing['tick_lag_s'][-1], 0.0))}
+
+
+def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
+    """Run `config`, send `sig` to the `role` process once the recorder says it holds
+    `after_states` states of 10 ms; returns (result, seconds from the signal to the end of
+    the run, the pids)."""
+    import threading
+
+    from vdp_bringup.launcher import run
+    from vdp_bringup.launcher.domains import domain_lease
+    pids, killed = {}, {}
+
+    def killer(recorded):
+        deadline = time.monotonic() + 60
+        while recorded() < after_states * 10_000_000 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        os.kill(pids[role], sig)
+        killed['at'] = time.monotonic()
+    with domain_lease() as domain, recorder_progress(domain) as recorded:
+        config = replace(config, domain_id=domain)
+        thread = threading.Thread(target=killer, args=(recorded,))
+        thread.start()
+        result = run(config, on_start=pids.update)
+        thread.join()
+    return result, time.monotonic() - killed['at'], pids
+
+
+def assert_gone(pids):
+    """No process of the run is left."""
+    for pid in pids.values():
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, 0)
+            raise AssertionError(f'process {pid} is still there')

@@ -29,12 +29,19 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 set(MESSAGE_LIBRARIES)
-foreach(package geometry_msgs sensor_msgs std_msgs trajectory_msgs)
+foreach(package geometry_msgs rosgraph_msgs sensor_msgs std_msgs trajectory_msgs)
   list(APPEND MESSAGE_LIBRARIES ${package}__rosidl_generator_c ${package}__rosidl_typesupport_c)
 endforeach()
 
+# The version the nodes announce in their run info: the package's.
+file(READ package.xml PACKAGE_XML)
+string(REGEX MATCH "<version>([^<]+)</version>" _ "${PACKAGE_XML}")
+set(VDP_VERSION "${CMAKE_MATCH_1}")
+
+# native_node(NAME [SOURCE ...]): an executable of src/NAME.c and the sources named.
 function(native_node name)
-  add_executable(${name} src/${name}.c)
+  add_executable(${name} src/${name}.c ${ARGN})
+  target_compile_definitions(${name} PRIVATE VDP_VERSION="${VDP_VERSION}")
   target_include_directories(${name} PRIVATE ${ROS_INCLUDE_DIRS})
   target_link_directories(${name} PRIVATE "${ROS_PREFIX}/lib")
   # -ffp-contract=off: no fused multiply-add, so that the law's floating point is the
@@ -47,6 +54,7 @@ function(native_node name)
 endfunction()
 
 native_node(native_controller)
+native_node(native_plant src/rcl_node.c)
 native_node(pingpong)
 
 install(FILES package.xml DESTINATION share/${PROJECT_NAME})

@@ -6,9 +6,7 @@ import os
 import re
 import signal
 import subprocess
-import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +15,9 @@ import pytest
 from helpers import (
     INTERRUPTIONS,
     TAG_VARIABLE,
+    assert_gone,
     interrupt_when,
-    recorder_progress,
+    run_and_kill,
     step_payloads,
     tagged_processes,
 )
@@ -26,7 +25,6 @@ from skips import skip, skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.report import write_report
 from vdp_bringup.launcher import RunConfig, run
-from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, sweep
 from vdp_plant.bag import custom_data, salvageable_messages
@@ -40,33 +38,6 @@ ROOT = Path(__file__).resolve().parents[2]
 # at most one bounded teardown later where Fast DDS holds a peer up (a few runs in 100).
 STEP_TIMEOUT_S, RECORDER_TIMEOUT_S, PLANT_TIMEOUT_S = 5.0, 1.5, 6.0
 ENDS_WITHIN_S = 3.0 + TEARDOWN_LIMIT_S + NATIVE_GRACE_S
-
-
-def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
-    """Run `config`, send `sig` to the `role` process once the recorder says it holds
-    `after_states` states (whatever the loop's rate); returns (result, seconds from the
-    signal to the end of the run, the pids)."""
-    pids, killed = {}, {}
-
-    def killer(recorded):
-        deadline = time.monotonic() + 60
-        while recorded() < after_states * 10_000_000 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        os.kill(pids[role], sig)
-        killed['at'] = time.monotonic()
-    with domain_lease() as domain, recorder_progress(domain) as recorded:
-        config = replace(config, domain_id=domain)
-        thread = threading.Thread(target=killer, args=(recorded,))
-        thread.start()
-        result = run(config, on_start=pids.update)
-        thread.join()
-    return result, time.monotonic() - killed['at'], pids
-
-
-def assert_gone(pids):
-    for pid in pids.values():
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
 
 
 def assert_no_gap(record):

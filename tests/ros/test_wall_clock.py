@@ -5,10 +5,8 @@ sweeps and reports, and bad values are refused in one line."""
 
 import contextlib
 import csv
-import itertools
 import os
 import shutil
-import statistics
 import subprocess
 import threading
 import time
@@ -19,7 +17,14 @@ import psutil
 import pytest
 from numpy.testing import assert_array_equal
 
-from helpers import TAG_VARIABLE, native_executable, state_arrivals, tagged, wait_for
+from helpers import (
+    TAG_VARIABLE,
+    native_executable,
+    state_arrivals,
+    summary_from_the_recorded_steps,
+    tagged,
+    wait_for,
+)
 from skips import skip, skip_unless
 from vdp_bringup.analysis.real_time import held_commands
 from vdp_bringup.analysis.records import read_run
@@ -77,25 +82,6 @@ def test_the_c_controller_on_rcl_holds_the_wall_clocks_proof(tmp_path):
     want = simulate(lambda t, x, v: next(commands, 0.0), time_grid(0.001, 1.0), 1.0)
     for name in ('x', 'v'):
         assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
-
-
-def summary_from_the_recorded_steps(timing, tick_s):
-    """The run's figures counted here from the per-step values its bag records (not by
-    vdp_plant.timing): what the plant's and the analysis's summaries must both say."""
-    late = timing['late'][1:].astype(bool)  # t_0's message is a placeholder
-    latency = timing['latency_s'][1:]
-    arrived = sorted(latency[~np.isnan(latency)])
-    runs = [len(list(group)) for flag, group in itertools.groupby(late) if flag]
-    scheduled = len(late) * tick_s
-    return {'timed_steps': len(late), 'late_steps': int(np.count_nonzero(late)),
-            'late_share': np.count_nonzero(late) / len(late),
-            'longest_late_run': max(runs, default=0), 'unanswered': len(latency) - len(arrived),
-            'latency_p50_s': statistics.median(arrived),
-            'latency_p99_s': statistics.quantiles(arrived, n=100, method='inclusive')[98],
-            'latency_max_s': arrived[-1],
-            'tick_lag_p99_s': statistics.quantiles(timing['tick_lag_s'][1:], n=100,
-                                                   method='inclusive')[98],
-            'pace': scheduled / (scheduled + max(timing['tick_lag_s'][-1], 0.0))}
 
 
 def test_late_steps_are_counted_the_same_by_the_plant_and_the_analysis(bag_path):

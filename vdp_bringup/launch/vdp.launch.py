@@ -26,7 +26,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from vdp_bringup.axes import run_axes
-from vdp_bringup.controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANT, RECORDER
+from vdp_bringup.controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANTS, RECORDER
 from vdp_bringup.launcher import RunConfig
 from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
 from vdp_bringup.launcher.load import BUSY_LOOP
@@ -101,8 +101,8 @@ def nodes(config, files):
         *(Node(package=spec.executable_package, executable=spec.executable,
                name=spec.node_name, output='screen', arguments=list(spec.arguments),
                parameters=files, prefix=prefix) for spec in controllers),
-        Node(package=PLANT[0], executable=PLANT[1], name=PLANT_NODE, output='screen',
-             parameters=files, prefix=prefix),
+        Node(package=PLANTS[config.plant][0], executable=PLANTS[config.plant][1],
+             name=PLANT_NODE, output='screen', parameters=files, prefix=prefix),
     ]
 
 

@@ -27,6 +27,8 @@ from vdp_plant.perturbations.registry import BUILTIN
 from vdp_plant.timing import CLOCKS
 from vdp_plant.validation import check, finite_number, one_of, whole_number
 
+from .controllers import PLANTS
+
 PAPER_DT = 0.01  # the loop's step in the paper (Simulink's fixed step)
 BACKENDS = ('dds', 'direct')  # how a run's nodes reach each other (docs/sweeps-and-analysis.md)
 
@@ -202,6 +204,11 @@ _LOOP_AXES = (
     RunAxis(Axis('composed', False, 'all nodes in one process on one executor',
                  lambda value: parse_bool('composed', value)),
             recorded=_composed, timing=True),
+    RunAxis(Axis('plant', 'python', "python (vdp_plant's node, default) or native (the plant "
+                 'in C on rcl, vdp_native: the ideal loop on the wall clock, at a fraction of '
+                 "the Python plant's cost)",
+                 lambda value: one_of('plant', str(value), tuple(PLANTS))),
+            choices=tuple(PLANTS), recorded=_recorded('launch', 'plant', 'python'), timing=True),
     RunAxis(Axis('cpu_load', 0, 'start N busy processes beside the run (default 0)',
                  _whole('cpu_load'), metavar='N'),
             recorded=_recorded('launch', 'cpu_load', 0), timing=True),

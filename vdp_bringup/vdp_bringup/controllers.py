@@ -261,8 +261,12 @@ def node_name(controller: str) -> str:
     return CONTROLLERS[controller].node_name if controller in CONTROLLERS else controller
 
 
+# (package, executable) of each plant a run can have, by the `plant` axis's value: the
+# Python node, the reference everywhere, and the C one on rcl (vdp_native), which runs the
+# ideal loop on the wall clock (docs/real-time.md).
+PLANTS = {'python': ('vdp_plant', 'plant'), 'native': ('vdp_native', 'native_plant')}
 # (package, executable) of the other processes of a run.
-PLANT = ('vdp_plant', 'plant')
+PLANT = PLANTS['python']
 RECORDER = ('vdp_plant', 'recorder')
 COMPOSED = ('vdp_bringup', 'composed')
 WORKER = ('vdp_bringup', 'worker')  # a persistent graph: composed runs one after another

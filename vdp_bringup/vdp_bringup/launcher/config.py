@@ -11,14 +11,19 @@ from typing import Any
 
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
 from vdp_plant.dynamics import INTEGRATORS
-from vdp_plant.errors import ParameterError
-from vdp_plant.perturbations import check_perturbation_plugins, perturbation_classes
+from vdp_plant.errors import ParameterError, RunError
+from vdp_plant.perturbations import (
+    Perturbations,
+    check_perturbation_plugins,
+    perturbation_classes,
+)
 from vdp_plant.timebase import TimeGrid, time_grid
 from vdp_plant.topics import DEFAULT_RECORDED_TOPICS
 from vdp_plant.validation import check, finite_number, one_of
 
 from ..axes import field_axes, run_axes
-from ..controllers import CONTROLLERS, EXTERNAL, check_plugins
+from ..controllers import CONTROLLERS, EXTERNAL, PLANTS, check_plugins
+from .executables import executable
 from .params_file import check_params_file, typed
 
 ROLES = ('plant', 'controller', 'recorder')
@@ -133,6 +138,7 @@ class RunSettings:
             raise ParameterError('switch_at: switching to or from pidoc is not supported yet')
         self.check_external()
         self.check_backend()
+        self.check_plant()
         for path in self.params_files:
             if not Path(path).is_file():
                 raise ParameterError(f'params_file: no file at {path}')
@@ -192,16 +198,49 @@ class RunSettings:
 
     def plant_parameters(self) -> dict:
         """The plant's parameters: the case, the grid, the clock, and every setting of every
-        perturbation (vdp_plant.perturbations), typed as the plant declares them."""
+        perturbation (vdp_plant.perturbations), typed as the plant declares them; the
+        native plant has no perturbations (check_plant refuses an active one)."""
         params = {'mu': float(self.mu), 'x0': float(self.x0[0]), 'v0': float(self.x0[1]),
                   'dt': float(self.dt), 't_end': float(self.t_end),
                   'integrator': self.integrator, 'clock': self.clock,
                   'real_time_factor': float(self.real_time_factor)}
+        return params if self.plant == 'native' else {**params, **self.perturbation_settings()}
+
+    def perturbation_settings(self) -> dict:
+        """{setting: value} of every perturbation's settings, typed as the plant declares them."""
+        params = {}
         for cls in perturbation_classes():
             settings = cls.settings_from_axes({axis.name: self.axis_value(axis.name)
                                                for axis in cls.declared_axes()})
             params.update({s.name: typed(s.ros_type, settings[s.name]) for s in cls.settings})
         return params
+
+    def check_plant(self):
+        """The native plant (vdp_native) runs the ideal loop on the wall clock with one
+        controller, in a process of its own: what it does not do is refused by name."""
+        if self.plant != 'native':
+            return
+        reference = "vdp_plant's plant (--plant python)"
+        active = [p.name for p in Perturbations.from_settings(self.perturbation_settings()).items]
+        refusals = (
+            (self.clock != 'wall', 'clock: the native plant runs on the wall clock only; '
+             f'lockstep needs {reference}'),
+            (self.integrator != 'rk4', 'integrator: the native plant integrates with rk4 only; '
+             f'{self.integrator} needs {reference}'),
+            (self.composed, 'composed: the native plant runs in a process of its own'),
+            (len(self.controllers()) > 1, 'switch_at: the native plant runs one controller; '
+             f'switches need {reference}'),
+            (bool(active), f"plant: the native plant runs the ideal loop; the perturbation "
+             f"{', '.join(active)} needs {reference}"),
+        )
+        for refused, why in refusals:
+            if refused:
+                raise ParameterError(why)
+        try:
+            executable(*PLANTS['native'])
+        except RunError as error:
+            raise ParameterError(f'plant: native is not built here ({error}); scripts/setup '
+                                 'builds it where a C compiler and cmake are') from None
 
     def node_parameters(self):
         """{role: {parameter: value}} handed to the nodes."""
@@ -221,7 +260,7 @@ class RunSettings:
             # however it was (composed or not, on a persistent graph or not).
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
-                'rt_priority': int(self.rt_priority)})
+                'rt_priority': int(self.rt_priority), 'plant': self.plant})
         elif self.backend != 'dds':  # the same bag, but a reader may want to know
             params['recorder']['launch'] = json.dumps({'backend': self.backend})
         topics = recorded_topics(self.controller)

@@ -12,7 +12,7 @@ from ament_index_python.packages import (
 
 from vdp_plant.errors import RunError
 
-from ..controllers import COMPOSED, CONTROLLERS, PLANT, RECORDER, ExternalSpec
+from ..controllers import COMPOSED, CONTROLLERS, PLANTS, RECORDER, ExternalSpec
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 
@@ -61,7 +61,7 @@ def commands(config, params_files):
         argv = controller_argv(config, controller, ros_args)  # inactive until switched to
         if argv:
             argvs['controller' if i == 0 else f'controller_{controller}'] = argv
-    argvs['plant'] = [executable(*PLANT), *ros_args]
+    argvs['plant'] = [executable(*PLANTS[config.plant]), *ros_args]
     return with_rt_priority(argvs, config.rt_priority)
 
 
