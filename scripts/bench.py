@@ -17,7 +17,8 @@
          bags' total size, and the analysis's bags/s on compressed bags against
          uncompressed ones.
   realtime: the loop on the wall clock, separate processes at 100 Hz, 1 and 5 kHz, with FF
-         and C (Python) and with vdp_native's C controller (rcl): p50/p99/max command latency,
+         and C (Python) and with vdp_native's C controller (rcl), on the Python plant and on
+         vdp_native's (the plant in C on rcl): p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
          ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
          same run.
@@ -553,15 +554,15 @@ def native_round_trip(pingpong, n_round_trips):
     return float(out)
 
 
-def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0):
+def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0, plant='python'):
     """The plant's timing summary of a run on the wall clock, separate processes, with
-    `controller`: a built-in's name, or the command of an external node."""
+    `controller` (a built-in's name, or the command of an external node) and `plant`."""
     chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
         else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
         return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
                                      clock='wall', real_time_factor=real_time_factor,
-                                     **chosen))).timing
+                                     plant=plant, **chosen))).timing
 
 
 def bench_realtime(args):
@@ -569,7 +570,8 @@ def bench_realtime(args):
           f'{os.cpu_count()} CPUs')
     round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
     print(f'baseline: bare rclpy ping-pong mean round trip {round_trip * 1e3:.3f} ms')
-    controllers = [('FF (Python)', 'ff'), ('C (Python)', 'c')]
+    # (what runs, the controller, the plant)
+    loops = [('FF (Python)', 'ff', 'python'), ('C (Python)', 'c', 'python')]
     pingpong, native_controller = (native_executable(name)
                                    for name in ('pingpong', 'native_controller'))
     if pingpong is None:
@@ -578,12 +580,14 @@ def bench_realtime(args):
         native = min(native_round_trip(pingpong, args.steps) for _ in range(args.repeat))
         print(f'baseline: bare native (rcl, C) ping-pong mean round trip {native * 1e3:.3f}'
               f' ms, {native / round_trip:.2f} of rclpy\'s')
-        controllers.append(('C (native, rcl)', native_controller))
-    for name, command in controllers:
+        loops += [('C (native, rcl)', native_controller, 'python'),
+                  ('FF (Python), native plant', 'ff', 'native'),
+                  ('C (native, rcl), native plant', native_controller, 'native')]
+    for name, command, plant in loops:
         # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
         for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),
                                         ('5 kHz', 0.001, 25.0, 5.0)):
-            timing = min((wall_clock_timing(dt, t_end, command, factor)
+            timing = min((wall_clock_timing(dt, t_end, command, factor, plant)
                           for _ in range(args.repeat)),
                          key=lambda summary: summary['latency_p99_s'])
             print(f"{name} {rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
