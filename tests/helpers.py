@@ -442,6 +442,11 @@ def native_executable(name):
         skip('native')
 
 
+# The figures of a wall-clock run's summary (vdp_plant.timing) that tests count again.
+SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
+                'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
+
+
 def summary_from_the_recorded_steps(timing, tick_s):
     """The run's figures counted here from the per-step values its bag records (not by
     vdp_plant.timing): what the plant's and the analysis's summaries must both say."""

@@ -3,6 +3,7 @@ own proof and says what the Python plant's says, it refuses a bad parameter with
 plant's line and what only the Python plant does by name, and a dead or hung peer ends its
 run as docs/faults.md says."""
 
+import os
 import signal
 import subprocess
 
@@ -10,6 +11,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from helpers import (
+    SUMMARY_KEYS,
     assert_gone,
     native_executable,
     run_and_kill,
@@ -28,8 +30,6 @@ from vdp_plant.timebase import time_grid
 
 pytestmark = pytest.mark.alone  # wall-clock runs: the machine must be theirs
 
-SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
-                'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
 
 
 @pytest.fixture(scope='module')
@@ -150,3 +150,15 @@ def test_a_dead_or_hung_peer_ends_the_native_plants_run_and_it_says_why(
     if role == 'controller':
         record = read_run(config.bag)
         assert len(record.t) > 300 and record.counts['/vdp/state'] == len(record.t)
+
+
+def test_a_native_run_where_vdp_native_is_not_built_is_refused_in_one_line(tmp_path,
+                                                                          monkeypatch):
+    """As on a machine without a C compiler, where scripts/setup skips vdp_native."""
+    paths = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+    monkeypatch.setenv('AMENT_PREFIX_PATH', os.pathsep.join(
+        path for path in paths if not path.rstrip('/').endswith('vdp_native')))
+    config = RunConfig(bag=str(tmp_path / 'b'), plant='native', clock='wall')
+    with pytest.raises(ParameterError, match="^plant: native is not built here .*package "
+                       "'vdp_native' not found.*scripts/setup builds it where a C compiler"):
+        config.validated()

@@ -18,6 +18,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from helpers import (
+    SUMMARY_KEYS,
     TAG_VARIABLE,
     native_executable,
     state_arrivals,
@@ -42,8 +43,6 @@ from vdp_plant.timebase import time_grid
 
 pytestmark = pytest.mark.alone  # wall-clock runs: the machine must be theirs
 
-SUMMARY_KEYS = ('timed_steps', 'late_steps', 'late_share', 'longest_late_run', 'unanswered',
-                'latency_p50_s', 'latency_p99_s', 'latency_max_s', 'tick_lag_p99_s', 'pace')
 
 
 @pytest.mark.parametrize('controller, composed, delay', [('c', False, 1), ('ff', True, 0)])
