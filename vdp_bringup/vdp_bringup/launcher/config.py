@@ -61,10 +61,11 @@ class RunSettings:
 
     @property
     def timing_study(self) -> bool:
-        """Whether the run measures timing: on the wall clock, or under a CPU load or a
-        real-time priority.  A sweep runs such runs one at a time, each in processes of its
-        own, so that they do not load each other."""
-        return self.clock == 'wall' or bool(self.cpu_load or self.rt_priority)
+        """Whether the run measures timing: on the wall clock (the native plant's only
+        clock), or under a CPU load or a real-time priority.  A sweep runs such runs one at
+        a time, each in processes of its own, so that they do not load each other."""
+        return self.clock == 'wall' or self.plant == 'native' or \
+            bool(self.cpu_load or self.rt_priority)
 
     @property
     def own_processes(self) -> bool:
