@@ -16,6 +16,7 @@ from std_msgs.msg import String
 
 from .bag import BagWriter, cdr_stamp_ns, offered_qos
 from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
+from .drained import DrainedSubscriptions
 from .errors import ParameterError
 from .protocol import (
     FAILED_ACK_TIMEOUT_S,
@@ -104,6 +105,9 @@ class RecorderNode(LoopNode):
         self.step_topics, self.stamps, self.counts = [], {}, {}
         self.infos = {}
         self.ready = False
+        # Over DDS the step topics are taken in batches (drained.py); the direct backend
+        # delivers them to callbacks, with no executor to save.
+        self.drained = DrainedSubscriptions(self) if self.transport is None else None
         self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
         self.progress_pub = self.create_publisher(message_type(RECORDER_PROGRESS),
                                                   RECORDER_PROGRESS, PROGRESS_QOS)
@@ -124,9 +128,11 @@ class RecorderNode(LoopNode):
             self.stamps[topic] = NewStamps()
         callback = (self.on_info if topic == RUN_INFO else self.on_status
                     if topic == RUN_STATUS else self.on_step_message)
-        self.create_subscription(message_type(topic), topic,
-                                 lambda raw, topic=topic, cb=callback: cb(topic, raw),
-                                 qos, raw=True)
+        handler = lambda raw, topic=topic, cb=callback: cb(topic, raw)  # noqa: E731
+        if self.drained and topic in STEP_TOPIC_TYPES:
+            self.drained.subscribe(message_type(topic), topic, qos, handler)
+        else:
+            self.create_subscription(message_type(topic), topic, handler, qos, raw=True)
 
     def record_announced(self, info):
         """Record the step topics a peer says it publishes (the plant's true state under a
@@ -215,9 +221,15 @@ class RecorderNode(LoopNode):
         return [f'{topic} has {self.counts[topic]} of {status.steps}' for topic in self.step_topics
                 if self.counts[topic] < status.expected_messages(topic, lost_last_command)]
 
+    def take_drained(self):
+        """Take the step messages that have arrived now, not at the next drain."""
+        if self.drained:
+            self.drained.drain()
+
     def try_close(self):
         if self.done.done():
             return
+        self.take_drained()
         gaps = self.missing()
         no_stats = [role for role in self.require_stats if role not in self.stats] \
             if self.final_status.state == 'finished' else []
@@ -249,6 +261,8 @@ class RecorderNode(LoopNode):
     def close(self):
         if self.write_failed:
             return  # finalizing would write again; the MCAP stays as it is
+        if not self.done.done():  # stopped (Ctrl-C, a silent plant): keep what has come
+            self.take_drained()
         if not self.ready:
             # The run never started (no complete step 0): leave no bag that looks like a run.
             self.writer.close()
@@ -258,6 +272,11 @@ class RecorderNode(LoopNode):
         complete = self.final_status is not None and not self.missing(lost_last_command=True)
         self.writer.set_custom_data(RECORDER_KEY, RecorderSummary(complete, self.counts).to_dict())
         self.writer.close()
+
+    def destroy_node(self):
+        if self.drained:
+            self.drained.destroy()
+        super().destroy_node()
 
 
 main = main_for(RecorderNode)
