@@ -18,7 +18,8 @@
          uncompressed ones.
   realtime: the loop on the wall clock, separate processes at 100 Hz, 1 and 5 kHz, with FF
          and C (Python) and with vdp_native's C controller (rcl), on the Python plant and on
-         vdp_native's (the plant in C on rcl): p50/p99/max command latency,
+         vdp_native's (the plant in C on rcl), and on that plant under SCHED_FIFO 50 where
+         it is permitted: p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
          ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
          same run.
@@ -53,7 +54,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.config import check_rt_priority
 from vdp_bringup.launcher.domains import domain_lease
+from vdp_plant.errors import ParameterError
 from vdp_plant.interrupts import interrupt_on
 from vdp_plant.protocol import STEP_QOS, message_type
 from vdp_plant.topics import COMMAND, STATE
@@ -554,15 +557,21 @@ def native_round_trip(pingpong, n_round_trips):
     return float(out)
 
 
-def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0, plant='python'):
+def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0, plant='python',
+                      rt_priority=0):
     """The plant's timing summary of a run on the wall clock, separate processes, with
-    `controller` (a built-in's name, or the command of an external node) and `plant`."""
+    `controller` (a built-in's name, or the command of an external node), `plant` and
+    SCHED_FIFO at `rt_priority` (0: none)."""
     chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
         else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
         return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
                                      clock='wall', real_time_factor=real_time_factor,
-                                     plant=plant, **chosen))).timing
+                                     plant=plant, rt_priority=rt_priority,
+                                     **chosen))).timing
+
+
+RT_PRIORITY = 50  # the SCHED_FIFO rows' priority, as docs/real-time.md's study runs them
 
 
 def bench_realtime(args):
@@ -570,8 +579,8 @@ def bench_realtime(args):
           f'{os.cpu_count()} CPUs')
     round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
     print(f'baseline: bare rclpy ping-pong mean round trip {round_trip * 1e3:.3f} ms')
-    # (what runs, the controller, the plant)
-    loops = [('FF (Python)', 'ff', 'python'), ('C (Python)', 'c', 'python')]
+    # (what runs, the controller, the plant, the SCHED_FIFO priority)
+    loops = [('FF (Python)', 'ff', 'python', 0), ('C (Python)', 'c', 'python', 0)]
     pingpong, native_controller = (native_executable(name)
                                    for name in ('pingpong', 'native_controller'))
     if pingpong is None:
@@ -580,14 +589,22 @@ def bench_realtime(args):
         native = min(native_round_trip(pingpong, args.steps) for _ in range(args.repeat))
         print(f'baseline: bare native (rcl, C) ping-pong mean round trip {native * 1e3:.3f}'
               f' ms, {native / round_trip:.2f} of rclpy\'s')
-        loops += [('C (native, rcl)', native_controller, 'python'),
-                  ('FF (Python), native plant', 'ff', 'native'),
-                  ('C (native, rcl), native plant', native_controller, 'native')]
-    for name, command, plant in loops:
+        loops += [('C (native, rcl)', native_controller, 'python', 0),
+                  ('FF (Python), native plant', 'ff', 'native', 0),
+                  ('C (native, rcl), native plant', native_controller, 'native', 0)]
+        try:
+            check_rt_priority(RT_PRIORITY)
+            loops += [(f'FF (Python), native plant, SCHED_FIFO {RT_PRIORITY}', 'ff', 'native',
+                       RT_PRIORITY),
+                      (f'C (native, rcl), native plant, SCHED_FIFO {RT_PRIORITY}',
+                       native_controller, 'native', RT_PRIORITY)]
+        except ParameterError as refusal:
+            print(f'SCHED_FIFO rows not measured: {refusal}')
+    for name, command, plant, priority in loops:
         # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
         for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),
                                         ('5 kHz', 0.001, 25.0, 5.0)):
-            timing = min((wall_clock_timing(dt, t_end, command, factor, plant)
+            timing = min((wall_clock_timing(dt, t_end, command, factor, plant, priority)
                           for _ in range(args.repeat)),
                          key=lambda summary: summary['latency_p99_s'])
             print(f"{name} {rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
