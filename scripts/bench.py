@@ -557,18 +557,29 @@ def native_round_trip(pingpong, n_round_trips):
     return float(out)
 
 
-def wall_clock_timing(dt, t_end, controller, real_time_factor=1.0, plant='python',
-                      rt_priority=0):
-    """The plant's timing summary of a run on the wall clock, separate processes, with
-    `controller` (a built-in's name, or the command of an external node), `plant` and
-    SCHED_FIFO at `rt_priority` (0: none)."""
+def wall_clock_run(dt, t_end, controller, real_time_factor=1.0, plant='python',
+                   rt_priority=0):
+    """The result of a run on the wall clock, separate processes, with `controller` (a
+    built-in's name, or the command of an external node), `plant` and SCHED_FIFO at
+    `rt_priority` (0: none).  A failed run is a figure here (a loop that cannot hold the
+    rate may end so), not the bench's end; an interrupted one ends it."""
     chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
         else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
-        return checked(run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end,
-                                     clock='wall', real_time_factor=real_time_factor,
-                                     plant=plant, rt_priority=rt_priority,
-                                     **chosen))).timing
+        result = run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end, clock='wall',
+                               real_time_factor=real_time_factor, plant=plant,
+                               rt_priority=rt_priority, **chosen))
+    if result.status == 'interrupted':
+        raise KeyboardInterrupt
+    return result
+
+
+def timing_line(timing, round_trip):
+    return (f"latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
+            f"{timing['latency_p99_s'] * 1e3:.3f} ms, max {timing['latency_max_s'] * 1e3:.3f} "
+            f"ms; late {timing['late_share']:.2%} of {timing['timed_steps']} steps; rate kept "
+            f"{timing['pace']:.0%}; p99 / rclpy round trip "
+            f"{timing['latency_p99_s'] / round_trip:.2f}")
 
 
 RT_PRIORITY = 50  # the SCHED_FIFO rows' priority, as docs/real-time.md's study runs them
@@ -604,14 +615,17 @@ def bench_realtime(args):
         # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
         for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),
                                         ('5 kHz', 0.001, 25.0, 5.0)):
-            timing = min((wall_clock_timing(dt, t_end, command, factor, plant, priority)
-                          for _ in range(args.repeat)),
-                         key=lambda summary: summary['latency_p99_s'])
-            print(f"{name} {rate}: latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
-                  f"{timing['latency_p99_s'] * 1e3:.3f} ms, max "
-                  f"{timing['latency_max_s'] * 1e3:.3f} ms; late {timing['late_share']:.2%} of "
-                  f"{timing['timed_steps']} steps; rate kept {timing['pace']:.0%}; p99 / "
-                  f"rclpy round trip {timing['latency_p99_s'] / round_trip:.2f}")
+            results = [wall_clock_run(dt, t_end, command, factor, plant, priority)
+                       for _ in range(args.repeat)]
+            failed = [result for result in results if not result.ok]
+            said = f'; {len(failed)} of {len(results)} runs failed ({failed[-1].reason})' \
+                if failed else ''
+            timings = [result.timing for result in results if result.ok]
+            if not timings:
+                print(f'{name} {rate}: every run failed ({failed[-1].reason})')
+                continue
+            best = min(timings, key=lambda summary: summary['latency_p99_s'])
+            print(f'{name} {rate}: {timing_line(best, round_trip)}{said}')
 
 
 def env_steps_per_s(env, steps):
