@@ -21,15 +21,13 @@ from vdp_bringup.analysis.real_time import held_commands, wall_clock_summary
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.analysis.runs import analyze_bag
 from vdp_bringup.launcher import RunConfig, run
+from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.launcher.executables import executable
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import perturbation_settings
 from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 from vdp_plant.timebase import time_grid
-
-pytestmark = pytest.mark.alone  # wall-clock runs: the machine must be theirs
-
 
 
 @pytest.fixture(scope='module')
@@ -47,6 +45,7 @@ def wall_run(bag, plant):
     return result, read_run(bag)
 
 
+@pytest.mark.alone  # wall-clock runs: the machine must be theirs
 def test_the_native_plants_bag_is_its_own_proof_and_says_what_the_python_plants_says(
         tmp_path, native_plant):
     result, record = wall_run(str(tmp_path / 'native'), 'native')
@@ -80,8 +79,11 @@ def test_the_native_plants_bag_is_its_own_proof_and_says_what_the_python_plants_
 
 
 def refusal(argv):
-    """(exit code, the last line of stderr) of a plant given `argv` as its ROS arguments."""
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False)
+    """(exit code, the last line of stderr) of a plant given `argv` as its ROS arguments, in
+    a ROS domain of its own (the Python plant makes its node before it refuses)."""
+    with domain_lease() as domain:
+        done = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False,
+                              env={**os.environ, 'ROS_DOMAIN_ID': str(domain)})
     return done.returncode, (done.stderr.strip().splitlines() or [''])[-1]
 
 
@@ -133,6 +135,7 @@ FAULTS = [('controller', signal.SIGKILL, 'no command from the controller for ste
           ('recorder', signal.SIGSTOP, 'the recorder stopped answering: no heartbeat', 1.5)]
 
 
+@pytest.mark.alone  # bounds in wall seconds
 @pytest.mark.parametrize('role, sig, says, noticed_after', FAULTS,
                          ids=[f'{role}-{sig.name}' for role, sig, *_ in FAULTS])
 def test_a_dead_or_hung_peer_ends_the_native_plants_run_and_it_says_why(
