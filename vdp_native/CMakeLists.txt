@@ -55,7 +55,7 @@ endfunction()
 
 native_node(native_controller)
 native_node(native_plant src/rcl_node.c)
-native_node(pingpong)
+native_node(pingpong src/rcl_node.c)
 
 install(FILES package.xml DESTINATION share/${PROJECT_NAME})
 file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/ament_index_marker" "")

@@ -198,7 +198,7 @@ typedef struct {
   int64_t held, ticked, reported;  /* the newest command held; the steps ticked, reported */
   double * sent_at, * latency, * tick_lag;
   int64_t * age;
-  bool * late, * timed;
+  bool * late;
 } Plant;
 
 static double t_of(const Plant * p, int64_t k) { return (double)(k * p->dt_ns) / 1e9; }
@@ -303,7 +303,6 @@ static void configure(Plant * p)
   p->tick_lag = allocate(states, sizeof(double));
   p->age = allocate(states, sizeof(int64_t));
   p->late = allocate(states, sizeof(bool));
-  p->timed = allocate(states, sizeof(bool));
   for (size_t j = 0; j < states; j++) {
     p->sent_at[j] = p->latency[j] = NAN;
   }
@@ -370,6 +369,23 @@ static void create_interfaces(Plant * p)
 
 static void end_run(Plant * p, const char * state);
 
+/* End the run at step k for `what` (plant_node.py's failure_reason): on a fast loop a hung
+ * recorder's unacknowledged samples fill a writer's history before recorder_timeout, so a
+ * heartbeat two periods late names the recorder; else `else_why` follows `what`. */
+static void fail_at_step(Plant * p, const char * what, const char * else_why)
+{
+  double silent = monotonic_s() - p->recorder_seen;
+  p->reason.length = 0;
+  if (p->recorder_ready && silent > 2 * PROGRESS_PERIOD_S) {
+    text_append(&p->reason, "the recorder stopped answering: no heartbeat from it for %.2g s, "
+                "and %s", silent, what);
+  } else {
+    text_append(&p->reason, "%s%s", what, else_why);
+  }
+  text_append(&p->reason, "; last step done: %lld", (long long)p->k - 1);
+  end_run(p, "failed");
+}
+
 /* A failed publish (a reader's history is full: it stopped) ends the run with why, as the
  * Python plant's EndsRunOnFailedPublish does. */
 static void publish_step_message(Plant * p, const rcl_publisher_t * pub, const void * msg)
@@ -382,20 +398,12 @@ static void publish_step_message(Plant * p, const rcl_publisher_t * pub, const v
     rcl_reset_error();
     return;
   }
-  double silent = monotonic_s() - p->recorder_seen;
-  p->reason.length = 0;
-  if (p->recorder_ready && silent > 2 * PROGRESS_PERIOD_S) {
-    text_append(&p->reason, "the recorder stopped answering: no heartbeat from it for %.2g s, "
-                "and publishing step %lld failed (%s)", silent, (long long)p->k,
-                rcl_get_error_string().str);
-  } else {
-    text_append(&p->reason, "publishing step %lld failed (%s): a reader of the state stopped "
-                "acknowledging (the recorder, a standby controller or a reader of your own)",
-                (long long)p->k, rcl_get_error_string().str);
-  }
-  text_append(&p->reason, "; last step done: %lld", (long long)p->k - 1);
+  char what[1200];
+  snprintf(what, sizeof what, "publishing step %lld failed (%s)", (long long)p->k,
+           rcl_get_error_string().str);
   rcl_reset_error();
-  end_run(p, "failed");
+  fail_at_step(p, what, ": a reader of the state stopped acknowledging (the recorder, a "
+               "standby controller or a reader of your own)");
 }
 
 /* ---- timing.WallClockTiming ---------------------------------------------------------- */
@@ -440,7 +448,6 @@ static void report_timing(Plant * p, bool final)
       }
       p->sent_at[k] = NAN;  /* its command never comes: latency NaN */
     }
-    p->timed[k] = true;
     p->reported++;
     double values[4] = {(double)p->age[k], p->latency[k], p->late[k] ? 1.0 : 0.0,
                         p->tick_lag[k]};
@@ -740,17 +747,10 @@ static void on_watchdog(Plant * p, double now)
     fail(p, "the recorder stopped answering: no heartbeat from it for %g s; last step done: "
          "%lld", p->recorder_timeout, (long long)p->k - 1);
   } else if (now - p->last_progress > p->step_timeout) {
-    double silent = now - p->recorder_seen;
-    const char * recorder = p->recorder_ready && silent > 2 * PROGRESS_PERIOD_S ?
-      "the recorder stopped answering: no heartbeat from it for " : "";
-    char t[32], heard[32] = "";
-    snprintf(t, sizeof t, "%.6g", t_of(p, p->k));
-    if (*recorder) {
-      snprintf(heard, sizeof heard, "%.2g s, and ", silent);
-    }
-    fail(p, "%s%sno command from the controller for step %lld t=%s within %g s; last step "
-         "done: %lld", recorder, heard, (long long)p->k, t, p->step_timeout,
-         (long long)p->k - 1);
+    char what[160];
+    snprintf(what, sizeof what, "no command from the controller for step %lld t=%.6g within "
+             "%g s", (long long)p->k, t_of(p, p->k), p->step_timeout);
+    fail_at_step(p, what, "");
   }
 }
 
