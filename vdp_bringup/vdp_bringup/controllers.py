@@ -266,7 +266,6 @@ def node_name(controller: str) -> str:
 # ideal loop on the wall clock (docs/real-time.md).
 PLANTS = {'python': ('vdp_plant', 'plant'), 'native': ('vdp_native', 'native_plant')}
 # (package, executable) of the other processes of a run.
-PLANT = PLANTS['python']
 RECORDER = ('vdp_plant', 'recorder')
 COMPOSED = ('vdp_bringup', 'composed')
 WORKER = ('vdp_bringup', 'worker')  # a persistent graph: composed runs one after another

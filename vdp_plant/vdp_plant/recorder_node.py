@@ -10,6 +10,7 @@ import errno
 import json
 import shutil
 import time
+from functools import partial
 
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
@@ -128,7 +129,7 @@ class RecorderNode(LoopNode):
             self.stamps[topic] = NewStamps()
         callback = (self.on_info if topic == RUN_INFO else self.on_status
                     if topic == RUN_STATUS else self.on_step_message)
-        handler = lambda raw, topic=topic, cb=callback: cb(topic, raw)  # noqa: E731
+        handler = partial(callback, topic)  # callback(topic, raw)
         if self.drained and topic in STEP_TOPIC_TYPES:
             self.drained.subscribe(message_type(topic), topic, qos, handler)
         else:
