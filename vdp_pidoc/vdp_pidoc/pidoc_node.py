@@ -15,7 +15,7 @@ from vdp_controllers.controller_node import (
     trajectory_message,
 )
 from vdp_controllers.laws import inverse_dynamics_force, pd_force
-from vdp_plant.protocol import LATCHED_QOS, STEP_QOS, main_for, message_type, parse_json_message
+from vdp_plant.protocol import STEP_QOS, main_for, message_type, parse_json_message
 from vdp_plant.topics import REFERENCE, RUN_INFO
 from vdp_plant.validation import one_of
 
@@ -29,7 +29,7 @@ class PidocController(ControllerNode):
 
     def __init__(self, **node_options):
         super().__init__(**node_options)
-        self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
+        self.latched_subscription(String, RUN_INFO, self.on_run_info)
 
     def make_force_law(self):
         values = self.declare(PARAMETERS)

@@ -182,7 +182,7 @@ class PlantNode(LoopNode):
             if self.perturbations.changes_measurement else None
         self.status_pub = self.create_publisher(String, RUN_STATUS, LATCHED_QOS)
         self.create_subscription(message_type(COMMAND), COMMAND, self.on_command, STEP_QOS)
-        self.create_subscription(String, RUN_INFO, self.on_run_info, LATCHED_QOS)
+        self.latched_subscription(String, RUN_INFO, self.on_run_info)
         # During the handshake only: whether the controller sends /vdp/desired, so that a
         # run that cannot start names the real cause (the recorder waits for step 0 of it).
         self.desired_sub = self.create_subscription(
@@ -339,6 +339,7 @@ class PlantNode(LoopNode):
         return True
 
     def on_watchdog(self):
+        self.take_latched()
         if self.status:
             return
         now = time.monotonic()

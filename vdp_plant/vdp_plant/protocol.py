@@ -167,6 +167,7 @@ class LoopNode(Node):
         self._declared = []
         self._steady_clock = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
         self._run_info_pub = self.create_publisher(String, RUN_INFO, LATCHED_QOS)
+        self._latched_subscriptions = []  # taken on the watchdog too: take_latched()
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         if self.transport is None:
@@ -190,6 +191,27 @@ class LoopNode(Node):
         if self.transport is None:
             return super().create_timer(timer_period_sec, callback, *args, **kwargs)
         return self.transport.timer(timer_period_sec, callback)
+
+    def latched_subscription(self, msg_type, topic, callback, *, raw=False):
+        """A subscription to a latched topic (run info, status, stats) whose messages
+        `take_latched()` also takes, on the node's watchdog.  A latched message comes once,
+        and the loop waits for some of them (the recorder's run info before step 0, the
+        plant's final status): none may wait on the executor's event for it alone.  A
+        composed run's plant once waited 30 s for the run info of a recorder that had sent
+        it (its bag held it), and nothing else came on that topic to wake it."""
+        subscription = self.create_subscription(msg_type, topic, callback, LATCHED_QOS, raw=raw)
+        if self.transport is None:  # the direct backend delivers every message itself
+            self._latched_subscriptions.append(subscription)
+        return subscription
+
+    def take_latched(self):
+        """Hand each latched message that has arrived, and that the executor has not
+        delivered yet, to its callback (the executor's later take then finds none)."""
+        for subscription in self._latched_subscriptions:
+            with subscription.handle:
+                while (taken := subscription.handle.take_message(
+                        subscription.msg_type, subscription.raw)) is not None:
+                    subscription.callback(taken[0])
 
     def count_publishers(self, topic_name):
         if self.transport is None:
@@ -243,7 +265,7 @@ class LoopNode(Node):
         timeout = float(self.declare(PLANT_TIMEOUT)['plant_timeout'])
         self._plant_timeout = timeout
         self._last_plant_activity = None
-        self.create_subscription(String, RUN_STATUS, self._on_run_status(on_status), LATCHED_QOS)
+        self.latched_subscription(String, RUN_STATUS, self._on_run_status(on_status))
         self.wall_timer(min(0.1, timeout / 4), self._check_plant_alive)
 
     def plant_active(self):
@@ -257,6 +279,7 @@ class LoopNode(Node):
         return callback
 
     def _check_plant_alive(self):
+        self.take_latched()
         last = self._last_plant_activity
         if last is not None and not self.done.done() and \
                 time.monotonic() - last > self._plant_timeout:

@@ -21,7 +21,6 @@ from .drained import DrainedSubscriptions
 from .errors import ParameterError
 from .protocol import (
     FAILED_ACK_TIMEOUT_S,
-    LATCHED_QOS,
     PROGRESS_PERIOD_S,
     PROGRESS_QOS,
     LoopNode,
@@ -44,6 +43,7 @@ from .topics import (
     COMMAND,
     DEFAULT_RECORDED_TOPICS,
     DESIRED,
+    LATCHED_TOPIC_TYPES,
     RECORDER_NODE,
     RECORDER_PROGRESS,
     RUN_INFO,
@@ -109,7 +109,7 @@ class RecorderNode(LoopNode):
         # Over DDS the step topics are taken in batches (drained.py); the direct backend
         # delivers them to callbacks, with no executor to save.
         self.drained = DrainedSubscriptions(self) if self.transport is None else None
-        self.create_subscription(String, RUN_STATS, self.on_stats, LATCHED_QOS)
+        self.latched_subscription(String, RUN_STATS, self.on_stats)
         self.progress_pub = self.create_publisher(message_type(RECORDER_PROGRESS),
                                                   RECORDER_PROGRESS, PROGRESS_QOS)
         self.progress_msg = message_type(RECORDER_PROGRESS)()
@@ -132,6 +132,8 @@ class RecorderNode(LoopNode):
         handler = partial(callback, topic)  # callback(topic, raw)
         if self.drained and topic in STEP_TOPIC_TYPES:
             self.drained.subscribe(message_type(topic), topic, qos, handler)
+        elif topic in LATCHED_TOPIC_TYPES:
+            self.latched_subscription(message_type(topic), topic, handler, raw=True)
         else:
             self.create_subscription(message_type(topic), topic, handler, qos, raw=True)
 
