@@ -26,8 +26,10 @@ from vdp_bringup.launcher.executables import executable
 from vdp_plant.closed_loop import simulate
 from vdp_plant.errors import ParameterError
 from vdp_plant.perturbations import perturbation_settings
+from vdp_plant.run_info import RunStatus
 from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 from vdp_plant.timebase import time_grid
+from vdp_plant.topics import COMMAND, DESIRED
 
 
 @pytest.fixture(scope='module')
@@ -72,7 +74,18 @@ def test_the_native_plants_bag_is_its_own_proof_and_says_what_the_python_plants_
     analysed = wall_clock_summary(record)
     assert {key: stats[key] for key in SUMMARY_KEYS} == {key: analysed[key] for key in SUMMARY_KEYS}
     assert record.custom['vdp.status'].keys() == python.custom['vdp.status'].keys()
-    assert record.custom['vdp.recorder'] == python.custom['vdp.recorder']  # complete, counts
+    # Both bags complete, with the same counts but the controller's: how many states it
+    # answered is the wall clock's to say (its backlog after the plant's last step too);
+    # each bag holds what its own status promises, and no more than a command a state.
+    summaries = [bag.custom['vdp.recorder'] for bag in (record, python)]
+    assert all(summary['complete'] for summary in summaries)
+    answered = (COMMAND, DESIRED)
+    others = [{t: n for t, n in s['counts'].items() if t not in answered} for s in summaries]
+    assert others[0] == others[1]
+    for summary, bag in zip(summaries, (record, python)):
+        status = RunStatus.from_dict(bag.custom['vdp.status'])
+        for topic in answered:
+            assert status.expected_messages(topic) <= summary['counts'][topic] <= status.steps
     assert analyze_bag(str(tmp_path / 'native')).variant == \
         {'clock': 'wall', 'plant': 'native', 'step_delay': 0.013}
     assert 'the plant kept' in result.summary()

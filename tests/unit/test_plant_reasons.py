@@ -52,7 +52,8 @@ def stalled_plant(handshake_done):
     node.__dict__.update(status=None, handshake_done=handshake_done, started=now,
                          startup_timeout=30.0, recorder_timeout=60.0, resend_period=0.05,
                          last_progress=now - 0.1, clock=SimpleNamespace(
-                             resends_stalled_steps=True), ended=[])
+                             resends_stalled_steps=True), ended=[],
+                         take_latched=lambda: None)  # no latched message waits
 
     def publish_step(resend=False):
         raise RCLError('Failed to publish: cannot publish data')
