@@ -56,6 +56,21 @@ def test_adaptive_integrator_and_other_case(bag_path):
                                       integrator='dopri5', x0=(0.5, -1.0), gains='lqr'))
 
 
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_a_run_that_never_starts_says_what_the_recorder_waited_for(bag_path, composed):
+    """The plant can only say that the recorder never announced itself; the recorder's own
+    line says why (here it waits for the run info of an observer nobody starts)."""
+    config = RunConfig(bag=bag_path(), controller='ff', t_end=1.0, composed=composed, params={
+        'recorder': {'require_info': ['plant', 'controller', 'observer']},
+        'plant': {'startup_timeout': 1.0}})
+    result = run(config)
+    assert result.status == 'failed'
+    assert result.reason.endswith('no peers after 1 s: missing recorder (no run info); the '
+                                  'run never started; the recorder waited for the run info '
+                                  'of the observer'), result.reason
+    assert not Path(config.bag).exists()
+
+
 def test_composed_mode_gives_the_same_bag_as_separate_processes(bag_path):
     separate = RunConfig(bag=bag_path('separate'), controller='c', t_end=10.0)
     composed = RunConfig(bag=bag_path('composed'), controller='c', t_end=10.0, composed=True)

@@ -33,6 +33,7 @@ from .protocol import (
 from .run_info import (
     LAUNCH_KEY,
     RECORDER_KEY,
+    RECORDER_WAITED,
     STATUS_KEY,
     RecorderSummary,
     RunStatus,
@@ -201,12 +202,18 @@ class RecorderNode(LoopNode):
     def check_ready(self):
         """Announce readiness once step 0 is held on every step topic, and the run info of
         every required role: then every data path into the bag has carried a message."""
-        if all(self.counts[topic] for topic in self.step_topics) and \
-                all(role in self.infos for role in self.require_info) and \
-                all(self.count_publishers(topic) >= self.require_controllers
-                    for topic in (COMMAND, DESIRED)):
+        if not self.readiness_gaps():
             self.ready = True
             self.announce(bag=str(self.writer.path))
+
+    def readiness_gaps(self):
+        """What this recorder still waits for before it announces itself."""
+        gaps = [f'step 0 of {topic}' for topic in self.step_topics if not self.counts[topic]]
+        gaps += [f'the run info of the {role}' for role in self.require_info
+                 if role not in self.infos]
+        return gaps + [f'{self.require_controllers} writer(s) of {topic}'
+                       for topic in (COMMAND, DESIRED)
+                       if self.count_publishers(topic) < self.require_controllers]
 
     def on_run_end(self, status):
         """The plant has announced the end: wait until every step's messages are in."""
@@ -270,7 +277,8 @@ class RecorderNode(LoopNode):
             # The run never started (no complete step 0): leave no bag that looks like a run.
             self.writer.close()
             shutil.rmtree(self.writer.path, ignore_errors=True)
-            self.get_logger().warning(f'the run never started: removed {self.writer.path}')
+            waited = ', '.join(self.readiness_gaps()) or 'no more than it had at the end'
+            self.get_logger().warning(f'{RECORDER_WAITED}{waited}; removed {self.writer.path}')
             return
         complete = self.final_status is not None and not self.missing(lost_last_command=True)
         self.writer.set_custom_data(RECORDER_KEY, RecorderSummary(complete, self.counts).to_dict())

@@ -15,6 +15,9 @@ from .topics import CLOCK, CONTROLLER_STEP_TOPICS, STATE
 STATUS_KEY = 'vdp.status'  # the plant's final run status
 RECORDER_KEY = 'vdp.recorder'  # the recorder's summary: complete, counts
 LAUNCH_KEY = 'vdp.launch'  # how a timing study's run was started
+# How the recorder's log line for a run that never left step 0 begins; what it waited for
+# follows (the launcher quotes it: the plant can only say that the recorder did not come).
+RECORDER_WAITED = 'the run never started; the recorder waited for '
 
 
 def info_key(role: str) -> str:

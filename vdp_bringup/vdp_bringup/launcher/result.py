@@ -6,7 +6,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from vdp_plant.bag import bag_metadata, custom_data, salvageable_messages
-from vdp_plant.run_info import RECORDER_KEY, STATUS_KEY, RecorderSummary, RunStatus, stats_key
+from vdp_plant.run_info import (
+    RECORDER_KEY,
+    RECORDER_WAITED,
+    STATUS_KEY,
+    RecorderSummary,
+    RunStatus,
+    stats_key,
+)
 from vdp_plant.timing import timing_line
 from vdp_plant.topics import FINAL_STATES, STATE
 
@@ -114,6 +121,13 @@ def last_error_line(log: str) -> str:
     return (errors or warnings or [''])[-1]
 
 
+def recorder_waited(log: str) -> str:
+    """The recorder's line on what it waited for in a run that never started, without
+    the bag it removed; '' if it has none."""
+    lines = [line.split(']: ', 1)[-1] for line in log.splitlines() if RECORDER_WAITED in line]
+    return lines[-1].rsplit('; removed ', 1)[0].strip() if lines else ''
+
+
 def plant_steps(logs: dict[str, str]) -> int | None:
     """The steps the plant says it completed, from its log: where the bag has no status."""
     found = STEPS_DONE.findall(logs.get('plant', '') or logs.get('composed', ''))
@@ -180,10 +194,13 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
             reason += f'; the bag was not finalized: {salvageable_messages(config.bag)} ' \
                       'messages are readable from its MCAP, up to the last complete chunk'
     elif status is None:
-        # The plant says why (a run that never left step 0: its bag was removed), or else
-        # the recorder does.
+        # The plant says why (a run that never left step 0: its bag was removed), with what
+        # the recorder waited for; or else the recorder does.
         reason = last_error_line(logs.get('plant', '')) or 'the bag has no run status: ' + \
             last_error_line(logs.get('recorder', logs.get('composed', '')))
+        waited = recorder_waited(logs.get('recorder', logs.get('composed', '')))
+        if waited and waited not in reason:
+            reason += f'; {waited}'
     elif status['state'] != 'finished':
         state, reason = status['state'], status.get('reason', '')
     elif not (recorder and recorder.get('complete')):
