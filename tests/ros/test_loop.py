@@ -71,6 +71,35 @@ def test_a_run_that_never_starts_says_what_the_recorder_waited_for(bag_path, com
     assert not Path(config.bag).exists()
 
 
+def test_a_recorder_stopped_before_step_0_says_what_it_waited_for(tmp_path):
+    """Ctrl-C before any peer came: the context is shut down when the recorder closes, so it
+    says what it last found missing (no graph query), removes its bag and exits 130."""
+    import os
+    import signal
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+
+    from helpers import recorder_progress, wait_for
+    from vdp_bringup.launcher.domains import domain_lease
+    exe = Path(get_package_prefix('vdp_plant'), 'lib', 'vdp_plant', 'recorder')
+    bag = tmp_path / 'bag'
+    with domain_lease() as domain, recorder_progress(domain) as progress:
+        recorder = subprocess.Popen(
+            [str(exe), '--ros-args', '-p', f'bag:={bag}'], stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True,
+            env={**os.environ, 'ROS_DOMAIN_ID': str(domain),
+                 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        wait_for(lambda: progress() >= 0, 30, recorder)  # its heartbeat: it spins
+        recorder.send_signal(signal.SIGINT)
+        output = recorder.communicate(timeout=30)[0]
+    assert recorder.returncode == 130, output
+    assert 'the run never started; the recorder waited for step 0 of /clock, step 0 of ' \
+        '/vdp/state, step 0 of /vdp/command, step 0 of /vdp/desired, the run info of the ' \
+        f'plant, the run info of the controller; removed {bag}' in output, output
+    assert not bag.exists()
+
+
 def test_composed_mode_gives_the_same_bag_as_separate_processes(bag_path):
     separate = RunConfig(bag=bag_path('separate'), controller='c', t_end=10.0)
     composed = RunConfig(bag=bag_path('composed'), controller='c', t_end=10.0, composed=True)

@@ -107,6 +107,7 @@ class RecorderNode(LoopNode):
         self.step_topics, self.stamps, self.counts = [], {}, {}
         self.infos = {}
         self.ready = False
+        self.waiting_for = None  # what check_ready last found missing
         # Over DDS the step topics are taken in batches (drained.py); the direct backend
         # delivers them to callbacks, with no executor to save.
         self.drained = DrainedSubscriptions(self) if self.transport is None else None
@@ -202,18 +203,21 @@ class RecorderNode(LoopNode):
     def check_ready(self):
         """Announce readiness once step 0 is held on every step topic, and the run info of
         every required role: then every data path into the bag has carried a message."""
-        if not self.readiness_gaps():
+        self.waiting_for = self.readiness_gaps()
+        if not self.waiting_for:
             self.ready = True
             self.announce(bag=str(self.writer.path))
 
-    def readiness_gaps(self):
-        """What this recorder still waits for before it announces itself."""
+    def readiness_gaps(self, count_writers=True):
+        """What this recorder still waits for before it announces itself; the controllers'
+        writers are counted last, once nothing else is missing (a graph query)."""
         gaps = [f'step 0 of {topic}' for topic in self.step_topics if not self.counts[topic]]
         gaps += [f'the run info of the {role}' for role in self.require_info
                  if role not in self.infos]
-        return gaps + [f'{self.require_controllers} writer(s) of {topic}'
-                       for topic in (COMMAND, DESIRED)
-                       if self.count_publishers(topic) < self.require_controllers]
+        if gaps or not count_writers:
+            return gaps
+        return [f'{self.require_controllers} writer(s) of {topic}' for topic in (COMMAND, DESIRED)
+                if self.count_publishers(topic) < self.require_controllers]
 
     def on_run_end(self, status):
         """The plant has announced the end: wait until every step's messages are in."""
@@ -277,7 +281,11 @@ class RecorderNode(LoopNode):
             # The run never started (no complete step 0): leave no bag that looks like a run.
             self.writer.close()
             shutil.rmtree(self.writer.path, ignore_errors=True)
-            waited = ', '.join(self.readiness_gaps()) or 'no more than it had at the end'
+            # As it last looked: the context may be shut down by now (Ctrl-C, SIGTERM), and
+            # every message that came since was checked.
+            waiting_for = self.waiting_for if self.waiting_for is not None else \
+                self.readiness_gaps(count_writers=False)
+            waited = ', '.join(waiting_for) or 'no more than it had at the end'
             self.get_logger().warning(f'{RECORDER_WAITED}{waited}; removed {self.writer.path}')
             return
         complete = self.final_status is not None and not self.missing(lost_last_command=True)
