@@ -196,10 +196,11 @@ def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=
     elif status is None:
         # The plant says why (a run that never left step 0: its bag was removed), with what
         # the recorder waited for; or else the recorder does.
+        recorder_log = logs.get('recorder', logs.get('composed', ''))
         reason = last_error_line(logs.get('plant', '')) or 'the bag has no run status: ' + \
-            last_error_line(logs.get('recorder', logs.get('composed', '')))
-        waited = recorder_waited(logs.get('recorder', logs.get('composed', '')))
-        if waited and waited not in reason:
+            last_error_line(recorder_log)
+        waited = recorder_waited(recorder_log)
+        if waited and waited not in reason:  # not where the recorder's line is the reason
             reason += f'; {waited}'
     elif status['state'] != 'finished':
         state, reason = status['state'], status.get('reason', '')
