@@ -164,3 +164,39 @@ def test_the_computed_loop_notices_a_field_replaced_rather_than_written_in_place
     rows.rows.extend(read())
     with pytest.raises(RuntimeError, match='not what its message holds'):
         rows.check(state)
+
+
+def test_a_command_is_written_as_its_property_would_write_it(monkeypatch):
+    """ControllerNode.fill_messages writes a Python float into the force's slot and hands
+    anything else to rosidl's property: a numpy float is kept, and with rosidl's field
+    checks on (ROS_PYTHON_CHECK_FIELDS=1) an int is refused, as before the slot; the
+    desired point and the command's stamp follow the state's stamp."""
+    from types import SimpleNamespace
+
+    from geometry_msgs.msg import _vector3
+
+    from vdp_controllers.controller_node import ControllerNode
+    monkeypatch.setattr(_vector3, 'ros_python_check_fields', '1')  # read by each new Vector3
+    from vdp_controllers.laws import desired_trajectory
+    node = SimpleNamespace(desired_msg=trajectory_message(), lam=2.0,
+                           command_msg=message_type('/vdp/command')())
+    stamp = stamp_from_ns(3 * 10**9 + 7)
+    for force in (1.25, np.float64(-0.5)):
+        ControllerNode.fill_messages(node, stamp, 3.000000007, force)
+        assert node.command_msg.wrench.force.x == force
+        assert type(node.command_msg.wrench.force.x) is type(force)
+        assert (node.command_msg.header.stamp.sec, node.command_msg.header.stamp.nanosec) == \
+            (3, 7)
+        assert node.command_msg.header.stamp is not stamp  # copied, not shared
+    point = node.desired_msg.points[0]
+    assert (point.positions[0], point.velocities[0], point.accelerations[0]) == \
+        desired_trajectory(3.000000007, 2.0)
+    with pytest.raises(AssertionError, match="'x' field must be of type 'float'"):
+        ControllerNode.fill_messages(node, stamp, 3.0, 2)
+
+
+def test_a_state_takes_its_stamp_from_nanoseconds_or_a_time():
+    stamp = stamp_from_ns(5 * 10**9 + 11)
+    by_time = write_state(state_message(), stamp, 1.0, 2.0)
+    by_ns = write_state(state_message(), 5 * 10**9 + 11, 1.0, 2.0)
+    assert by_time == by_ns and by_time.header.stamp is not stamp

@@ -116,8 +116,12 @@ class ControllerNode(LoopNode):
         """Set the outgoing messages of the step at t.  The command goes last: when the
         plant sees the last command, everything else of that step is already out."""
         fill_trajectory_point(self.desired_msg, stamp, desired_trajectory(t, self.lam))
-        copy_stamp(stamp, self.command_msg.header.stamp)
-        self.command_msg.wrench.force.x = force
+        command = self.command_msg
+        copy_stamp(stamp, command._header._stamp)
+        if type(force) is float:  # into its slot: the property checks a float's type and range
+            command._wrench._force._x = force
+        else:  # a plugin's int or numpy float: checked (or refused) by the property
+            command.wrench.force.x = force
 
 
 def trajectory_message():

@@ -165,7 +165,7 @@ class ComputedSteps:
                 if steps % BLOCK_STEPS == 0:
                     self.flush()
                     check = True
-                if not plant.integrate(controller.command_msg.wrench.force.x):
+                if not plant.integrate(controller.command_msg._wrench._force._x):
                     return  # the run has ended: the plant has said so through the transport
         finally:
             self.flush()

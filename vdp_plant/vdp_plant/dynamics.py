@@ -82,7 +82,8 @@ class Dopri5:
 
 def diverged(x: float, v: float, bound: float = STATE_BOUND) -> bool:
     """Whether a state is not finite or has |x| or |dx/dt| beyond `bound`."""
-    return not (math.isfinite(x) and math.isfinite(v)) or max(abs(x), abs(v)) > bound
+    # Written out rather than max(abs(x), abs(v)) > bound: once a step, ~0.1 us less.
+    return not (math.isfinite(x) and math.isfinite(v)) or abs(x) > bound or abs(v) > bound
 
 
 def make_integrator(name: str, mu: float, rtol: float = 1e-6, atol: float = 1e-10) -> Integrator:

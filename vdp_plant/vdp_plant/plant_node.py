@@ -38,7 +38,7 @@ from .protocol import (
     write_state,
 )
 from .run_info import RunStatus
-from .timebase import time_grid
+from .timebase import seconds, time_grid
 from .timing import timing_line
 from .topics import (
     CLOCK,
@@ -217,14 +217,16 @@ class PlantNode(LoopNode):
     def next_state(self):
         """Write step k's messages: the clock, the true state and the measured state, which
         names the controller that is to answer it."""
-        ns, t = self.grid.stamp_ns(self.k), self.grid.t(self.k)
+        ns = self.grid.stamp_ns(self.k)
+        t = seconds(ns)
         self.measured = self.perturbations.measure(t, self.x, self.v)
-        # A step boundary: a requested or scheduled switch takes effect now.
-        self.state_msg.header.frame_id = self.handover.at_step(t)
-        stamp_from_ns(ns, self.clock_msg._clock)
+        # A step boundary: a requested or scheduled switch takes effect now (a str, into
+        # the slot: the property would check its type every step).
+        self.state_msg._header._frame_id = self.handover.at_step(t)
+        stamp = stamp_from_ns(ns, self.clock_msg._clock)
         if self.true_state_pub:
-            write_state(self.true_state_msg, ns, self.x, self.v)
-        write_state(self.state_msg, ns, *self.measured)
+            write_state(self.true_state_msg, stamp, self.x, self.v)
+        write_state(self.state_msg, stamp, *self.measured)
 
     def publish_state(self):
         """Send step k's messages (again, for a resend)."""
@@ -328,7 +330,7 @@ class PlantNode(LoopNode):
         t = self.grid.t(self.k)
         actuated = self.perturbations.actuate(t, self.dt, force)
         x, v = self.step(self.x, self.v, self.perturbations.load(t, self.dt, actuated), self.dt)
-        self.state_msg.effort[0] = actuated  # of the step to the next state
+        self.state_msg._effort[0] = actuated  # of the step to the next state (its slot)
         if diverged(x, v, self.state_bound):
             t = self.grid.t(self.k + 1)
             self.end_run('diverged', f'diverged at t={t:.6g}: x={x!r}, dx/dt={v!r} '

@@ -25,6 +25,7 @@ import time
 import rclpy
 import rclpy.clock
 import rclpy.duration
+import rclpy.parameter
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -126,9 +127,13 @@ def state_message(effort: bool = True):
                       effort=[0.0] if effort else [])
 
 
-def write_state(msg, ns, x, v, effort=None, frame_id=None):
-    """Write the state (x, v) at `ns` nanoseconds into a message from state_message()."""
-    stamp_from_ns(ns, msg._header._stamp)
+def write_state(msg, when, x, v, effort=None, frame_id=None):
+    """Write the state (x, v) at `when` (nanoseconds, or a Time to copy) into a message
+    from state_message()."""
+    if isinstance(when, int):
+        stamp_from_ns(when, msg._header._stamp)
+    else:
+        copy_stamp(when, msg._header._stamp)
     msg._position[0], msg._velocity[0] = x, v
     if effort is not None:
         msg._effort[0] = effort
@@ -150,6 +155,11 @@ def parse_json_message(msg):
     return parse_json(msg.data)
 
 
+# rclpy's own parameter: its service is a DDS entity of each node (~0.5 ms to make).
+NO_TYPE_DESCRIPTION_SERVICE = rclpy.parameter.Parameter('start_type_description_service',
+                                                        value=False)
+
+
 class LoopNode(Node):
     """A node of the loop: declared parameters, run info, a `done` future."""
 
@@ -159,8 +169,9 @@ class LoopNode(Node):
         # With a `transport` (direct.py), topics and timers are the transport's: the node
         # runs in a loop without DDS.  Set first: rclpy's own __init__ creates some.
         self.transport = transport
-        if transport is not None:
-            kwargs.setdefault('start_parameter_services', False)  # nothing could call them
+        if transport is not None:  # nothing could call the node's services
+            kwargs.setdefault('start_parameter_services', False)
+            kwargs.setdefault('parameter_overrides', [NO_TYPE_DESCRIPTION_SERVICE])
         super().__init__(node_name, **kwargs)
         self.done = Future()
         self.exit_code = 0
