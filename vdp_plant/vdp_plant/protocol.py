@@ -43,6 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import __version__
 from .errors import ParameterError
+from .node_logger import NodeLogger
 from .parameters import PLANT_TIMEOUT
 from .run_info import RunInfo, RunStats
 from .teardown import bounded_teardown, enable_stack_dumps, exit_now
@@ -173,6 +174,7 @@ class LoopNode(Node):
             kwargs.setdefault('start_parameter_services', False)
             kwargs.setdefault('parameter_overrides', [NO_TYPE_DESCRIPTION_SERVICE])
         super().__init__(node_name, **kwargs)
+        self._logger = NodeLogger(self._logger.name)  # what get_logger() gives
         self.done = Future()
         self.exit_code = 0
         self._declared = []
