@@ -105,15 +105,21 @@ def test_a_worker_that_dies_is_started_again_and_its_run_retried(worker, tmp_pat
 
 def test_the_worker_reads_the_metrics_of_the_bag_it_wrote(worker, tmp_path, monkeypatch):
     """A sweep's index metrics of a run on a persistent graph come from its worker, which
-    reads the bag it has just written (so the sweep's jobs read theirs side by side): this
-    process is kept from reading any, and the result still has the bag's metrics, a
-    diverged run's infinite error too, as analyze_bag gives them."""
+    reads the bag it has just written (so the sweep's jobs read theirs side by side), and
+    so do the status and the step count of its result, from the same read of the bag's
+    metadata: this process is kept from reading either, and the result still has the
+    bag's status, steps and metrics, a diverged run's infinite error too, as analyze_bag
+    and bag_outcome give them."""
     import numpy as np
 
     from vdp_bringup.analysis.runs import analyze_bag
     from vdp_bringup.launcher import result as result_module
+    from vdp_plant.bag import bag_metadata
+    from vdp_plant.run_info import STATUS_KEY
     monkeypatch.setattr(result_module, 'analyzed_or_problem',
                         lambda bag: pytest.fail(f'{bag} was read in the sweep\'s process'))
+    monkeypatch.setattr(result_module, 'bag_metadata',
+                        lambda bag: pytest.fail(f'{bag} metadata read in the sweep\'s process'))
     for status, config in (
             ('finished', RunConfig(bag=str(tmp_path / 'c'), controller='c', t_end=3.0,
                                    noise_std=0.05, backend='direct')),
@@ -122,6 +128,8 @@ def test_the_worker_reads_the_metrics_of_the_bag_it_wrote(worker, tmp_path, monk
                                    params={'plant': {'state_bound': 3.0}}))):
         result = worker.run(config)
         assert result.status == status, result.summary()
+        custom, steps = result_module.bag_outcome(config.bag, bag_metadata(config.bag))
+        assert custom[STATUS_KEY]['state'] == status and result.steps == steps > 1
         np.testing.assert_equal(result.metrics.to_dict(),
                                 analyze_bag(config.bag).metrics.to_dict())
     assert result.metrics.rms_last20 == float('inf')

@@ -20,9 +20,10 @@ import json
 import os
 import sys
 
+import yaml
 from rclpy.context import Context
 
-from vdp_plant.bag import bag_closed
+from vdp_plant.bag import bag_closed, bag_metadata
 from vdp_plant.direct import DirectTransport
 from vdp_plant.protocol import run_nodes
 from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT, exit_now
@@ -30,6 +31,7 @@ from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT, exit_now
 from .analysis.runs import analyzed_or_problem
 from .composed import graph
 from .launcher.output import output_to
+from .launcher.result import bag_outcome
 
 
 def reply(replies, exit_code, **extra):
@@ -53,13 +55,19 @@ def episode(request, replies):
 
 def bag_metrics(request) -> dict:
     """{'metrics': the RunMetrics of the episode's bag as a dict, or why it cannot be
-    analysed}, or {} where there is no closed bag (none asked for, a run that never
-    started)."""
+    analysed; 'outcome': bag_outcome of it, from the same read of its metadata, so that
+    the graph's owner need not read it again}, or {} where there is no closed bag (none
+    asked for, a run that never started)."""
     bag = request.get('bag')
     if not bag or not bag_closed(bag):
         return {}
-    analyzed = analyzed_or_problem(bag)
-    return {'metrics': analyzed if isinstance(analyzed, str) else analyzed.metrics.to_dict()}
+    try:
+        metadata = bag_metadata(bag)
+    except (OSError, ValueError, yaml.YAMLError):  # each reader below says it its own way
+        metadata = None
+    analyzed = analyzed_or_problem(bag, metadata)
+    return {'metrics': analyzed if isinstance(analyzed, str) else analyzed.metrics.to_dict(),
+            **({'outcome': bag_outcome(bag, metadata)} if metadata is not None else {})}
 
 
 def main():

@@ -115,9 +115,10 @@ def run_info_gap(run_info: dict) -> str | None:
     return None
 
 
-def read_run(path: str | Path) -> RunRecord:
-    """The run recorded in the bag at `path`.  Commands and desired values are matched to
-    states by stamp; a step without one holds NaN."""
+def read_run(path: str | Path, metadata: dict | None = None) -> RunRecord:
+    """The run recorded in the bag at `path` (its `metadata` from bag_metadata, if read
+    already).  Commands and desired values are matched to states by stamp; a step without
+    one holds NaN."""
     bag = read_columns(path, FIELDS, {RUN_INFO, RUN_STATUS})
     empty = {name: np.empty(0) for name in FIELDS[STATE]}
     measured = bag.columns.get(STATE, empty)
@@ -155,7 +156,7 @@ def read_run(path: str | Path) -> RunRecord:
         run_info=infos,
         status=json.loads(statuses[-1].data) if statuses else {},
         counts=bag.counts,
-        custom=custom_data(path),
+        custom=custom_data(path, metadata),
         timing={name: aligned(TIMING, f'position.{i}') for i, name in enumerate(TIMING_FIELDS)}
         if TIMING in bag.columns else {})
 

@@ -57,7 +57,9 @@ def analyze_arrays(name, controller, mu, lam, t, x, v, force, xd, xp=None, vp=No
                        timing or {}, arrays, variant or {})
 
 
-def analyze_bag(path: str | Path) -> AnalyzedRun:
+def analyze_bag(path: str | Path, metadata: dict | None = None) -> AnalyzedRun:
+    """The analysed run of the bag at `path`, from its `metadata` (bag_metadata) where the
+    caller has read it already."""
     path = Path(path)
     if not bag_closed(path) and any(path.glob('*.mcap')):
         # A run killed before its recorder closed the bag (a timed-out composed run):
@@ -66,7 +68,7 @@ def analyze_bag(path: str | Path) -> AnalyzedRun:
                          f'stopped before closing it); {salvageable_messages(path)} messages '
                          'can be read from its MCAP file as a stream')
     try:
-        record = read_run(path)
+        record = read_run(path, metadata)
     except Exception as error:  # noqa: BLE001 - every unreadable bag is reported the same way
         raise BagProblem(f'{path.name}: unreadable ({type(error).__name__}: '
                          f'{str(error).splitlines()[0] if str(error) else "no detail"})') from None
@@ -125,10 +127,10 @@ def find_bags(folder: str | Path) -> list[Path]:
                   if p.is_dir() and ((p / 'metadata.yaml').exists() or any(p.glob('*.mcap'))))
 
 
-def analyzed_or_problem(path: str | Path) -> 'AnalyzedRun | str':
-    """analyze_bag(path), or the problem line of a bag that cannot be analysed."""
+def analyzed_or_problem(path: str | Path, metadata: dict | None = None) -> 'AnalyzedRun | str':
+    """analyze_bag(path, metadata), or the problem line of a bag that cannot be analysed."""
     try:
-        return analyze_bag(path)
+        return analyze_bag(path, metadata)
     except BagProblem as problem:
         return str(problem)
 

@@ -37,6 +37,7 @@ from .result import RunResult, measured, outcome
 from .start import keep_logs, run_environment
 
 WORKER_DIED = None  # what an episode gives when its worker went away
+NO_BAG_ANSWER = (None, None)  # (metrics, bag_outcome): the worker gave neither
 
 
 class GraphWorker:
@@ -65,15 +66,15 @@ class GraphWorker:
 
     def episode(self, args, log, timeout, interrupt, direct=False, bag=None):
         """Run one episode (on the direct backend: `direct`); (its exit code, 'timeout', or
-        WORKER_DIED; why its teardown was cut short, or None; the metrics of its `bag` as
-        the worker read them, or None)."""
+        WORKER_DIED; why its teardown was cut short, or None; the worker's answer on its
+        `bag`: its metrics and bag_outcome, each None where it gave none)."""
         self.ensure_started()
         try:
             self.proc.stdin.write(json.dumps({'args': args, 'log': str(log),
                                               'direct': direct, 'bag': bag}) + '\n')
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError):
-            return WORKER_DIED, None, None
+            return WORKER_DIED, None, NO_BAG_ANSWER
         deadline = time.monotonic() + timeout
         while True:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.05)
@@ -84,7 +85,8 @@ class GraphWorker:
                 answer = json.loads(line)
                 if answer.get('teardown'):
                     self.retire()
-                return answer['exit_code'], answer.get('teardown'), answer.get('metrics')
+                return answer['exit_code'], answer.get('teardown'), \
+                    (answer.get('metrics'), answer.get('outcome'))
             if interrupt is not None and interrupt.is_set():
                 self.proc.send_signal(signal.SIGINT)  # the episode closes its bag
                 interrupt = None
@@ -92,15 +94,16 @@ class GraphWorker:
             if time.monotonic() > deadline:
                 dump_stacks('composed', self.proc, self.workdir)
                 self.kill()
-                return 'timeout', None, None
+                return 'timeout', None, NO_BAG_ANSWER
 
     def died(self):
         """The worker went away without an answer: killed (WORKER_DIED), or it ended itself
         after a teardown that held the GIL, its run done (then the bag tells how it went)."""
         self.retire()
         if self.proc.returncode == GRAPH_CUT_SHORT_EXIT:
-            return 0, 'teardown cut short in native code holding the GIL (see the log)', None
-        return WORKER_DIED, None, None
+            return 0, 'teardown cut short in native code holding the GIL (see the log)', \
+                NO_BAG_ANSWER
+        return WORKER_DIED, None, NO_BAG_ANSWER
 
     def retire(self):
         """The worker ends itself after a teardown it cut short: wait for it (kill it if
@@ -121,9 +124,9 @@ class GraphWorker:
         argv = commands(config, write_params_files(self.workdir, config))['composed']
         stopping = lambda: interrupt is not None and interrupt.is_set()  # noqa: E731
         for _ in range(2):  # a worker that died: start it again, the run once more
-            code, teardown, metrics = self.episode(argv, log, timeout, interrupt,
-                                                   direct=config.backend == 'direct',
-                                                   bag=str(config.bag))
+            code, teardown, (metrics, facts) = self.episode(
+                argv, log, timeout, interrupt, direct=config.backend == 'direct',
+                bag=str(config.bag))
             if code is not WORKER_DIED or stopping():
                 break  # an interrupted run is not retried: its bag stays as it is
             self.kill()
@@ -138,7 +141,7 @@ class GraphWorker:
         stacks = keep_logs(self.workdir, config.bag) if stuck or teardown else None
         result = outcome(config, {'composed': SimpleNamespace(returncode=returncode)}, logs,
                          culprit, interrupted, time.monotonic() - started, timeout,
-                         stuck=stuck, stacks=stacks)
+                         stuck=stuck, stacks=stacks, bag_facts=facts)
         if teardown:
             result.warnings.append(f'the graph was replaced: {teardown}')
         return measured(result, metrics)

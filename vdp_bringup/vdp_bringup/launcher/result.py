@@ -80,11 +80,11 @@ def wall_clock_timing(custom: dict) -> dict:
     return stats if 'latency_p50_s' in stats else {}
 
 
-def bag_outcome(bag: str) -> tuple[dict, int]:
-    """(custom data, state count) from a bag's metadata; ({}, 0) for a missing or broken
-    bag."""
+def bag_outcome(bag: str, metadata: dict | None = None) -> tuple[dict, int]:
+    """(custom data, state count) from a bag's metadata (`metadata`, if read already);
+    ({}, 0) for a missing or broken bag."""
     try:
-        metadata = bag_metadata(bag)
+        metadata = metadata if metadata is not None else bag_metadata(bag)
         custom = custom_data(bag, metadata)
         states = [t for t in metadata['topics_with_message_count']
                   if t['topic_metadata']['name'] == STATE]
@@ -164,13 +164,14 @@ def whole(status, recorder) -> bool:
 
 
 def outcome(config, processes, logs, culprit, interrupted, wall, timeout, stuck=frozenset(),
-            stacks=None):
+            stacks=None, bag_facts=None):
     """The RunResult of a run; `stuck`, the roles of the processes stopped for outliving their
-    time.  A whole bag keeps the plant's verdict whatever had to be stopped after it was
-    written: those stops become warnings."""
+    time; `bag_facts`, bag_outcome(config.bag) where its metadata was read already (a
+    persistent graph's worker reads it for the metrics).  A whole bag keeps the plant's
+    verdict whatever had to be stopped after it was written: those stops become warnings."""
     codes = {role: proc.returncode for role, proc in processes.items()}
     returncodes = codes  # those that tell the verdict
-    custom, steps = bag_outcome(config.bag)
+    custom, steps = bag_facts if bag_facts is not None else bag_outcome(config.bag)
     status, recorder = custom.get(STATUS_KEY), custom.get(RECORDER_KEY)
     if status is None:  # no finalized bag: the plant's own count
         steps = plant_steps(logs) or steps
