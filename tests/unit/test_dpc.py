@@ -139,7 +139,8 @@ def test_shipped_policies_hold_the_trajectory_in_the_loop_computed_directly():
 
 def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):
     """SIGTERM (the command line's Ctrl-C) after the first validations: the checkpoint
-    holds the policy with the lowest validation loss seen, and says it was interrupted."""
+    holds the policy with the lowest validation loss seen, and says it was interrupted.
+    Small rollouts (32 of 10 steps): what is under test is the stop, not the policy."""
     import subprocess
     from pathlib import Path
 
@@ -147,10 +148,10 @@ def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):
     out = tmp_path / 'policy.pt'
     vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
     proc = subprocess.Popen([str(vdp), 'train-dpc', '--mu', '1', '--lam', '5', '--threads', '1',
-                             '--out', str(out)],
+                             '--batch', '32', '--horizon', '10', '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     count, stderr = bar_count(proc)
-    config = DpcConfig(mu=1.0, lam=5.0)
+    config = DpcConfig(mu=1.0, lam=5.0, batch=32, horizon=10)
     wait_for(lambda: count() > 2 * config.validate_every, timeout=180, proc=proc)
     proc.terminate()
     proc.wait(timeout=60)
