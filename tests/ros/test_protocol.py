@@ -237,6 +237,20 @@ def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, ch
     assert 'checks failed' in done.stdout.splitlines()[-1]
 
 
+def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
+    """The silent plant's session runs beside the loop's runs: a node that never ends
+    when the plant falls silent fails that check, in its place, and passes the others."""
+    source = example_node().replace('self.end(1)  # the plant fell silent', 'pass')
+    assert source != example_node(), 'the example no longer ends when the plant falls silent'
+    done = check_controller(f'{sys.executable} {node_file(tmp_path, source)}')
+    assert done.returncode == 1, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[6] == 'FAIL: silent plant: still running 10 s after the plant fell silent'
+    assert [line.split(':')[0] for line in lines[:-1]] == \
+        ['pass'] * 6 + ['FAIL', 'pass', 'skip', 'skip']
+    assert lines[-1].startswith('check-controller: 1 of 10 checks failed')
+
+
 def test_the_contract_check_skips_what_a_built_in_cannot_do():
     """PIDOC cannot be switched to, and its law is a network: both checks are skipped,
     with the reason, and the rest pass."""

@@ -2,9 +2,11 @@
 loop's contract (docs/protocol.md), one check at a time, each a pass or fail line.
 
 The first checks talk to the controller alone: a probe node here plays the plant (state 0,
-resent, a state for another node, the final status, then silence); the last ones run the
-whole loop with the launcher (a short run, compared with the loop computed directly where
-the law is known here, and a switch to the controller and back)."""
+resent, a state for another node, the final status; then, in a session of its own,
+silence); the last ones run the whole loop with the launcher (a short run, compared with
+the loop computed directly where the law is known here, and a switch to the controller
+and back).  The silent session waits out the controller's plant_timeout beside the loop's
+runs, each in a ROS domain of its own."""
 
 import json
 import os
@@ -13,6 +15,7 @@ import signal
 import subprocess
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -255,7 +258,8 @@ def ends_when_the_plant_falls_silent(session) -> Check:
 
 
 def probe_checks(argv, log) -> list[Check]:
-    """The checks against the controller alone: two sessions, the second going silent."""
+    """The checks against the controller alone but its end when the plant falls silent
+    (silent_plant_check): run info, state 0, a resent state, frame_id, the final status."""
     checks = []
     session = Session(argv, log)
     try:
@@ -273,14 +277,19 @@ def probe_checks(argv, log) -> list[Check]:
         checks.append(ends_on_the_final_status(session))
     finally:
         session.close()
+    return checks
+
+
+def silent_plant_check(argv, log) -> Check:
+    """A session of its own whose probe answers nothing after state 0: the controller must
+    end (not exit 0) within its plant_timeout and a few seconds."""
     session = Session(argv, log)
     try:
         session.wait_until(lambda: any(ns == 0 for ns, _ in session.probe.commands),
                            START_S, every=lambda: session.probe.send_state(0))
-        checks.append(ends_when_the_plant_falls_silent(session))
+        return ends_when_the_plant_falls_silent(session)
     finally:
         session.close()
-    return checks
 
 
 def known_law(name: str):
@@ -355,9 +364,21 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
                              'give --controller-cmd "COMMAND"')
     RunConfig(bag='check', controller=name, controller_cmd=command).check_external()
     folder = Path(tempfile.mkdtemp(prefix=f'vdp-check-{name}-'))
-    checks = probe_checks(controller_argv(name, command), folder / 'controller.log')
+    argv, log = controller_argv(name, command), folder / 'controller.log'
+    checks = probe_checks(argv, log)
     broken = [c.name for c in checks if c.name in HANDSHAKE and c.ok is False]
-    if broken:  # the loop would only wait out its startup and fail for the same reason
-        return checks + [Check(loop, None, f'the handshake cannot succeed ({broken[0]} failed)')
-                         for loop in ('short run', 'switch')], folder
-    return checks + loop_checks(name, command, folder), folder
+    if 'state 0' in broken:  # nothing more to ask of a node that does not answer
+        return checks + skipped_loop_checks(broken[0]), folder
+    # The silent plant's wait (its plant_timeout, 6 s) runs beside the loop's runs, each
+    # in a ROS domain of its own; the report keeps the checks' order.
+    with ThreadPoolExecutor(max_workers=1) as beside:
+        silent = beside.submit(silent_plant_check, argv, log)
+        # A broken handshake: the loop would only wait out its startup and fail for it.
+        loop = skipped_loop_checks(broken[0]) if broken else loop_checks(name, command, folder)
+        return checks + [silent.result()] + loop, folder
+
+
+def skipped_loop_checks(failed: str) -> list[Check]:
+    """The loop's checks, skipped since the handshake check `failed` did."""
+    return [Check(loop, None, f'the handshake cannot succeed ({failed} failed)')
+            for loop in ('short run', 'switch')]
