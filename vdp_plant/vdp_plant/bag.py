@@ -22,15 +22,15 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
 
 from .bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION, bag_writer
 from .errors import ParameterError
 from .interrupts import WRITING
 from .timebase import NS_PER_S
+from .typestore import loop_typestore
 from .validation import one_of
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+TYPESTORE = loop_typestore()  # Jazzy's definitions of the loop's types (typestore.py)
 BAG_VERSION = 9  # rosbag2 Jazzy's metadata version
 _NO_TIME = QosTime(0, 0)
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
