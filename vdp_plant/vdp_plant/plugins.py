@@ -3,6 +3,7 @@ controllers' laws (group `vdp.controllers`, vdp_controllers.plugin) and the pert
 (group `vdp.perturbations`, perturbations/registry.py)."""
 
 from dataclasses import dataclass
+from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 
 
@@ -17,13 +18,20 @@ class Plugin:
         return EntryPoint(self.name, self.target, self.group).load()
 
 
+@cache
+def _installed_entry_points():
+    """Every installed distribution's entry points: one scan of them all (~25 ms with the
+    ROS wheels) for both groups, not one scan each."""
+    return entry_points()
+
+
 def find_plugins(group: str, kind: str, builtin: dict[str, str]
                  ) -> tuple[dict[str, Plugin], list[str]]:
     """({name: Plugin} of the entry points of `group`, [one-line problem]): a name taken by
     a built-in (`builtin`: {name: package}) or by two packages is a problem, named after
     `kind` ('controller', 'perturbation'), and is not a plugin."""
     by_name = {}
-    for entry in entry_points(group=group):
+    for entry in _installed_entry_points().select(group=group):
         package = entry.dist.name if entry.dist else '?'
         by_name.setdefault(entry.name, {})[package] = entry.value  # one per package
     found, problems = {}, []
