@@ -7,6 +7,7 @@ import os
 import signal
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -68,12 +69,17 @@ def test_episodes_after_each_other_give_the_bags_of_fresh_runs(worker, tmp_path)
     ]
     for i, (status, config) in enumerate(sequence):
         config.bag = str(tmp_path / f'episode{i}')
-        result = worker.run(config)
+        # A fresh `vdp run` in either mode, each beside the episode in a domain of its own
+        # (runs side by side give the bags of runs alone: test_loop.py).
+        fresh_runs = [RunConfig(**{**config.__dict__, 'composed': composed,
+                                   'bag': str(tmp_path / f'fresh{i}-{composed}')})
+                      for composed in (False, True)]
+        with ThreadPoolExecutor(max_workers=2) as beside:
+            futures = [beside.submit(run, fresh) for fresh in fresh_runs]
+            result = worker.run(config)
+            wanted = [future.result() for future in futures]
         assert result.status == status, result.summary()
-        for composed in (False, True):  # a fresh `vdp run` in either mode
-            fresh = RunConfig(**{**config.__dict__, 'composed': composed,
-                                 'bag': str(tmp_path / f'fresh{i}-{composed}')})
-            want = run(fresh)
+        for fresh, want in zip(fresh_runs, wanted):
             assert want.status == status, want.summary()
             if want.status != 'refused':
                 assert result.steps == want.steps
@@ -94,12 +100,14 @@ def test_a_worker_that_dies_is_started_again_and_its_run_retried(worker, tmp_pat
     killer = threading.Thread(target=kill_soon)
     killer.start()
     config = RunConfig(bag=str(tmp_path / 'bag'), controller='ff', t_end=20.0)
-    result = worker.run(config)
-    killer.join()
+    fresh = RunConfig(bag=str(tmp_path / 'fresh'), controller='ff', t_end=20.0)
+    with ThreadPoolExecutor(max_workers=1) as beside:  # in a domain of its own
+        wanted = beside.submit(run, fresh)
+        result = worker.run(config)
+        killer.join()
+        assert wanted.result().ok
     assert result.ok, result.summary()
     assert worker.started == 2 and worker.proc.pid != victim
-    fresh = RunConfig(bag=str(tmp_path / 'fresh'), controller='ff', t_end=20.0)
-    assert run(fresh).ok
     same_bag(config.bag, fresh.bag)
 
 
