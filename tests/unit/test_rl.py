@@ -61,11 +61,15 @@ def test_training_is_deterministic_per_seed_and_keeps_the_best_validated_policy(
     assert validation_error(policy, validation_set(SHORT), SHORT) == saved['validation_error']
 
 
-def test_the_time_budget_ends_training_with_the_best_policy():
+def test_the_time_budget_ends_training_with_the_best_policy(tmp_path, monkeypatch):
+    """...and training leaves no folder of SB3's logger in the temporary directory."""
+    import tempfile
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
     result = train(replace(SHORT, steps=100_000, max_time_s=3.0))
     assert result.metadata['stop'] == 'time budget'
     assert result.metadata['env_steps'] < 100_000
     assert result.metadata['history'][-1][0] == result.metadata['env_steps']
+    assert not list(tmp_path.glob('SB3-*'))
 
 
 def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):

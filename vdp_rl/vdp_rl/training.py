@@ -23,6 +23,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 
 from vdp_gym import ForcedVanDerPolEnv, Randomization
 from vdp_gym.env import FORCE_WEIGHT
@@ -187,6 +188,9 @@ def train(config: RlConfig,
                 train_freq=config.train_freq,
                 gradient_steps=config.gradient_steps, seed=config.seed, device='cpu',
                 policy_kwargs={'net_arch': [config.width] * config.depth}, verbose=0)
+    # A logger with no output: SB3's own, at verbose=0, makes an empty SB3-<date> folder
+    # in the temporary directory at every learn().
+    model.set_logger(Logger(folder=None, output_formats=[]))
     started, cpu_started = time.perf_counter(), time.process_time()
     callback = _Validation(config, validation_set(config), progress, started)
     try:
