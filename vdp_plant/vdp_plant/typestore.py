@@ -31,14 +31,14 @@ class _FieldDefs(dict):
         self.store, self.complete = store, False
 
     def complete_from_jazzy(self) -> bool:
+        """Take in the types of Jazzy's store that are not here yet (once); whether it did."""
         if self.complete:
             return False
         self.complete = True
         jazzy = get_typestore(Stores.ROS2_JAZZY)
-        self.store.fielddefs.update({name: defs for name, defs in jazzy.fielddefs.items()
-                                     if name not in self})
-        self.store.types.update({name: cls for name, cls in jazzy.types.items()
-                                 if name not in self.store.types})
+        for name in jazzy.fielddefs.keys() - dict.keys(self):
+            self[name] = jazzy.fielddefs[name]
+            self.store.types[name] = jazzy.types[name]
         return True
 
     def __missing__(self, name):
