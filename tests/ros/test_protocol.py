@@ -213,10 +213,19 @@ def check_controller(command):
                           capture_output=True, text=True, timeout=300)
 
 
+def with_logs(done) -> str:
+    """The check's output and the end of each log it kept: what a failure is dug from."""
+    kept = re.search(r"the controller's logs and the runs' bags in (\S+)", done.stdout)
+    logs = sorted(Path(kept[1]).glob('*.log')) if kept else []
+    tails = [f'--- {log.name}\n' + '\n'.join(log.read_text().splitlines()[-30:])
+             for log in logs]
+    return '\n'.join([done.stdout + done.stderr, *tails])
+
+
 @pytest.mark.parametrize('example', EXAMPLES.values(), ids=EXAMPLES)
 def test_the_contract_check_passes_the_example(tmp_path, example):
     done = check_controller(example.command(tmp_path))
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.returncode == 0, with_logs(done)
     lines = done.stdout.splitlines()
     assert [line.split(':')[0] + ':' + line.split(':')[1] for line in lines[:-1]] == [
         'pass: run info', 'pass: state 0', 'pass: desired trajectory', 'pass: resent state',
@@ -239,16 +248,32 @@ def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, ch
 
 def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
     """The silent plant's session runs beside the loop's runs: a node that never ends
-    when the plant falls silent fails that check, in its place, and passes the others."""
-    source = example_node().replace('self.end(1)  # the plant fell silent', 'pass')
+    when the plant falls silent fails that check, in its place, with the last line of its
+    session's log, and passes the others."""
+    source = example_node().replace('self.end(1)  # the plant fell silent',
+                                    "print('the plant fell silent', flush=True)")
     assert source != example_node(), 'the example no longer ends when the plant falls silent'
     done = check_controller(f'{sys.executable} {node_file(tmp_path, source)}')
     assert done.returncode == 1, done.stdout + done.stderr
     lines = done.stdout.splitlines()
-    assert lines[6] == 'FAIL: silent plant: still running 10 s after the plant fell silent'
+    assert lines[6] == ('FAIL: silent plant: still running 13 s after the plant fell silent; '
+                        'its log ends: the plant fell silent'), with_logs(done)
     assert [line.split(':')[0] for line in lines[:-1]] == \
         ['pass'] * 6 + ['FAIL', 'pass', 'skip', 'skip']
     assert lines[-1].startswith('check-controller: 1 of 10 checks failed')
+
+
+def test_a_silent_session_whose_node_never_answers_says_so(tmp_path, monkeypatch):
+    """The node's plant_timeout counts from its first state: where the silent plant's
+    session gets no answer to state 0 (a start slowed beside the loop's runs), the check
+    says that, not that the node outlived a plant that never began."""
+    from vdp_bringup import conformance
+    monkeypatch.setattr(conformance, 'SILENT_START_S', 2.0)
+    never = [sys.executable, '-c', "print('starting', flush=True); import time; time.sleep(60)"]
+    check = conformance.silent_plant_check(never, tmp_path / 'silent-plant.log')
+    assert (check.ok, check.detail) == (False, 'no command for state 0 within 2 s of its '
+                                        'start, so its plant never began; its log ends: '
+                                        'starting')
 
 
 def test_the_contract_check_skips_what_a_built_in_cannot_do():
@@ -256,7 +281,7 @@ def test_the_contract_check_skips_what_a_built_in_cannot_do():
     with the reason, and the rest pass."""
     done = subprocess.run([VDP, 'check-controller', 'pidoc'], capture_output=True, text=True,
                           timeout=300)
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.returncode == 0, with_logs(done)
     lines = done.stdout.splitlines()
     assert 'skip: switch: switch_at: switching to or from pidoc is not supported yet' in lines
     assert 'skip: direct loop: the law of pidoc is not known here' in lines

@@ -62,8 +62,14 @@ from .launcher.start import run_environment
 
 START_S = 10.0  # for the controller's process to start and announce itself
 ANSWER_S = 5.0  # for each answer the probe waits for
-SILENT_EXTRA_S = 4.0  # beyond the node's plant_timeout, for it to end
+# Beyond the node's plant_timeout, for it to end: about 1 s, and the 3-4 s more of a
+# teardown that Fast DDS holds up and the node's own bound cuts short (docs/faults.md).
+SILENT_EXTRA_S = 7.0
 PLANT_TIMEOUT_S = 6.0
+# For the silent session's node to answer state 0: it did so in the probe's session, but
+# this one starts beside the loop's runs, and a slow start is not what it checks (measured:
+# PIDOC's answer 10.5 s after its start beside its loop run on a loaded machine, 3-7 s alone).
+SILENT_START_S = 30.0
 STEP_NS = 10_000_000
 SHORT_RUN_S = 2.0
 HANDSHAKE = ('run info', 'state 0', 'desired trajectory')  # what the loop's step 0 needs
@@ -251,10 +257,16 @@ def ends_when_the_plant_falls_silent(session) -> Check:
     code = session.exit_code(limit)
     if code is None:
         return Check('silent plant', False, f'still running {limit:g} s after the plant fell '
-                     'silent')
+                     f'silent{last_line(session.log.name)}')
     return Check('silent plant', code != 0, f'exited with code {code} '
                  f'{time.monotonic() - started:.1f} s after the last state' +
                  ('' if code else ' (a run that did not end must not exit 0)'))
+
+
+def last_line(log: str) -> str:
+    """`; its log ends: LINE`, the last line the node wrote, or nothing."""
+    lines = Path(log).read_text(errors='replace').strip().splitlines()
+    return f'; its log ends: {lines[-1].strip()}' if lines else ''
 
 
 def probe_checks(argv, log) -> list[Check]:
@@ -285,8 +297,12 @@ def silent_plant_check(argv, log) -> Check:
     end (not exit 0) within its plant_timeout and a few seconds."""
     session = Session(argv, log)
     try:
-        session.wait_until(lambda: any(ns == 0 for ns, _ in session.probe.commands),
-                           START_S, every=lambda: session.probe.send_state(0))
+        # The node's clock starts at its first state, so the wait for its answer is long.
+        if not session.wait_until(lambda: any(ns == 0 for ns, _ in session.probe.commands),
+                                  SILENT_START_S, every=lambda: session.probe.send_state(0)):
+            return Check('silent plant', False, f'no command for state 0 within '
+                         f'{SILENT_START_S:g} s of its start, so its plant never '
+                         f'began{last_line(session.log.name)}')
         return ends_when_the_plant_falls_silent(session)
     finally:
         session.close()
@@ -372,7 +388,7 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
     # The silent plant's wait (its plant_timeout, 6 s) runs beside the loop's runs, each
     # in a ROS domain of its own; the report keeps the checks' order.
     with ThreadPoolExecutor(max_workers=1) as beside:
-        silent = beside.submit(silent_plant_check, argv, log)
+        silent = beside.submit(silent_plant_check, argv, folder / 'silent-plant.log')
         # A broken handshake: the loop would only wait out its startup and fail for it.
         loop = skipped_loop_checks(broken[0]) if broken else loop_checks(name, command, folder)
         return checks + [silent.result()] + loop, folder

@@ -20,7 +20,7 @@ def main(args):
     failed = [check for check in checks if check.ok is False]
     if failed:
         print(f'check-controller: {len(failed)} of {len(checks)} checks failed; the '
-              f"controller's log and the runs' bags in {folder}")
+              f"controller's logs and the runs' bags in {folder}")
         return 1
     shutil.rmtree(folder, ignore_errors=True)
     print(f"check-controller: {args.name}: every check passed "
