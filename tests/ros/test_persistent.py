@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import step_payloads
+from helpers import assert_same_bag, step_payloads
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.persistent import GraphWorker
@@ -69,22 +69,16 @@ def test_episodes_after_each_other_give_the_bags_of_fresh_runs(worker, tmp_path)
     ]
     for i, (status, config) in enumerate(sequence):
         config.bag = str(tmp_path / f'episode{i}')
-        # A fresh `vdp run` in either mode, each beside the episode in a domain of its own
-        # (runs side by side give the bags of runs alone: test_loop.py).
-        fresh_runs = [RunConfig(**{**config.__dict__, 'composed': composed,
-                                   'bag': str(tmp_path / f'fresh{i}-{composed}')})
-                      for composed in (False, True)]
-        with ThreadPoolExecutor(max_workers=2) as beside:
-            futures = [beside.submit(run, fresh) for fresh in fresh_runs]
-            result = worker.run(config)
-            wanted = [future.result() for future in futures]
+        result = worker.run(config)
         assert result.status == status, result.summary()
-        for fresh, want in zip(fresh_runs, wanted):
-            assert want.status == status, want.summary()
-            if want.status != 'refused':
-                assert result.steps == want.steps
-            if want.status in ('finished', 'diverged'):
-                same_bag(config.bag, fresh.bag)
+        if status in ('finished', 'diverged'):
+            # A fresh run computed directly: test_direct_backend holds its bag to a fresh
+            # composed run's, and test_loop that to separate processes'.
+            fresh = RunConfig(**{**config.__dict__, 'backend': 'direct',
+                                 'bag': str(tmp_path / f'fresh{i}')})
+            want = run(fresh)
+            assert (want.status, want.steps) == (status, result.steps), want.summary()
+            assert_same_bag(fresh.bag, config.bag)
     assert worker.started == 1  # the failed and diverged runs did not stop the worker
 
 
