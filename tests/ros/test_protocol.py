@@ -5,6 +5,7 @@ directly; the same node with one piece left out fails with the line that names i
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -213,10 +214,24 @@ def check_controller(command):
                           capture_output=True, text=True, timeout=300)
 
 
+def kept_folder(done) -> Path | None:
+    """The folder of logs and bags a failing check kept, as its last line names it."""
+    kept = re.search(r"the controller's logs and the runs' bags in (\S+)", done.stdout)
+    return Path(kept[1]) if kept else None
+
+
+def remove_kept_folder(done):
+    """A test that wants the check to fail removes what it kept once it has passed (a
+    failing test keeps it to be dug from)."""
+    folder = kept_folder(done)
+    assert folder and folder.is_dir(), done.stdout
+    shutil.rmtree(folder)
+
+
 def with_logs(done) -> str:
     """The check's output and the end of each log it kept: what a failure is dug from."""
-    kept = re.search(r"the controller's logs and the runs' bags in (\S+)", done.stdout)
-    logs = sorted(Path(kept[1]).glob('*.log')) if kept else []
+    kept = kept_folder(done)
+    logs = sorted(kept.glob('*.log')) if kept else []
     tails = [f'--- {log.name}\n' + '\n'.join(log.read_text().splitlines()[-30:])
              for log in logs]
     return '\n'.join([done.stdout + done.stderr, *tails])
@@ -244,6 +259,7 @@ def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, ch
     assert done.returncode == 1, done.stdout + done.stderr
     assert says in done.stdout.splitlines(), done.stdout
     assert 'checks failed' in done.stdout.splitlines()[-1]
+    remove_kept_folder(done)
 
 
 def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
@@ -261,6 +277,9 @@ def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
     assert [line.split(':')[0] for line in lines[:-1]] == \
         ['pass'] * 6 + ['FAIL', 'pass', 'skip', 'skip']
     assert lines[-1].startswith('check-controller: 1 of 10 checks failed')
+    assert sorted(p.name for p in kept_folder(done).glob('*.log')) == \
+        ['controller.log', 'silent-plant.log']
+    remove_kept_folder(done)
 
 
 def test_a_silent_session_whose_node_never_answers_says_so(tmp_path, monkeypatch):
