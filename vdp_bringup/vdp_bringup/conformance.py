@@ -118,6 +118,10 @@ class Probe(Node):
     def send_status(self, state):
         self.status_pub.publish(json_message({'state': state, 't': 0.0, 'reason': ''}))
 
+    def answered(self, ns) -> bool:
+        """Whether a command stamped `ns` has come."""
+        return any(stamp == ns for stamp, _ in self.commands)
+
 
 class Session:
     """The controller's process and the probe, in a ROS domain of their own."""
@@ -146,6 +150,11 @@ class Session:
                 last = time.monotonic()
             self.executor.spin_once(timeout_sec=0.01)
         return condition()
+
+    def log_ends(self) -> str:
+        """`; its log ends: LINE`, the last line the node wrote, or nothing."""
+        lines = Path(self.log.name).read_text(errors='replace').strip().splitlines()
+        return f'; its log ends: {lines[-1].strip()}' if lines else ''
 
     def exit_code(self, timeout):
         try:
@@ -191,7 +200,7 @@ def run_info_check(info) -> Check:
 def answers_state_0(session) -> list[Check]:
     """State 0, sent every 50 ms as the plant does until it is answered."""
     probe = session.probe
-    got = session.wait_until(lambda: any(ns == 0 for ns, _ in probe.commands), ANSWER_S,
+    got = session.wait_until(lambda: probe.answered(0), ANSWER_S,
                              every=lambda: probe.send_state(0))
     if not got:
         stamps = sorted({ns for ns, _ in probe.commands})
@@ -227,9 +236,9 @@ def follows_frame_id(session, node: str) -> Check:
     """A state for another node is left alone; one for this node is answered."""
     probe = session.probe
     probe.send_state(1, frame_id='another_controller')
-    if session.wait_until(lambda: any(ns == STEP_NS for ns, _ in probe.commands), SETTLE_S):
+    if session.wait_until(lambda: probe.answered(STEP_NS), SETTLE_S):
         return Check('frame_id', False, "answered a state whose frame_id names another node")
-    if not session.wait_until(lambda: any(ns == STEP_NS for ns, _ in probe.commands), ANSWER_S,
+    if not session.wait_until(lambda: probe.answered(STEP_NS), ANSWER_S,
                               every=lambda: probe.send_state(1, frame_id=node)):
         return Check('frame_id', False, f'did not answer a state whose frame_id is its name '
                      f'{node!r}')
@@ -257,16 +266,10 @@ def ends_when_the_plant_falls_silent(session) -> Check:
     code = session.exit_code(limit)
     if code is None:
         return Check('silent plant', False, f'still running {limit:g} s after the plant fell '
-                     f'silent{last_line(session.log.name)}')
+                     f'silent{session.log_ends()}')
     return Check('silent plant', code != 0, f'exited with code {code} '
                  f'{time.monotonic() - started:.1f} s after the last state' +
                  ('' if code else ' (a run that did not end must not exit 0)'))
-
-
-def last_line(log: str) -> str:
-    """`; its log ends: LINE`, the last line the node wrote, or nothing."""
-    lines = Path(log).read_text(errors='replace').strip().splitlines()
-    return f'; its log ends: {lines[-1].strip()}' if lines else ''
 
 
 def probe_checks(argv, log) -> list[Check]:
@@ -298,11 +301,11 @@ def silent_plant_check(argv, log) -> Check:
     session = Session(argv, log)
     try:
         # The node's clock starts at its first state, so the wait for its answer is long.
-        if not session.wait_until(lambda: any(ns == 0 for ns, _ in session.probe.commands),
-                                  SILENT_START_S, every=lambda: session.probe.send_state(0)):
+        if not session.wait_until(lambda: session.probe.answered(0), SILENT_START_S,
+                                  every=lambda: session.probe.send_state(0)):
             return Check('silent plant', False, f'no command for state 0 within '
                          f'{SILENT_START_S:g} s of its start, so its plant never '
-                         f'began{last_line(session.log.name)}')
+                         f'began{session.log_ends()}')
         return ends_when_the_plant_falls_silent(session)
     finally:
         session.close()
