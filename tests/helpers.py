@@ -10,6 +10,7 @@ import statistics
 import time
 from collections import defaultdict
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from rosbags.rosbag2 import Reader
@@ -428,6 +429,14 @@ def assert_switches_to_and_back(overlay, bag, name, node):
     assert done.returncode == 0, done.stdout + done.stderr
     frames = read_run(bag).active
     assert [frames[0], frames[150], frames[250]] == ['c_controller', node, 'c_controller']
+
+
+def slowed_node(folder, node, step_delay):
+    """A parameter file that slows the controller `node` alone (each answer `step_delay` s
+    late): a run that must outlast a switch from it, and then ends at full speed."""
+    path = Path(folder, f'slowed_{node}.yaml')
+    path.write_text(f'/{node}:\n  ros__parameters:\n    step_delay: {float(step_delay)!r}\n')
+    return str(path)
 
 
 def native_executable(name):

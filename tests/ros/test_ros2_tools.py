@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ros2_command, step_payloads
+from helpers import ros2_command, slowed_node, step_payloads
 from skips import skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.controllers import BUILTIN as CONTROLLERS  # the project's own
@@ -106,9 +106,10 @@ def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
     with domain_lease() as domain_id:  # held all along: the run's, which the tools join
         domain = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        # FF slowed (10 s at least) for the tools to find the run; C ends it at full speed.
         config = RunConfig(bag=str(tmp_path / 'live'), controller='ff', standby=('c',),
                            t_end=50.0, domain_id=domain_id,
-                           params={'controller': {'step_delay': 0.002}})
+                           params_files=(slowed_node(tmp_path, 'ff_controller', 0.002),))
         results = []
         runner = threading.Thread(target=lambda: results.append(run(config)))
         runner.start()

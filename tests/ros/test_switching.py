@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import recorder_progress
+from helpers import recorder_progress, slowed_node
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.switch import switch_controller
@@ -36,11 +36,13 @@ def test_scheduled_switch_from_ff_to_c_at_t_20(bag_path):
     assert np.array_equal(record.force, np.array(want.force))
 
 
-def test_switch_at_run_time_through_the_plant(bag_path, monkeypatch):
+def test_switch_at_run_time_through_the_plant(bag_path, tmp_path, monkeypatch):
     domain = 150 + os.getpid() % 40
-    # Slowed (about 15 s), to leave time for a refused switch before the real one.
+    # FF slowed (10 s at least), to leave time for a refused switch before the real one;
+    # C, once switched to, ends the run at full speed.
     config = RunConfig(bag=bag_path(), controller='ff', standby=('c',), t_end=100.0,
-                       domain_id=domain, params={'controller': {'step_delay': 0.001}})
+                       domain_id=domain,
+                       params_files=(slowed_node(tmp_path, 'ff_controller', 0.001),))
     results = []
     with recorder_progress(domain) as recorded:
         thread = threading.Thread(target=lambda: results.append(run(config)))
