@@ -41,10 +41,13 @@ from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
 
-pytestmark = pytest.mark.alone  # wall-clock runs: the machine must be theirs
+# Each test of a wall-clock run is `alone`: the machine must be its own.  The refusals
+# start no run, and run beside the rest.
+WALL_CLOCK = pytest.mark.alone
 
 
 
+@WALL_CLOCK
 @pytest.mark.parametrize('controller, composed, delay', [('c', False, 1), ('ff', True, 0)])
 def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path, controller,
                                                                        composed, delay):
@@ -66,6 +69,7 @@ def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path,
     assert_array_equal(record.applied[:-1], want.applied)  # the plant's recorded effort
 
 
+@WALL_CLOCK
 def test_the_c_controller_on_rcl_holds_the_wall_clocks_proof(tmp_path):
     """The native controller (docs/protocol.md's C example), as `scripts/bench --only
     realtime` runs it at 1 kHz: its bag is its own proof, as a Python controller's is."""
@@ -83,6 +87,7 @@ def test_the_c_controller_on_rcl_holds_the_wall_clocks_proof(tmp_path):
         assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
 
 
+@WALL_CLOCK
 def test_late_steps_are_counted_the_same_by_the_plant_and_the_analysis(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=2.0, clock='wall',
                        params={'controller': {'step_delay': 0.02}})
@@ -103,6 +108,7 @@ def test_late_steps_are_counted_the_same_by_the_plant_and_the_analysis(bag_path)
     assert analysed.variant == {'clock': 'wall', 'step_delay': 0.02}
 
 
+@WALL_CLOCK
 def test_an_idle_fast_controller_at_100_hz_answers_every_step(bag_path):
     result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall'))
     assert result.ok, result.summary()
@@ -111,6 +117,7 @@ def test_an_idle_fast_controller_at_100_hz_answers_every_step(bag_path):
     assert result.timing['unanswered'] == 0  # a fast law: no command is ever overtaken
 
 
+@WALL_CLOCK
 @pytest.mark.parametrize('t_end, factor', [(5.0, 1.0), (20.0, 4.0)])
 def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, factor):
     """Seen from outside: the states reach a listener one tick of dt / real_time_factor
@@ -137,6 +144,7 @@ def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, fac
     assert pace == pytest.approx(0.01 / factor, rel=0.01)
 
 
+@WALL_CLOCK
 def test_real_time_priority_runs_every_node_of_the_run_under_sched_fifo(bag_path):
     probe = subprocess.run(['chrt', '-f', '10', 'true'], capture_output=True, text=True,
                            check=False)
@@ -213,6 +221,7 @@ def busy_loops():
     return found
 
 
+@WALL_CLOCK
 def test_a_timing_study_sweeps_clock_and_load_and_reports_wall_beside_lockstep(tmp_path,
                                                                               monkeypatch):
     """Two jobs, yet one run at a time (docs/real-time.md: a timing run's figures are its
