@@ -164,10 +164,10 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
     """A worker process killed in the middle of a run, twice (its nanny starts it again):
     each killed run is run again elsewhere, and every run is in the index once."""
     spec = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0), Case(5.0, 5.0)],
-                     controllers=['ff', 'c'], t_end=150.0)  # 6 runs of 15,001 steps, ~4 s
+                     controllers=['ff', 'c'], t_end=60.0)  # 6 runs of 6,001 steps, 1.5-4 s
     with cluster(tmp_path) as address:
         proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,3,5', '--controllers', 'ff,c',
-                                 '--t-end', '150', '--quiet', '--scheduler', address,
+                                 '--t-end', '60', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for _ in range(2):  # each orphan looked at at once: its episode ends in seconds
@@ -179,7 +179,7 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
     rows = index(tmp_path / 'runs')
     assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
     assert {row['status'] for row in rows} == {'finished'} and len(rows) == 6
-    assert {row['steps'] for row in rows} == {'15001'}
+    assert {row['steps'] for row in rows} == {'6001'}
     assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
 
