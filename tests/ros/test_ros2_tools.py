@@ -59,7 +59,10 @@ def test_ros2_launch_records_the_same_bag_as_vdp_run(controller, domain, tmp_pat
                   'mu:=1.0', 'lam:=5.0', 't_end:=2.0', f'bag:={bag}')
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert 'process has finished cleanly' in result.stdout
-    reference = RunConfig(bag=str(tmp_path / 'vdp-run'), controller=controller, t_end=2.0)
+    # vdp run's bag, on the direct backend: test_direct_backend holds it to the DDS bag of
+    # every controller, message for message, and it costs no second start of the nodes.
+    reference = RunConfig(bag=str(tmp_path / 'vdp-run'), controller=controller, t_end=2.0,
+                          backend='direct')
     assert run(reference).ok
     assert step_payloads(bag) == step_payloads(reference.bag)
 
