@@ -140,7 +140,9 @@ def test_concurrent_runs_in_their_own_domains_match_runs_alone(bag_path):
         thread.join()
     assert all(r.ok for r in results), [r.summary() for r in results]
     for i, config in enumerate(configs):
-        alone = RunConfig(**{**config.__dict__, 'bag': bag_path(f'alone{i}')})
+        # Alone: on the direct backend, whose bag test_direct_backend holds to DDS's.
+        alone = RunConfig(**{**config.__dict__, 'bag': bag_path(f'alone{i}'),
+                             'backend': 'direct'})
         assert run(alone).ok
         assert step_payloads(config.bag) == step_payloads(alone.bag)
 
