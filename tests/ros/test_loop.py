@@ -56,18 +56,23 @@ def test_adaptive_integrator_and_other_case(bag_path):
                                       integrator='dopri5', x0=(0.5, -1.0), gains='lqr'))
 
 
-@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
-def test_a_run_that_never_starts_says_what_the_recorder_waited_for(bag_path, composed):
+# The plant's startup timeout counts from its own start: separate processes get time for
+# the controller's to start too (on a loaded machine it took over 1 s once, and the
+# recorder then still waited for its messages as well), composed nodes are made together.
+@pytest.mark.parametrize('composed, startup_timeout', [(False, 6), (True, 1)],
+                         ids=['separate', 'composed'])
+def test_a_run_that_never_starts_says_what_the_recorder_waited_for(bag_path, composed,
+                                                                   startup_timeout):
     """The plant can only say that the recorder never announced itself; the recorder's own
     line says why (here it waits for the run info of an observer nobody starts)."""
     config = RunConfig(bag=bag_path(), controller='ff', t_end=1.0, composed=composed, params={
         'recorder': {'require_info': ['plant', 'controller', 'observer']},
-        'plant': {'startup_timeout': 1.0}})
+        'plant': {'startup_timeout': float(startup_timeout)}})
     result = run(config)
     assert result.status == 'failed'
-    assert result.reason.endswith('no peers after 1 s: missing recorder (no run info); the '
-                                  'run never started; the recorder waited for the run info '
-                                  'of the observer'), result.reason
+    assert result.reason.endswith(f'no peers after {startup_timeout} s: missing recorder (no '
+                                  'run info); the run never started; the recorder waited for '
+                                  'the run info of the observer'), result.reason
     assert not Path(config.bag).exists()
 
 
