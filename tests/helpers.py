@@ -189,8 +189,9 @@ def veth_bytes(ns, dev, direction):
 @contextlib.contextmanager
 def listening(domain_id, topic, on_message, qos=None):
     """A subscriber of this test process to `topic` in ROS domain `domain_id` (localhost
-    discovery, as a run's processes have it), calling `on_message(msg, arrival)` on a
-    thread of its own with the steady-clock time of arrival.  Best effort by default: a
+    discovery, as a run's processes have it), calling `on_message(msg, arrival, info)` on
+    a thread of its own with the steady-clock time of arrival and the sample's rmw
+    message info (its source and received timestamps).  Best effort by default: a
     listener must never slow the loop's writers down."""
     import threading
 
@@ -211,7 +212,8 @@ def listening(domain_id, topic, on_message, qos=None):
     node = rclpy.create_node(f"test_listener_{topic.strip('/').replace('/', '_')}",
                              context=context)
     node.create_subscription(
-        message_type(topic), topic, lambda msg: on_message(msg, time.monotonic()),
+        message_type(topic), topic,
+        lambda msg, info: on_message(msg, time.monotonic(), info),
         qos or QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.BEST_EFFORT))
     executor = SingleThreadedExecutor(context=context)
@@ -240,21 +242,33 @@ def recorder_progress(domain_id):
     from vdp_plant.topics import RECORDER_PROGRESS
     latest = {'ns': -1}
 
-    def on_progress(msg, _):
+    def on_progress(msg, *_):
         latest['ns'] = max(latest['ns'], msg.clock.sec * 10**9 + msg.clock.nanosec)
     with listening(domain_id, RECORDER_PROGRESS, on_progress, PROGRESS_QOS):
         yield lambda: latest['ns']
 
 
+@dataclass(frozen=True)
+class Arrival:
+    """When a sample reached this process (`at`, steady clock, s), and its rmw timestamps
+    (s, the system clock): `sent` when the publisher wrote it, `received` when this
+    process's DDS took it in, before any Python of the listener's ran."""
+    at: float
+    sent: float
+    received: float
+
+
 @contextlib.contextmanager
 def state_arrivals(domain_id):
-    """{state stamp (ns): steady-clock time it reached this process} of the run in ROS
-    domain `domain_id`, filled as the plant publishes: the pace seen from outside."""
+    """{state stamp (ns): Arrival} of the run in ROS domain `domain_id`, filled as the
+    plant publishes: the pace seen from outside."""
     from vdp_plant.topics import STATE
     arrivals = {}
 
-    def on_state(msg, arrival):
-        arrivals.setdefault(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, arrival)
+    def on_state(msg, at, info):
+        arrivals.setdefault(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                            Arrival(at, info['source_timestamp'] * 1e-9,
+                                    info['received_timestamp'] * 1e-9))
     with listening(domain_id, STATE, on_state):
         yield arrivals
 

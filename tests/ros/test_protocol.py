@@ -98,7 +98,7 @@ def test_the_example_started_by_the_user_gives_the_direct_loop(tmp_path):
                                  str(domain), '--t-end', '5', '--bag', str(bag)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for(lambda: arrivals, 60, loop)
-        first_state = min(arrivals.values())
+        first_state = min(arrival.at for arrival in arrivals.values())
         wait_for(lambda: time.monotonic() > first_state + PLANT_TIMEOUT_S + 0.5, 60, loop)
     node = start_node(tmp_path, example_node(), domain)
     out, err = loop.communicate(timeout=120)

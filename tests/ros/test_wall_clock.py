@@ -120,28 +120,42 @@ def test_an_idle_fast_controller_at_100_hz_answers_every_step(bag_path):
 @WALL_CLOCK
 @pytest.mark.parametrize('t_end, factor', [(5.0, 1.0), (20.0, 4.0)])
 def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, factor):
-    """Seen from outside: the states reach a listener one tick of dt / real_time_factor
-    apart, behind that schedule by just what the plant recorded as its ticks' lag.  (5 s of
-    wall time each: a listener may take up to Fast DDS's 3 s announcement period to be
-    discovered, and measures from the first state it gets.)  Every arrival is held to the
-    schedule, not only the first and the last: one delivery held up in transport (the
-    first, just after discovery, was once 0.33 s late on a loaded machine) is transport's
-    delay, not the plant's pace, so the pace is fitted through the arrivals on time."""
+    """Seen from outside: the plant writes the states one tick of dt / real_time_factor
+    apart, behind that schedule by just what it recorded as its ticks' lag.  The writes'
+    times are those its DDS layer stamps each sample with, read by a listener of this
+    process (5 s of wall time each: a listener may take up to Fast DDS's 3 s announcement
+    period to be discovered, and measures from the first state it gets).  Every write is
+    held to the schedule, not only the first and the last, and the pace is fitted through
+    those on time.  Not the arrivals: on a clean clone the listener's took 94% of a run's
+    states 0.18 s later than the rest (the reason is printed should it come again), and a
+    delivery held up in transport is not the plant's pace."""
     with domain_lease() as domain, state_arrivals(domain) as arrivals:
         config = RunConfig(bag=bag_path(), controller='ff', t_end=t_end, clock='wall',
                            real_time_factor=factor, domain_id=domain)
         result = run(config)
     assert result.ok, result.summary()
     lag = read_run(config.bag).timing['tick_lag_s']
-    steps, at = np.array(sorted((round(ns / 1e7), at) for ns, at in arrivals.items()
-                                if ns > 0)).T
-    steps = steps.astype(int)
+    stamps = sorted(ns for ns in arrivals if ns > 0)
+    steps = np.array([round(ns / 1e7) for ns in stamps])
     assert steps[-1] - steps[0] >= 0.3 * t_end / 0.01, steps  # over 1.5 s of wall time
-    behind = at - lag[steps] - steps * 0.01 / factor  # transport + a constant offset
+    schedule = lag[steps] + steps * 0.01 / factor
+    seen = {how: np.array([getattr(arrivals[ns], how) for ns in stamps]) - schedule
+            for how in ('sent', 'received', 'at')}  # each its own clock's constant offset
+    behind = seen['sent']
     on_time = np.abs(behind - np.median(behind)) < 0.05
-    assert on_time.mean() >= 0.8, np.round(behind - np.median(behind), 3)
-    pace = np.polyfit(steps[on_time], (at - lag[steps])[on_time], 1)[0]
+    assert on_time.mean() >= 0.8, spread_in_time(steps, seen)
+    pace = np.polyfit(steps[on_time], (behind + schedule - lag[steps])[on_time], 1)[0]
     assert pace == pytest.approx(0.01 / factor, rel=0.01)
+
+
+def spread_in_time(steps, seen):
+    """Over ten stretches of the run, the median of each of `seen`'s offsets from the
+    schedule less its own median (ms): where a hold-up was, and whose."""
+    lines = []
+    for how, behind in seen.items():
+        parts = np.array_split(behind - np.median(behind), 10)
+        lines.append(f"{how}: {' '.join(f'{np.median(part) * 1e3:.0f}' for part in parts)}")
+    return f'steps {steps[0]}..{steps[-1]}; ' + '; '.join(lines)
 
 
 @WALL_CLOCK
