@@ -126,9 +126,10 @@ def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, fac
     process (5 s of wall time each: a listener may take up to Fast DDS's 3 s announcement
     period to be discovered, and measures from the first state it gets).  Every write is
     held to the schedule, not only the first and the last, and the pace is fitted through
-    those on time.  Not the arrivals: on a clean clone the listener's took 94% of a run's
-    states 0.18 s later than the rest (the reason is printed should it come again), and a
-    delivery held up in transport is not the plant's pace."""
+    those on time.  Not the arrivals: on a clean clone only 6% of a run's arrivals were
+    within 50 ms of their median, its first and last ones 0.17-0.18 s before it (where
+    and whose the hold-up is, is printed should it come again), and a delivery held up in
+    transport or in the listener is not the plant's pace."""
     with domain_lease() as domain, state_arrivals(domain) as arrivals:
         config = RunConfig(bag=bag_path(), controller='ff', t_end=t_end, clock='wall',
                            real_time_factor=factor, domain_id=domain)
