@@ -453,6 +453,27 @@ def slowed_node(folder, node, step_delay):
     return str(path)
 
 
+def held_domains(pid):
+    """The ROS domains whose lock files process `pid` holds open (none once it is gone)."""
+    found = set()
+    with contextlib.suppress(OSError):
+        for fd in Path(f'/proc/{pid}/fd').iterdir():
+            with contextlib.suppress(OSError):
+                target = os.readlink(fd)
+                if Path(target).parent.name == 'vdp-ros-domains':
+                    found.add(int(Path(target).stem))
+    return found
+
+
+def ended(pid):
+    """Whether process `pid` has ended (gone, or a zombie its parent has yet to reap)."""
+    import psutil
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
 def native_executable(name):
     """An executable of vdp_native, as colcon installed it; the test is skipped with the
     declared key where the package is not built (no C compiler or cmake)."""

@@ -2,7 +2,6 @@
 processes started here (random free ports, stopped at the end), on localhost or with the
 workers in two network namespaces joined by a veth pair."""
 
-import contextlib
 import csv
 import functools
 import json
@@ -17,12 +16,12 @@ from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
-import psutil
 import pytest
 
 from helpers import (
     CountingConfig,
     RaisingConfig,
+    ended,
     interrupt_when,
     network_hosts,
     step_payloads,
@@ -32,11 +31,9 @@ from helpers import (
 from skips import is_root_with_ip, skip_unless
 from vdp_bringup.cluster import ClusterRunner
 from vdp_bringup.launcher import RunConfig, run
-from vdp_bringup.launcher.domains import domain_lease
 from vdp_bringup.study import Case
 from vdp_bringup.sweep import SweepSpec, index_row, sweep
 from vdp_plant.bag import custom_data
-from vdp_plant.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
@@ -171,9 +168,9 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for _ in range(2):  # each orphan looked at at once: its episode ends in seconds
-            orphans = kill_a_busy_worker(address)
-            assert orphans is not None, 'no worker was found running a task'
-            assert_the_graph_ends_and_holds_its_domain_until_then(orphans)
+            killed = kill_a_busy_worker(address)
+            assert killed is not None, 'no worker was found running a task'
+            assert_the_graph_ends_and_holds_its_domain_until_then(killed)
         stdout, stderr = proc.communicate(timeout=300)
         assert proc.returncode == 0, stderr
     rows = index(tmp_path / 'runs')
@@ -236,33 +233,51 @@ def test_a_run_that_fails_by_itself_is_reported_and_not_retried(tmp_path, shared
 
 
 def kill_a_busy_worker(address, timeout=60):
-    """SIGKILL a worker process while it is 1 s into a run; the processes it had started
-    (its graph), or None where it found no busy worker."""
+    """SIGKILL a worker process while it is 1 s into a run; at once, its worker gone, the
+    ROS domains the processes it had started (its graph) hold, and what a lease of each
+    says then: {children, held: {pid: [domain]}, refused: [[domain, why]]}, or None where
+    it found no busy worker.  At once: the orphan of a run of a fast hour ends within a
+    second of its worker."""
     script = f'''
 import json, os, signal, sys, time
+sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
 import psutil
 from distributed import Client
+from helpers import ended, held_domains
+from vdp_bringup.launcher.domains import domain_lease
+from vdp_plant.errors import ParameterError
 client = Client({address!r}, timeout=30)
 pids = client.run(os.getpid)
 deadline = time.monotonic() + {timeout}
 def graph_of(pid):  # the worker's persistent graph, in an episode (its log open)
     for child in psutil.Process(pid).children(recursive=True):
         try:
-            if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()) and \
+            if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()) and \\
                     any(f.path.endswith('episode.log') for f in child.open_files()):
                 return child
         except psutil.Error:
             pass
+def refusal(domain):
+    try:
+        with domain_lease(domain):
+            return 'leased'
+    except ParameterError as error:
+        return str(error)
 while time.monotonic() < deadline:
     busy = [w for w, keys in client.processing().items() if keys]
     if busy and graph_of(pids[busy[0]]):  # the run is under way in its graph
         time.sleep(1.0)
         # Still (or again) in an episode: a run that ended in that second leaves its graph
         # between episodes, which ends on its input's end at once, holding nothing to see.
-        if graph_of(pids[busy[0]]):
-            children = [p.pid for p in psutil.Process(pids[busy[0]]).children(recursive=True)]
-            os.kill(pids[busy[0]], signal.SIGKILL)
-            print(json.dumps(children))
+        worker = pids[busy[0]]
+        if graph_of(worker):
+            children = [p.pid for p in psutil.Process(worker).children(recursive=True)]
+            os.kill(worker, signal.SIGKILL)
+            while not ended(worker):  # its own copy of the domain's lock closes with it
+                time.sleep(0.001)
+            held = {{pid: sorted(held_domains(pid)) for pid in children if not ended(pid)}}
+            refused = [[domain, refusal(domain)] for domain in sorted(set().union(*held.values()))]
+            print(json.dumps({{'children': children, 'held': held, 'refused': refused}}))
             sys.exit(0)
     time.sleep(0.05)
 sys.exit(1)
@@ -272,36 +287,16 @@ sys.exit(1)
     return json.loads(done.stdout) if done.returncode == 0 else None
 
 
-def held_domains(pid):
-    """The ROS domains whose lock files process `pid` holds open."""
-    found = set()
-    for fd in Path(f'/proc/{pid}/fd').iterdir():
-        with contextlib.suppress(OSError):
-            target = os.readlink(fd)
-            if Path(target).parent.name == 'vdp-ros-domains':
-                found.add(int(Path(target).stem))
-    return found
-
-
-def assert_the_graph_ends_and_holds_its_domain_until_then(orphans):
+def assert_the_graph_ends_and_holds_its_domain_until_then(killed):
     """docs/cluster.md: a graph process that outlives its killed worker ends its episode
     and then ends, and no other run on the host gets its domain before it has."""
-    graphs = {pid: held_domains(pid) for pid in orphans if psutil.pid_exists(pid)}
-    graphs = {pid: domains for pid, domains in graphs.items() if domains}
-    assert graphs, f'none of {orphans} outlived its worker holding a domain'
+    graphs = {int(pid): domains for pid, domains in killed['held'].items() if domains}
+    assert graphs, f"none of {killed['children']} outlived its worker holding a domain"
+    said = dict(killed['refused'])
     for pid, domains in graphs.items():
         for domain in domains:
-            with pytest.raises(ParameterError, match='is held by another run'):
-                with domain_lease(domain):
-                    pass
+            assert 'is held by another run' in said[domain], killed
         wait_for(functools.partial(ended, pid), 60)
-
-
-def ended(pid):
-    try:
-        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
-    except psutil.NoSuchProcess:
-        return True
 
 
 def test_ctrl_c_stops_the_runs_on_the_cluster_and_keeps_the_index(tmp_path, shared_cluster):
