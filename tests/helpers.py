@@ -448,8 +448,10 @@ def assert_switches_to_and_back(overlay, bag, name, node):
 def slowed_node(folder, node, step_delay):
     """A parameter file that slows the controller `node` alone (each answer `step_delay` s
     late): a run that must outlast a switch from it, and then ends at full speed."""
+    import yaml
     path = Path(folder, f'slowed_{node}.yaml')
-    path.write_text(f'/{node}:\n  ros__parameters:\n    step_delay: {float(step_delay)!r}\n')
+    path.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': {
+        'step_delay': float(step_delay)}}}))
     return str(path)
 
 

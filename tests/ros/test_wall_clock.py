@@ -139,13 +139,14 @@ def test_the_plant_steps_every_dt_over_the_real_time_factor(bag_path, t_end, fac
     stamps = sorted(ns for ns in arrivals if ns > 0)
     steps = np.array([round(ns / 1e7) for ns in stamps])
     assert steps[-1] - steps[0] >= 0.3 * t_end / 0.01, steps  # over 1.5 s of wall time
+    times = {how: np.array([getattr(arrivals[ns], how) for ns in stamps])
+             for how in ('sent', 'received', 'at')}  # each on its own clock
     schedule = lag[steps] + steps * 0.01 / factor
-    seen = {how: np.array([getattr(arrivals[ns], how) for ns in stamps]) - schedule
-            for how in ('sent', 'received', 'at')}  # each its own clock's constant offset
-    behind = seen['sent']
+    behind = times['sent'] - schedule  # a constant offset, but for hold-ups
     on_time = np.abs(behind - np.median(behind)) < 0.05
-    assert on_time.mean() >= 0.8, spread_in_time(steps, seen)
-    pace = np.polyfit(steps[on_time], (behind + schedule - lag[steps])[on_time], 1)[0]
+    assert on_time.mean() >= 0.8, spread_in_time(
+        steps, {how: at - schedule for how, at in times.items()})
+    pace = np.polyfit(steps[on_time], (times['sent'] - lag[steps])[on_time], 1)[0]
     assert pace == pytest.approx(0.01 / factor, rel=0.01)
 
 
