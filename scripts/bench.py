@@ -26,6 +26,10 @@
   env:   steps/s of the gymnasium environment (vdp_gym), one env on one core, the case
          fixed and randomized per episode (noise, delay, limit), against the direct loop
          (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
+  discovery: how soon a probe of `vdp check-controller` finds the FF node it started
+         (its run info), in sessions one after another, with the loop's Fast DDS settings
+         (share/vdp_plant/dds/fastdds.xml) against the same without their participant
+         profile (Fast DDS's first announcements); and `vdp check-controller ff`'s time.
   soak:  many short runs (fresh processes one and two at a time, and on persistent
          graphs): how many did not end cleanly, the processes' exit time after the last
          step, and where the stacks of any that hung are.  Not in the default set.
@@ -35,6 +39,7 @@ SIGTERM and Ctrl-C end the whole bench (exit 130), whatever stage it is in.
 
 import argparse
 import contextlib
+import json
 import os
 import re
 import shutil
@@ -240,6 +245,56 @@ def bench_sweep(args):
           f'with --jobs 2: parallel efficiency {walls[1] / (2 * walls[2]):.2f}')
     print(f'sweep: analysis {count / analysis:.2f} bags/s ({count} bags with figures in '
           f'{analysis:.1f} s)')
+
+
+# In a process of its own (Fast DDS reads its settings at a process's first participant):
+# the seconds from each probe's start to the run info of the FF node it started.
+DISCOVERY_CHILD = """
+import json, sys, tempfile, time
+from pathlib import Path
+from vdp_bringup.conformance import Session, announced, controller_argv
+folder, found = Path(tempfile.mkdtemp()), []
+for k in range(int(sys.argv[1])):
+    started = time.monotonic()
+    session = Session(controller_argv('ff', ''), folder / f'{k}.log')
+    session.wait_until(lambda: announced(session.probe), 10.0)
+    found.append(time.monotonic() - started)
+    session.close()
+print(json.dumps(found))
+"""
+
+
+def discovery_times(profile, sessions):
+    env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile))
+    done = subprocess.run([sys.executable, '-c', DISCOVERY_CHILD, str(sessions)], env=env,
+                          capture_output=True, text=True, timeout=60 * sessions, check=True)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def bench_discovery(args):
+    """A probe's participant, then the node's: how soon the probe has the node's run info."""
+    from vdp_bringup.launcher.executables import dds_profiles
+    loop_settings = Path(dds_profiles())
+    sessions = 5 * args.repeat
+    with tempfile.TemporaryDirectory() as folder:
+        without = Path(folder, 'without-participant.xml')  # the same file, less that profile
+        without.write_text(re.sub(r'<participant .*?</participant>', '',
+                                  loop_settings.read_text(), flags=re.S))
+        for name, profile in (("Fast DDS's first announcements", without),
+                              ('the loop\'s settings', loop_settings)):
+            found = discovery_times(profile, sessions)
+            late = sum(seconds > 2.0 for seconds in found)
+            print(f'discovery, {name}: the node found in {statistics.median(found):.2f} s '
+                  f'(median of {sessions}, max {max(found):.2f} s), {late} of {sessions} '
+                  f'over 2 s')
+    walls = []
+    for _ in range(args.repeat):
+        started = time.monotonic()
+        subprocess.run([str(Path(__file__).with_name('vdp')), 'check-controller', 'ff'],
+                       capture_output=True, check=True, timeout=300)
+        walls.append(time.monotonic() - started)
+    print(f'discovery: vdp check-controller ff {min(walls):.1f} s (best of {args.repeat}; '
+          f'{max(walls):.1f} s the slowest)')
 
 
 def bench_fixed_cost(args):
@@ -801,7 +856,8 @@ def benchmarks():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
-    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env,direct',
+    parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env,direct,'
+                        'discovery',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
                         help='with cluster: also the 1,000-run study (~10 minutes here); '
@@ -817,6 +873,8 @@ def benchmarks():
     only = args.only.split(',')
     if 'soak' in only:
         bench_soak(args)
+    if 'discovery' in only:
+        bench_discovery(args)
     if 'env' in only:
         bench_env(args)
     if 'direct' in only:

@@ -5,8 +5,9 @@ The first checks talk to the controller alone: a probe node here plays the plant
 resent, a state for another node, the final status; then, in a session of its own,
 silence); the last ones run the whole loop with the launcher (a short run, compared with
 the loop computed directly where the law is known here, and a switch to the controller
-and back).  The silent session waits out the controller's plant_timeout beside the loop's
-runs, each in a ROS domain of its own."""
+and back).  The silent session starts once the probe's node has answered state 0, and
+waits out the controller's plant_timeout beside the probe's session and the loop's runs,
+each in a ROS domain of its own."""
 
 import json
 import os
@@ -14,6 +15,7 @@ import shlex
 import signal
 import subprocess
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -57,7 +59,12 @@ from .analysis.records import read_run
 from .controllers import CONTROLLERS, EXTERNAL
 from .launcher import RunConfig, run
 from .launcher.domains import domain_lease
-from .launcher.executables import controller_ros_args, executable
+from .launcher.executables import (
+    DDS_PROFILES_VARIABLE,
+    controller_ros_args,
+    dds_profiles,
+    executable,
+)
 from .launcher.start import run_environment
 
 START_S = 10.0  # for the controller's process to start and announce itself
@@ -92,8 +99,8 @@ class Probe(Node):
     """Plays the plant for one controller: publishes states and the run status, and keeps
     what comes back."""
 
-    def __init__(self, context):
-        super().__init__('vdp_check_probe', context=context)
+    def __init__(self, context, name='vdp_check_probe'):
+        super().__init__(name, context=context)
         self.clock_pub = self.create_publisher(message_type(CLOCK), CLOCK, STEP_QOS)
         self.state_pub = self.create_publisher(message_type(STATE), STATE, STEP_QOS)
         self.status_pub = self.create_publisher(message_type(RUN_STATUS), RUN_STATUS,
@@ -126,12 +133,14 @@ class Probe(Node):
 class Session:
     """The controller's process and the probe, in a ROS domain of their own."""
 
-    def __init__(self, argv, log: Path):
+    def __init__(self, argv, log: Path, cancelled: threading.Event | None = None,
+                 probe_name='vdp_check_probe'):
+        self.cancelled = cancelled or threading.Event()  # once set, every wait ends at once
         self.lease = domain_lease()
         domain = self.lease.__enter__()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(domain))
-        self.probe = Probe(self.context)
+        self.probe = Probe(self.context, probe_name)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.probe)
         self.log = open(log, 'a')
@@ -142,7 +151,7 @@ class Session:
     def wait_until(self, condition, timeout, every=None):
         """Spin until `condition()` or `timeout` s; `every()` is called each 50 ms (a resend)."""
         deadline, last = time.monotonic() + timeout, 0.0
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not self.cancelled.is_set():
             if condition():
                 return True
             if every and time.monotonic() - last > 0.05:
@@ -157,10 +166,15 @@ class Session:
         return f'; its log ends: {lines[-1].strip()}' if lines else ''
 
     def exit_code(self, timeout):
-        try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
+        """The node's exit code, or None if it still runs after `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while not self.cancelled.is_set():
+            try:
+                return self.proc.wait(max(0.0, min(0.1, deadline - time.monotonic())))
+            except subprocess.TimeoutExpired:
+                if time.monotonic() >= deadline:
+                    return None
+        return None
 
     def close(self):
         if self.proc.poll() is None:  # its whole group: `ros2 run` starts the node as a child
@@ -272,9 +286,10 @@ def ends_when_the_plant_falls_silent(session) -> Check:
                  ('' if code else ' (a run that did not end must not exit 0)'))
 
 
-def probe_checks(argv, log) -> list[Check]:
+def probe_checks(argv, log, on_state_0=lambda: None) -> list[Check]:
     """The checks against the controller alone but its end when the plant falls silent
-    (silent_plant_check): run info, state 0, a resent state, frame_id, the final status."""
+    (silent_plant_check): run info, state 0, a resent state, frame_id, the final status.
+    `on_state_0()` is called once state 0 is answered."""
     checks = []
     session = Session(argv, log)
     try:
@@ -286,6 +301,7 @@ def probe_checks(argv, log) -> list[Check]:
         checks += state_0
         if not state_0[0].ok:
             return checks  # nothing more to ask of a node that does not answer
+        on_state_0()
         checks.append(answers_a_resent_state(session))
         checks.append(follows_frame_id(session, node) if node else
                       Check('frame_id', None, 'its node is not known (no run info)'))
@@ -295,10 +311,11 @@ def probe_checks(argv, log) -> list[Check]:
     return checks
 
 
-def silent_plant_check(argv, log) -> Check:
+def silent_plant_check(argv, log, cancelled: threading.Event | None = None) -> Check:
     """A session of its own whose probe answers nothing after state 0: the controller must
-    end (not exit 0) within its plant_timeout and a few seconds."""
-    session = Session(argv, log)
+    end (not exit 0) within its plant_timeout and a few seconds.  Once `cancelled` is set
+    it ends at once, its check unreported."""
+    session = Session(argv, log, cancelled, 'vdp_check_silent_probe')
     try:
         # The node's clock starts at its first state, so the wait for its answer is long.
         if not session.wait_until(lambda: session.probe.answered(0), SILENT_START_S,
@@ -384,17 +401,31 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
     RunConfig(bag='check', controller=name, controller_cmd=command).check_external()
     folder = Path(tempfile.mkdtemp(prefix=f'vdp-check-{name}-'))
     argv, log = controller_argv(name, command), folder / 'controller.log'
-    checks = probe_checks(argv, log)
-    broken = [c.name for c in checks if c.name in HANDSHAKE and c.ok is False]
-    if 'state 0' in broken:  # nothing more to ask of a node that does not answer
-        return checks + skipped_loop_checks(broken[0]), folder
-    # The silent plant's wait (its plant_timeout, 6 s) runs beside the loop's runs, each
-    # in a ROS domain of its own; the report keeps the checks' order.
+    # The probes' participants get the loop's DDS settings, as the node does (Fast DDS
+    # reads them at this process's first participant): their first announcements last
+    # until the node has started.
+    os.environ.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
+    # The silent plant's session (its wait: the node's plant_timeout, 6 s) runs beside the
+    # probe's and then the loop's runs, each in a ROS domain of its own; the report keeps
+    # the checks' order.  It starts once the probe's node has answered state 0, not with
+    # it: of two nodes started at the same moment, each in a domain of its own, one often
+    # missed the other's first discovery, which Fast DDS repeats every 3 s (docs/plugins.md).
+    cancelled, silent = threading.Event(), []
     with ThreadPoolExecutor(max_workers=1) as beside:
-        silent = beside.submit(silent_plant_check, argv, folder / 'silent-plant.log')
-        # A broken handshake: the loop would only wait out its startup and fail for it.
-        loop = skipped_loop_checks(broken[0]) if broken else loop_checks(name, command, folder)
-        return checks + [silent.result()] + loop, folder
+        def start_silent_session():
+            silent.append(beside.submit(silent_plant_check, argv,
+                                        folder / 'silent-plant.log', cancelled))
+        try:
+            checks = probe_checks(argv, log, start_silent_session)
+            broken = [c.name for c in checks if c.name in HANDSHAKE and c.ok is False]
+            if 'state 0' in broken:  # nothing more to ask of a node that does not answer
+                return checks + skipped_loop_checks(broken[0]), folder
+            # A broken handshake: the loop would only wait out its startup and fail for it.
+            loop = (skipped_loop_checks(broken[0]) if broken else
+                    loop_checks(name, command, folder))
+            return checks + [silent[0].result()] + loop, folder
+        finally:
+            cancelled.set()  # ended early, or by an error: the silent session ends at once
 
 
 def skipped_loop_checks(failed: str) -> list[Check]:
