@@ -43,6 +43,21 @@ def test_a_line_every_ten_seconds_of_a_slow_job(monkeypatch):
         'DPC mu=1 L=5: 10/1000 iterations, 0.33 iterations/s, ~2970 s left']
 
 
+def test_the_first_line_of_a_slow_job_comes_after_two_seconds(monkeypatch):
+    clock = iter([0.0, 1.5, 2.5, 3.0, 12.0, 12.6])
+    monkeypatch.setattr(progress.time, 'monotonic', lambda: next(clock))
+    log = io.StringIO()
+    bar = LogProgress(1000, 'PIDOC mu=1 L=5', 'iteration', stream=log)
+    bar.update(3)  # at 1.5 s: none
+    bar.update(2)  # at 2.5 s: the first line, once 2 s have passed
+    bar.update(5)  # at 3 s and 12 s (9.5 s after the line): none
+    bar.update(5)
+    bar.update(5)  # at 12.6 s: the next line, 10 s after the first
+    assert log.getvalue().splitlines() == [
+        'PIDOC mu=1 L=5: 5/1000 iterations, 2.00 iterations/s, ~498 s left',
+        'PIDOC mu=1 L=5: 20/1000 iterations, 1.59 iterations/s, ~617 s left']
+
+
 def test_quiet_says_nothing_and_a_terminal_gets_the_bar():
     log = io.StringIO()
     bar = progress_bar(5, 'sweep', 'run', disable=True, stream=log)

@@ -1,12 +1,14 @@
 """Progress of a long job (a sweep's runs, a training's iterations) that reads well where
 it is written: tqdm's bar on a terminal; elsewhere (CI, `nohup`, a Slurm log, `> log`) one
-plain line every LOG_EVERY_S seconds or tenth of the job, and one at its end, instead of
-hundreds of carriage-return updates in a single line."""
+plain line every LOG_EVERY_S seconds or tenth of the job (the first after FIRST_LINE_S,
+which shows the job under way and its rate), and one at its end, instead of hundreds of
+carriage-return updates in a single line."""
 
 import sys
 import time
 
 LOG_EVERY_S = 10.0
+FIRST_LINE_S = 2.0
 
 
 def progress_bar(total, desc, unit, disable=False, stream=None):
@@ -27,13 +29,14 @@ class LogProgress:
         self.stream = stream or sys.stderr
         self.n, self.postfix = 0, {}
         self.started = self.last_line = time.monotonic()
-        self.last_n = 0
+        self.last_n, self.lines = 0, 0
         self.step = max(1, total // 10) if total else 1
 
     def update(self, n=1):
         self.n += n
         now = time.monotonic()
-        if self.n - self.last_n >= self.step or now - self.last_line >= LOG_EVERY_S:
+        every = LOG_EVERY_S if self.lines else FIRST_LINE_S
+        if self.n - self.last_n >= self.step or now - self.last_line >= every:
             self._line(now)
 
     def set_postfix(self, ordered_dict=None, refresh=True, **values):
@@ -49,7 +52,7 @@ class LogProgress:
         self.disable = True  # a second close says nothing
 
     def _line(self, now):
-        self.last_line, self.last_n = now, self.n
+        self.last_line, self.last_n, self.lines = now, self.n, self.lines + 1
         elapsed = now - self.started
         rate = self.n / elapsed if elapsed > 0 else 0.0
         parts = [f'{self.desc}: {self.n}/{self.total} {self.unit}s']
