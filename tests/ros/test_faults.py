@@ -46,7 +46,7 @@ def assert_no_gap(record):
     assert np.isfinite(record.force[:n - 2]).all()
 
 
-@pytest.mark.alone  # bounds in wall seconds
+@pytest.mark.paired  # bounds in wall seconds
 def test_controller_killed_mid_run(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=200.0,
                        params={'plant': {'step_timeout': 1.0}})
@@ -70,7 +70,7 @@ def test_controller_killed_mid_run(bag_path):
     assert_gone(pids)
 
 
-@pytest.mark.alone
+@pytest.mark.paired
 def test_recorder_killed_mid_run(bag_path):
     config = RunConfig(bag=bag_path(), controller='ff', t_end=200.0)
     # Long enough for the MCAP writer to have completed chunks (about 2,400 steps each).
@@ -100,7 +100,7 @@ PEER_FAULTS = [
 ]
 
 
-@pytest.mark.alone
+@pytest.mark.paired
 @pytest.mark.parametrize('role, sig, says, noticed_after', PEER_FAULTS,
                          ids=[f'{role}-{sig.name}' for role, sig, *_ in PEER_FAULTS])
 def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, sig, says,
@@ -128,7 +128,7 @@ def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, 
         assert 'steps done' in result.reason and result.steps > 1000
 
 
-@pytest.mark.alone  # a bound in wall seconds
+@pytest.mark.paired  # a bound in wall seconds
 def test_a_hung_recorder_is_named_when_the_history_fills_before_its_heartbeat_is_missed(
         bag_path):
     """On a fast loop a stopped recorder's unacknowledged samples fill a writer's history

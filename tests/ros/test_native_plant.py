@@ -148,7 +148,7 @@ FAULTS = [('controller', signal.SIGKILL, 'no command from the controller for ste
           ('recorder', signal.SIGSTOP, 'the recorder stopped answering: no heartbeat', 1.5)]
 
 
-@pytest.mark.alone  # bounds in wall seconds
+@pytest.mark.paired  # bounds in wall seconds
 @pytest.mark.parametrize('role, sig, says, noticed_after', FAULTS,
                          ids=[f'{role}-{sig.name}' for role, sig, *_ in FAULTS])
 def test_a_dead_or_hung_peer_ends_the_native_plants_run_and_it_says_why(
