@@ -256,7 +256,7 @@ def test_interrupted_training_saves_the_best_network_so_far(tmp_path):
                              '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     count, stderr = bar_count(proc)
-    wait_for(lambda: count() >= 5, timeout=120, proc=proc)  # some iterations done
+    wait_for(lambda: count() >= 1, timeout=120, proc=proc)  # its first line: iterations done
     proc.terminate()  # as Ctrl-C: the command line turns SIGTERM into KeyboardInterrupt
     proc.wait(timeout=60)
     stdout = proc.stdout.read()
