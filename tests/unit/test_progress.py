@@ -58,6 +58,19 @@ def test_the_first_line_of_a_slow_job_comes_after_two_seconds(monkeypatch):
         'PIDOC mu=1 L=5: 20/1000 iterations, 1.59 iterations/s, ~617 s left']
 
 
+def test_the_first_line_waits_for_work_done(monkeypatch):
+    """A job still at 0 after 2 s (a training's first phase counts no iteration) gets its
+    first line once it has done some, not a '0/1000' line and then 10 s of nothing."""
+    clock = iter([0.0, 2.5, 3.0])
+    monkeypatch.setattr(progress.time, 'monotonic', lambda: next(clock))
+    log = io.StringIO()
+    bar = LogProgress(1000, 'PIDOC mu=1 L=5', 'iteration', stream=log)
+    bar.update(0)  # at 2.5 s: nothing done, no line
+    bar.update(2)  # at 3 s: the first line
+    assert log.getvalue().splitlines() == [
+        'PIDOC mu=1 L=5: 2/1000 iterations, 0.67 iterations/s, ~1497 s left']
+
+
 def test_quiet_says_nothing_and_a_terminal_gets_the_bar():
     log = io.StringIO()
     bar = progress_bar(5, 'sweep', 'run', disable=True, stream=log)

@@ -1,8 +1,8 @@
 """Progress of a long job (a sweep's runs, a training's iterations) that reads well where
 it is written: tqdm's bar on a terminal; elsewhere (CI, `nohup`, a Slurm log, `> log`) one
-plain line every LOG_EVERY_S seconds or tenth of the job (the first after FIRST_LINE_S,
-which shows the job under way and its rate), and one at its end, instead of hundreds of
-carriage-return updates in a single line."""
+plain line every LOG_EVERY_S seconds or tenth of the job (the first with work done after
+FIRST_LINE_S, which shows the job under way and its rate), and one at its end, instead of
+hundreds of carriage-return updates in a single line."""
 
 import sys
 import time
@@ -29,13 +29,13 @@ class LogProgress:
         self.stream = stream or sys.stderr
         self.n, self.postfix = 0, {}
         self.started = self.last_line = time.monotonic()
-        self.last_n, self.lines = 0, 0
+        self.last_n, self.shown_work = 0, False
         self.step = max(1, total // 10) if total else 1
 
     def update(self, n=1):
         self.n += n
         now = time.monotonic()
-        every = LOG_EVERY_S if self.lines else FIRST_LINE_S
+        every = LOG_EVERY_S if self.shown_work or not self.n else FIRST_LINE_S
         if self.n - self.last_n >= self.step or now - self.last_line >= every:
             self._line(now)
 
@@ -52,7 +52,8 @@ class LogProgress:
         self.disable = True  # a second close says nothing
 
     def _line(self, now):
-        self.last_line, self.last_n, self.lines = now, self.n, self.lines + 1
+        self.last_line, self.last_n = now, self.n
+        self.shown_work = self.shown_work or self.n > 0
         elapsed = now - self.started
         rate = self.n / elapsed if elapsed > 0 else 0.0
         parts = [f'{self.desc}: {self.n}/{self.total} {self.unit}s']
