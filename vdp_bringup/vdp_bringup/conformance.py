@@ -409,7 +409,7 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
     # probe's and then the loop's runs, each in a ROS domain of its own; the report keeps
     # the checks' order.  It starts once the probe's node has answered state 0, not with
     # it: of two nodes started at the same moment, each in a domain of its own, one often
-    # missed the other's first discovery, which Fast DDS repeats every 3 s (docs/plugins.md).
+    # missed the other's first discovery, which Fast DDS repeats every 3 s (docs/benchmark.md).
     cancelled, silent = threading.Event(), []
     with ThreadPoolExecutor(max_workers=1) as beside:
         def start_silent_session():

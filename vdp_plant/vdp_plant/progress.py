@@ -29,13 +29,13 @@ class LogProgress:
         self.stream = stream or sys.stderr
         self.n, self.postfix = 0, {}
         self.started = self.last_line = time.monotonic()
-        self.last_n, self.shown_work = 0, False
+        self.last_n = 0  # the count of the last line: 0 until a line shows work done
         self.step = max(1, total // 10) if total else 1
 
     def update(self, n=1):
         self.n += n
         now = time.monotonic()
-        every = LOG_EVERY_S if self.shown_work or not self.n else FIRST_LINE_S
+        every = LOG_EVERY_S if self.last_n or not self.n else FIRST_LINE_S
         if self.n - self.last_n >= self.step or now - self.last_line >= every:
             self._line(now)
 
@@ -53,7 +53,6 @@ class LogProgress:
 
     def _line(self, now):
         self.last_line, self.last_n = now, self.n
-        self.shown_work = self.shown_work or self.n > 0
         elapsed = now - self.started
         rate = self.n / elapsed if elapsed > 0 else 0.0
         parts = [f'{self.desc}: {self.n}/{self.total} {self.unit}s']
