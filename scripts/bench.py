@@ -27,9 +27,11 @@
          fixed and randomized per episode (noise, delay, limit), against the direct loop
          (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
   discovery: how soon a probe of `vdp check-controller` finds the FF node it started
-         (its run info), in sessions one after another, with the loop's Fast DDS settings
-         (share/vdp_plant/dds/fastdds.xml) against the same without their participant
-         profile (Fast DDS's first announcements); and `vdp check-controller ff`'s time.
+         (its run info), in sessions one after another, and how soon a probe that joins
+         an FF node up for 4 s finds it (as `vdp switch` joins a running loop), with the
+         loop's Fast DDS settings (share/vdp_plant/dds/fastdds.xml) against the same
+         without their participant profile (Fast DDS's announcements); and
+         `vdp check-controller ff`'s time.
   soak:  many short runs (fresh processes one and two at a time, and on persistent
          graphs): how many did not end cleanly, the processes' exit time after the last
          step, and where the stacks of any that hung are.  Not in the default set.
@@ -264,15 +266,47 @@ print(json.dumps(found))
 """
 
 
-def discovery_times(profile, sessions):
+# A node that joins a running loop (`vdp switch`, `ros2 topic echo`): the FF node is up for
+# 4 s (its first announcements over), then each probe, a participant of its own, times
+# its start to the node's run info.
+LATE_JOINER_CHILD = """
+import json, sys, tempfile, time
+from pathlib import Path
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from vdp_bringup.conformance import Probe, Session, announced, controller_argv
+session = Session(controller_argv('ff', ''), Path(tempfile.mkdtemp()) / 'ff.log')
+session.wait_until(lambda: announced(session.probe), 10.0)
+time.sleep(4.0)
+found = []
+for k in range(int(sys.argv[1])):
+    started, context = time.monotonic(), Context()
+    rclpy.init(context=context, domain_id=session.context.get_domain_id())
+    probe = Probe(context, f'vdp_late_probe_{k}')
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    while announced(probe) is None and time.monotonic() - started < 10.0:
+        executor.spin_once(timeout_sec=0.01)
+    found.append(time.monotonic() - started)
+    executor.shutdown()
+    probe.destroy_node()
+    rclpy.try_shutdown(context=context)
+session.close()
+print(json.dumps(found))
+"""
+
+
+def discovery_times(profile, sessions, child=DISCOVERY_CHILD):
     env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile))
-    done = subprocess.run([sys.executable, '-c', DISCOVERY_CHILD, str(sessions)], env=env,
+    done = subprocess.run([sys.executable, '-c', child, str(sessions)], env=env,
                           capture_output=True, text=True, timeout=60 * sessions, check=True)
     return json.loads(done.stdout.splitlines()[-1])
 
 
 def bench_discovery(args):
-    """A probe's participant, then the node's: how soon the probe has the node's run info."""
+    """A probe's participant, then the node's: how soon the probe has the node's run info;
+    and a probe that joins a node up for 4 s."""
     from vdp_bringup.launcher.executables import dds_profiles
     loop_settings = Path(dds_profiles())
     sessions = 5 * args.repeat
@@ -280,13 +314,15 @@ def bench_discovery(args):
         without = Path(folder, 'without-participant.xml')  # the same file, less that profile
         without.write_text(re.sub(r'<participant .*?</participant>', '',
                                   loop_settings.read_text(), flags=re.S))
-        for name, profile in (("Fast DDS's first announcements", without),
-                              ('the loop\'s settings', loop_settings)):
-            found = discovery_times(profile, sessions)
-            late = sum(seconds > 2.0 for seconds in found)
-            print(f'discovery, {name}: the node found in {statistics.median(found):.2f} s '
-                  f'(median of {sessions}, max {max(found):.2f} s), {late} of {sessions} '
-                  f'over 2 s')
+        for case, child in (('a probe, then the node it starts', DISCOVERY_CHILD),
+                            ('a probe joining the node up for 4 s', LATE_JOINER_CHILD)):
+            for name, profile in (("Fast DDS's announcements", without),
+                                  ('the loop\'s settings', loop_settings)):
+                found = discovery_times(profile, sessions, child)
+                late = sum(seconds > 1.0 for seconds in found)
+                print(f'discovery, {case}, {name}: found in {statistics.median(found):.2f} s '
+                      f'(median of {sessions}, max {max(found):.2f} s), {late} of {sessions} '
+                      f'over 1 s')
     walls = []
     for _ in range(args.repeat):
         started = time.monotonic()

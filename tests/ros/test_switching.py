@@ -39,10 +39,10 @@ def test_scheduled_switch_from_ff_to_c_at_t_20(bag_path):
 def test_switch_at_run_time_through_the_plant(bag_path, tmp_path, monkeypatch):
     domain = 150 + os.getpid() % 40
     # FF slowed (10 s at least), to leave time for a refused switch before the real one;
-    # C, once switched to, ends the run at full speed.
-    config = RunConfig(bag=bag_path(), controller='ff', standby=('c',), t_end=100.0,
+    # C, once switched to, ends the run's 2,500 steps at full speed.
+    config = RunConfig(bag=bag_path(), controller='ff', standby=('c',), t_end=25.0,
                        domain_id=domain,
-                       params_files=(slowed_node(tmp_path, 'ff_controller', 0.001),))
+                       params_files=(slowed_node(tmp_path, 'ff_controller', 0.004),))
     results = []
     with recorder_progress(domain) as recorded:
         thread = threading.Thread(target=lambda: results.append(run(config)))
@@ -67,8 +67,8 @@ def test_switch_at_run_time_through_the_plant(bag_path, tmp_path, monkeypatch):
     assert results[0].ok, results[0].summary()
     record = read_run(config.bag)
     k = record.active.index('c_controller')
-    assert 0 < k < 10000
-    assert record.active == ['ff_controller'] * k + ['c_controller'] * (10001 - k)
+    assert 0 < k < 2500
+    assert record.active == ['ff_controller'] * k + ['c_controller'] * (2501 - k)
     laws = {'ff_controller': FF, 'c_controller': C}
     recomputed = [laws[a](t, x, v) for a, t, x, v in
                   zip(record.active, record.t, record.x, record.v)]

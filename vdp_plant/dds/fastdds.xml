@@ -9,7 +9,11 @@
      0.4 s.  A node started after another's first announcements learns of it only at
      that one's next, 3 s later: a probe of `vdp check-controller` and the node it
      started found each other 3 s late in about 1 session of 4 before, in none of 30
-     with it. -->
+     with it.
+     A participant's announcements after those: every 0.5 s, not Fast DDS's 3 s.  A node
+     that joins a running loop (vdp switch, ros2 topic echo, a monitor of the user's)
+     learns of the loop's nodes only at their next announcement: `vdp switch` found the
+     plant's parameter services 0.01-2.76 s after its start before, 0.01-0.62 s with it. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="vdp_participant" is_default_profile="true">
     <rtps>
@@ -19,6 +23,7 @@
             <count>20</count>
             <period><sec>0</sec><nanosec>100000000</nanosec></period>
           </initialAnnouncements>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
         </discovery_config>
       </builtin>
     </rtps>
