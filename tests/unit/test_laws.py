@@ -46,11 +46,14 @@ def test_feedback_uses_the_papers_sign_convention():
         0.5 * (5.0 - 2.0) + 2.0 * (0.0 - 1.0))
 
 
-def test_combined_is_feedforward_plus_feedback():
+def test_combined_is_feedforward_plus_feedback_bit_for_bit():
     gains = cooper2017_gains()
-    t, x, v = 0.9, 0.4, -1.1
-    assert combined_force(t, x, v, 5.0, 1.0, gains.kp, gains.kd) == pytest.approx(
-        feedforward_force(t, 5.0, 1.0) + feedback_force(t, x, v, 5.0, gains.kp, gains.kd))
+    rng = np.random.default_rng(7)
+    for t, x, v in zip(rng.uniform(0.0, 50.0, 200), rng.normal(0.0, 5.0, 200),
+                       rng.normal(0.0, 5.0, 200)):
+        t, x, v = float(t), float(x), float(v)
+        assert combined_force(t, x, v, 5.0, 1.0, gains.kp, gains.kd) == \
+            feedforward_force(t, 5.0, 1.0) + feedback_force(t, x, v, 5.0, gains.kp, gains.kd)
 
 
 def care_gain(a, b, q, r):

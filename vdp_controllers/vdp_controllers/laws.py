@@ -52,8 +52,9 @@ def feedback_force(t: float, x: float, v: float, lam: float, kp: float, kd: floa
 
 def combined_force(t: float, x: float, v: float, lam: float, mu: float, kp: float,
                    kd: float) -> float:
-    """C = FF + FB."""
-    return feedforward_force(t, lam, mu) + feedback_force(t, x, v, lam, kp, kd)
+    """C = FF + FB, bit for bit their sum, with x_d computed once."""
+    xd, vd, ad = desired_trajectory(t, lam)
+    return inverse_dynamics_force(xd, vd, ad, mu) + pd_force(xd, vd, x, v, kp, kd)
 
 
 @dataclass(frozen=True)
