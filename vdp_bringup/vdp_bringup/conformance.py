@@ -5,9 +5,9 @@ The first checks talk to the controller alone: a probe node here plays the plant
 resent, a state for another node, the final status; then, in a session of its own,
 silence); the last ones run the whole loop with the launcher (a short run, compared with
 the loop computed directly where the law is known here, and a switch to the controller
-and back).  The silent session starts once the probe's node has answered state 0, and
-waits out the controller's plant_timeout beside the probe's session and the loop's runs,
-each in a ROS domain of its own."""
+and back).  The silent session starts with the probe's, and waits out the controller's
+plant_timeout beside the probe's session and the loop's runs, each in a ROS domain of
+its own."""
 
 import json
 import os
@@ -81,6 +81,7 @@ STEP_NS = 10_000_000
 SHORT_RUN_S = 2.0
 HANDSHAKE = ('run info', 'state 0', 'desired trajectory')  # what the loop's step 0 needs
 SETTLE_S = 0.5  # for answers in flight, before a check counts new ones
+PROBE_NAME = 'vdp_check_probe'
 SHORT_RUN_STARTUP_S = 15.0  # a controller that never does the handshake fails sooner
 
 
@@ -99,7 +100,7 @@ class Probe(Node):
     """Plays the plant for one controller: publishes states and the run status, and keeps
     what comes back."""
 
-    def __init__(self, context, name='vdp_check_probe'):
+    def __init__(self, context, name=PROBE_NAME):
         super().__init__(name, context=context)
         self.clock_pub = self.create_publisher(message_type(CLOCK), CLOCK, STEP_QOS)
         self.state_pub = self.create_publisher(message_type(STATE), STATE, STEP_QOS)
@@ -134,7 +135,7 @@ class Session:
     """The controller's process and the probe, in a ROS domain of their own."""
 
     def __init__(self, argv, log: Path, cancelled: threading.Event | None = None,
-                 probe_name='vdp_check_probe'):
+                 probe_name=PROBE_NAME):
         self.cancelled = cancelled or threading.Event()  # once set, every wait ends at once
         self.lease = domain_lease()
         domain = self.lease.__enter__()
@@ -286,10 +287,9 @@ def ends_when_the_plant_falls_silent(session) -> Check:
                  ('' if code else ' (a run that did not end must not exit 0)'))
 
 
-def probe_checks(argv, log, on_state_0=lambda: None) -> list[Check]:
+def probe_checks(argv, log) -> list[Check]:
     """The checks against the controller alone but its end when the plant falls silent
-    (silent_plant_check): run info, state 0, a resent state, frame_id, the final status.
-    `on_state_0()` is called once state 0 is answered."""
+    (silent_plant_check): run info, state 0, a resent state, frame_id, the final status."""
     checks = []
     session = Session(argv, log)
     try:
@@ -301,7 +301,6 @@ def probe_checks(argv, log, on_state_0=lambda: None) -> list[Check]:
         checks += state_0
         if not state_0[0].ok:
             return checks  # nothing more to ask of a node that does not answer
-        on_state_0()
         checks.append(answers_a_resent_state(session))
         checks.append(follows_frame_id(session, node) if node else
                       Check('frame_id', None, 'its node is not known (no run info)'))
@@ -315,7 +314,7 @@ def silent_plant_check(argv, log, cancelled: threading.Event | None = None) -> C
     """A session of its own whose probe answers nothing after state 0: the controller must
     end (not exit 0) within its plant_timeout and a few seconds.  Once `cancelled` is set
     it ends at once, its check unreported."""
-    session = Session(argv, log, cancelled, 'vdp_check_silent_probe')
+    session = Session(argv, log, cancelled, f'{PROBE_NAME}_silent')
     try:
         # The node's clock starts at its first state, so the wait for its answer is long.
         if not session.wait_until(lambda: session.probe.answered(0), SILENT_START_S,
@@ -406,24 +405,22 @@ def check_controller(name: str, command: str = '') -> tuple[list[Check], Path]:
     # until the node has started.
     os.environ.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
     # The silent plant's session (its wait: the node's plant_timeout, 6 s) runs beside the
-    # probe's and then the loop's runs, each in a ROS domain of its own; the report keeps
-    # the checks' order.  It starts once the probe's node has answered state 0, not with
-    # it: of two nodes started at the same moment, each in a domain of its own, one often
-    # missed the other's first discovery, which Fast DDS repeats every 3 s (docs/benchmark.md).
-    cancelled, silent = threading.Event(), []
+    # probe's and then the loop's runs, from the start, each in a ROS domain of its own;
+    # the report keeps the checks' order.  Two nodes started at the same moment find each
+    # other within a second with the loop's Fast DDS settings (docs/benchmark.md).
+    cancelled = threading.Event()
     with ThreadPoolExecutor(max_workers=1) as beside:
-        def start_silent_session():
-            silent.append(beside.submit(silent_plant_check, argv,
-                                        folder / 'silent-plant.log', cancelled))
+        silent = beside.submit(silent_plant_check, argv, folder / 'silent-plant.log',
+                               cancelled)
         try:
-            checks = probe_checks(argv, log, start_silent_session)
+            checks = probe_checks(argv, log)
             broken = [c.name for c in checks if c.name in HANDSHAKE and c.ok is False]
             if 'state 0' in broken:  # nothing more to ask of a node that does not answer
                 return checks + skipped_loop_checks(broken[0]), folder
             # A broken handshake: the loop would only wait out its startup and fail for it.
             loop = (skipped_loop_checks(broken[0]) if broken else
                     loop_checks(name, command, folder))
-            return checks + [silent[0].result()] + loop, folder
+            return checks + [silent.result()] + loop, folder
         finally:
             cancelled.set()  # ended early, or by an error: the silent session ends at once
 
