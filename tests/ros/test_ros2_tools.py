@@ -122,8 +122,9 @@ def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
             assert echo.returncode == 0, echo.stderr
             assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
             assert 'frame_id: ff_controller' in echo.stdout
-            # Without the daemon, with time to discover the plant's parameter services.
-            switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '3', '--timeout',
+            # Without the daemon: 1 s to discover the running plant, which announces itself
+            # every 0.5 s (with Fast DDS's 3 s, half of such calls said 'Node not found').
+            switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '1', '--timeout',
                             '10', '/plant', 'active_controller', 'c_controller')
             assert switched.returncode == 0 and 'Set parameter successful' in switched.stdout, \
                 switched.stdout + switched.stderr
