@@ -123,7 +123,8 @@ def test_topic_echo_and_param_set_on_a_live_run(tmp_path):
             assert 'name:\n- x' in echo.stdout and 'position:' in echo.stdout
             assert 'frame_id: ff_controller' in echo.stdout
             # Without the daemon: 1 s to discover the running plant, which announces itself
-            # every 0.5 s (with Fast DDS's 3 s, half of such calls said 'Node not found').
+            # every 0.5 s (with Fast DDS's 3 s, half the calls with the default 0.5 s of
+            # discovery said 'Node not found': docs/benchmark.md).
             switched = ros2(domain, 'param', 'set', '--no-daemon', '--spin-time', '1', '--timeout',
                             '10', '/plant', 'active_controller', 'c_controller')
             assert switched.returncode == 0 and 'Set parameter successful' in switched.stdout, \
