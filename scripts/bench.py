@@ -272,26 +272,17 @@ print(json.dumps(found))
 LATE_JOINER_CHILD = """
 import json, sys, tempfile, time
 from pathlib import Path
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from vdp_bringup.conformance import Probe, Session, announced, controller_argv
+from vdp_bringup.conformance import ProbeSession, Session, announced, controller_argv
 session = Session(controller_argv('ff', ''), Path(tempfile.mkdtemp()) / 'ff.log')
 session.wait_until(lambda: announced(session.probe), 10.0)
 time.sleep(4.0)
 found = []
 for k in range(int(sys.argv[1])):
-    started, context = time.monotonic(), Context()
-    rclpy.init(context=context, domain_id=session.context.get_domain_id())
-    probe = Probe(context, f'vdp_late_probe_{k}')
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(probe)
-    while announced(probe) is None and time.monotonic() - started < 10.0:
-        executor.spin_once(timeout_sec=0.01)
+    started = time.monotonic()
+    late = ProbeSession(session.context.get_domain_id(), f'vdp_late_probe_{k}')
+    late.wait_until(lambda: announced(late.probe), 10.0)
     found.append(time.monotonic() - started)
-    executor.shutdown()
-    probe.destroy_node()
-    rclpy.try_shutdown(context=context)
+    late.close()
 session.close()
 print(json.dumps(found))
 """

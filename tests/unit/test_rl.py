@@ -78,9 +78,9 @@ def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):
     from helpers import bar_count, wait_for
     out = tmp_path / 'rl.pt'
     vdp = Path(__file__).resolve().parents[2] / 'scripts' / 'vdp'
-    # 10,000 steps: a progress line each tenth, 1,000 steps, as well as each 10 s.
+    steps = 10_000  # a progress line each tenth, 1,000 steps, as well as each 10 s
     proc = subprocess.Popen([str(vdp), 'train-rl', '--validate-every', '500', '--width', '16',
-                             '--steps', '10000', '--out', str(out)],
+                             '--steps', str(steps), '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     count, stderr = bar_count(proc)
     wait_for(lambda: count() > 1500, timeout=180, proc=proc)
@@ -89,7 +89,7 @@ def test_ctrl_c_during_training_keeps_the_best_policy_so_far(tmp_path):
     assert proc.returncode == 0, stderr()
     assert proc.stdout.read().startswith('interrupted: ')
     _, meta = load(out)
-    assert meta['stop'] == 'interrupted' and 1500 < meta['env_steps'] < 10_000
+    assert meta['stop'] == 'interrupted' and 1500 < meta['env_steps'] < steps
     errors = [error for _, error, _ in meta['history']]
     assert len(errors) >= 4 and meta['validation_error'] == min(errors)
 

@@ -131,23 +131,17 @@ class Probe(Node):
         return any(stamp == ns for stamp, _ in self.commands)
 
 
-class Session:
-    """The controller's process and the probe, in a ROS domain of their own."""
+class ProbeSession:
+    """The probe alone, in ROS domain `domain_id`, spun by wait_until."""
 
-    def __init__(self, argv, log: Path, cancelled: threading.Event | None = None,
-                 probe_name=PROBE_NAME):
+    def __init__(self, domain_id: int, probe_name=PROBE_NAME,
+                 cancelled: threading.Event | None = None):
         self.cancelled = cancelled or threading.Event()  # once set, every wait ends at once
-        self.lease = domain_lease()
-        domain = self.lease.__enter__()
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=int(domain))
+        rclpy.init(context=self.context, domain_id=int(domain_id))
         self.probe = Probe(self.context, probe_name)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.probe)
-        self.log = open(log, 'a')
-        self.proc = subprocess.Popen(argv, env=run_environment(domain), stdout=self.log,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, pass_fds=(domain.lock_fd,))
 
     def wait_until(self, condition, timeout, every=None):
         """Spin until `condition()` or `timeout` s; `every()` is called each 50 ms (a resend)."""
@@ -160,6 +154,25 @@ class Session:
                 last = time.monotonic()
             self.executor.spin_once(timeout_sec=0.01)
         return condition()
+
+    def close(self):
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class Session(ProbeSession):
+    """The controller's process and the probe, in a ROS domain of their own."""
+
+    def __init__(self, argv, log: Path, cancelled: threading.Event | None = None,
+                 probe_name=PROBE_NAME):
+        self.lease = domain_lease()
+        domain = self.lease.__enter__()
+        super().__init__(domain, probe_name, cancelled)
+        self.log = open(log, 'a')
+        self.proc = subprocess.Popen(argv, env=run_environment(domain), stdout=self.log,
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     start_new_session=True, pass_fds=(domain.lock_fd,))
 
     def log_ends(self) -> str:
         """`; its log ends: LINE`, the last line the node wrote, or nothing."""
@@ -181,9 +194,7 @@ class Session:
         if self.proc.poll() is None:  # its whole group: `ros2 run` starts the node as a child
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
-        self.executor.shutdown()
-        self.probe.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
         self.lease.__exit__(None, None, None)
         self.log.close()
 
