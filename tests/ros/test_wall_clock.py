@@ -47,12 +47,16 @@ WALL_CLOCK = pytest.mark.alone
 
 
 
+# Composed, the plant and the controller share one executor, so a step holds an older
+# command only now and then (1-5 steps of 200 in 2 s, and once none of 200, which failed
+# the check below): that run is 8 s, about a dozen old steps.
 @WALL_CLOCK
-@pytest.mark.parametrize('controller, composed, delay', [('c', False, 1), ('ff', True, 0)])
+@pytest.mark.parametrize('controller, composed, delay, t_end',
+                         [('c', False, 1, 2.0), ('ff', True, 0, 8.0)])
 def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path, controller,
-                                                                       composed, delay):
+                                                                       composed, delay, t_end):
     # A controller slower than the loop's step, so that steps hold older commands.
-    config = RunConfig(bag=bag_path(), controller=controller, t_end=2.0, clock='wall',
+    config = RunConfig(bag=bag_path(), controller=controller, t_end=t_end, clock='wall',
                        composed=composed, delay_steps=delay, force_limit=30.0,
                        params={'controller': {'step_delay': 0.013}})
     result = run(config)
@@ -62,7 +66,7 @@ def test_a_wall_clock_run_is_the_direct_loop_fed_its_recorded_commands(bag_path,
     assert not np.isnan(held).any()  # every command a step held is in the bag
     assert (record.timing['age_steps'][1:] > 0).any()  # and some were old
     commands = iter(held)
-    want = simulate(lambda t, x, v: next(commands, 0.0), time_grid(0.01, 2.0), 1.0,
+    want = simulate(lambda t, x, v: next(commands, 0.0), time_grid(0.01, t_end), 1.0,
                     actuator=Actuator(delay, 30.0))
     for name in ('x', 'v'):
         assert_array_equal(getattr(record, name), getattr(want, name), err_msg=name)
