@@ -7,7 +7,9 @@
   pidoc: PIDOC training iterations/s (5001 points, 6x30, float64), plain and
          compiled; the PIDOC controller's per-step control-law time (its compute_s)
          and whole callback, each as a ratio of FF's.
-  sweep: the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
+  sweep: the fixed cost of a run (fresh and on a persistent graph), the CPU of a fresh
+         run's processes with the loop's one BLAS thread against OpenBLAS on every core,
+         the sweep's parallel efficiency (runs with --jobs 2 against one at a time)
          and the analysis throughput (bags/s).
   cluster: runs/s on a local Dask cluster of 2 workers against 1, the client's overhead
          per task, the tables' analysis in bags/s, and with --monte-carlo a 1,000-run
@@ -44,6 +46,7 @@ import contextlib
 import json
 import os
 import re
+import resource
 import shutil
 import signal
 import statistics
@@ -339,10 +342,39 @@ def bench_fixed_cost(args):
                 result = checked(worker.run(config) if composed is None else run(config))
                 walls.append(result.wall_s)
             costs[name] = min(walls[1:])
+        cpu = run_cpu_by_blas_threads(folder, args.repeat)
     worker.close()
     for name, wall in costs.items():
         print(f'fixed cost of a run (2 steps), {name}: {wall:.3f} s '
               f'({wall / costs["fresh, separate"]:.2f} of fresh, separate)')
+    loop, every_core = cpu['1'], cpu[str(os.cpu_count())]
+    print(f'CPU of a fresh separate run\'s processes (2 steps): {loop:.2f} s with the loop\'s '
+          f'one BLAS thread, {every_core:.2f} s with OpenBLAS on every core '
+          f'(ratio {loop / every_core:.2f})')
+
+
+def run_cpu_by_blas_threads(folder, repeat):
+    """{OPENBLAS_NUM_THREADS: the least CPU (user + sys) a fresh separate 2-step FF run's
+    processes took}, the loop's setting (1) and one thread a core, interleaved."""
+    from vdp_bringup.launcher.executables import BLAS_THREADS_VARIABLE
+    settings = ('1', str(os.cpu_count()))
+    cpu = {setting: [] for setting in settings}
+    saved = os.environ.get(BLAS_THREADS_VARIABLE)
+    try:
+        for i in range(repeat):
+            for setting in settings:
+                os.environ[BLAS_THREADS_VARIABLE] = setting  # a user's value, kept by the run
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                checked(run(RunConfig(bag=str(Path(folder, f'blas{setting}-{i}')),
+                                      controller='ff', t_end=0.02)))
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu[setting].append(after.ru_utime - before.ru_utime
+                                    + after.ru_stime - before.ru_stime)
+    finally:
+        os.environ.pop(BLAS_THREADS_VARIABLE, None)
+        if saved is not None:
+            os.environ[BLAS_THREADS_VARIABLE] = saved
+    return {setting: min(values) for setting, values in cpu.items()}
 
 
 def bench_paper_sweep(args):

@@ -28,7 +28,7 @@ from launch_ros.actions import Node
 from vdp_bringup.axes import run_axes
 from vdp_bringup.controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANTS, RECORDER
 from vdp_bringup.launcher import RunConfig
-from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
+from vdp_bringup.launcher.executables import loop_environment
 from vdp_bringup.launcher.load import BUSY_LOOP
 from vdp_bringup.launcher.params_file import write_params_files
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
@@ -120,11 +120,12 @@ def launch_setup(context):
 
 
 def generate_launch_description():
-    # The loop's Fast DDS settings, as vdp run gives them, unless the user has their own.
-    dds = [] if DDS_PROFILES_VARIABLE in os.environ else \
-        [SetEnvironmentVariable(DDS_PROFILES_VARIABLE, dds_profiles())]
+    # The loop's environment (its Fast DDS settings, ...), as vdp run gives it, but for the
+    # variables the user has set.
+    loop = [SetEnvironmentVariable(name, value) for name, value in loop_environment().items()
+            if name not in os.environ]
     arguments = {**RUN_ARGUMENTS, **axis_arguments()}
     return LaunchDescription(
-        dds + [DeclareLaunchArgument(name, default_value=default, description=description)
+        loop + [DeclareLaunchArgument(name, default_value=default, description=description)
                for name, (default, description) in arguments.items()]
         + [OpaqueFunction(function=launch_setup)])

@@ -15,6 +15,7 @@ from vdp_plant.errors import RunError
 from ..controllers import COMPOSED, CONTROLLERS, PLANTS, RECORDER, ExternalSpec
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+BLAS_THREADS_VARIABLE = 'OPENBLAS_NUM_THREADS'
 
 
 def dds_profiles() -> str:
@@ -24,6 +25,14 @@ def dds_profiles() -> str:
     except PackageNotFoundError:
         raise RunError('package vdp_plant not found: build ros_ws and source '
                        'ros_ws/install/setup.bash (scripts/setup does both)') from None
+
+
+def loop_environment() -> dict[str, str]:
+    """The variables every process of the loop gets unless the user has set them: the
+    loop's Fast DDS settings, and numpy's BLAS on one thread.  A node's loop is one thread
+    that does no BLAS call large enough to share; OpenBLAS's other threads only spin at
+    the import (measured: 0.08 s of CPU a process on 2 cores, docs/benchmark.md)."""
+    return {DDS_PROFILES_VARIABLE: dds_profiles(), BLAS_THREADS_VARIABLE: '1'}
 
 
 def executable(package, name):

@@ -19,7 +19,7 @@ from vdp_plant.protocol import ACK_TIMEOUT_S
 
 from .config import RunConfig
 from .domains import domain_lease
-from .executables import DDS_PROFILES_VARIABLE, commands, dds_profiles
+from .executables import commands, loop_environment
 from .load import busy_processes
 from .params_file import write_params_files
 from .prepare import prepare_bag_path, run_timeout
@@ -41,10 +41,11 @@ def keep_logs(workdir, bag) -> str:
 
 
 def run_environment(domain_id: int) -> dict[str, str]:
-    """The environment of a run's processes: its own ROS domain, localhost discovery, the
-    loop's DDS settings (unless the user has their own)."""
+    """The environment of a run's processes: its own ROS domain, localhost discovery, and
+    the loop's environment (unless the user has set those variables)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    env.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())
+    for name, value in loop_environment().items():
+        env.setdefault(name, value)
     env.pop('ROS_LOCALHOST_ONLY', None)
     return env
 
