@@ -1,6 +1,10 @@
 """PIDOC: loss terms, derivatives, training, checkpoints; checked against independent
 computations."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -100,6 +104,27 @@ def test_numpy_inference_equals_autograd():
     assert reference(12.5) == pytest.approx(tuple(c[0] for c in NumpyPidoc(net)(12.5)), abs=1e-13)
     assert reference(12.37) == pytest.approx(tuple(c[0] for c in NumpyPidoc(net)(12.37)),
                                              abs=1e-13)
+
+
+# The paper's network on its 5001-step grid, evaluated as the node evaluates it, printed as
+# a hash of the values' bytes.
+GRID_VALUES = """
+import hashlib, numpy as np, torch
+from vdp_pidoc.network import NumpyPidoc, PidocNet
+torch.manual_seed(4)
+values = NumpyPidoc(PidocNet())(np.arange(5001) * 0.01)
+print(hashlib.sha256(b''.join(v.tobytes() for v in values)).hexdigest())
+"""
+
+
+def test_numpy_inference_gives_the_same_values_on_one_blas_thread_or_more():
+    """OpenBLAS sums a product of 5001 rows one way on one thread and another on two
+    (PIDOC's bags differed so); a run's processes may have either."""
+    hashes = {threads: subprocess.run([sys.executable, '-c', GRID_VALUES], check=True,
+                                      capture_output=True, text=True,
+                                      env=dict(os.environ, OPENBLAS_NUM_THREADS=threads)
+                                      ).stdout for threads in ('1', '2')}
+    assert hashes['1'] == hashes['2'] and len(hashes['1']) == 65, hashes
 
 
 def test_training_data_is_the_unforced_van_der_pol_response():

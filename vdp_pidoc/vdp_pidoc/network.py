@@ -45,7 +45,20 @@ class PidocNet(nn.Module):
         return [(layer.weight, layer.bias) for layer in self.layers]
 
 
-def propagate(weights, h, dh, tanh):
+def matmul_dense(a, w):
+    """a W^T, torch's or numpy's matmul (for numpy, BLAS)."""
+    return a @ w.T
+
+
+def blas_free_dense(a, w):
+    """a W^T by numpy's own loops (einsum, not BLAS): the same sums whatever BLAS's
+    threads.  OpenBLAS sums a 5001-row product one way on one thread and another on two
+    or more (measured: PIDOC's bags then differed), and a run's processes may have either
+    (`OPENBLAS_NUM_THREADS`, or the machine's cores)."""
+    return np.einsum('nk,jk->nj', a, w)
+
+
+def propagate(weights, h, dh, tanh, dense=matmul_dense):
     """(x, x', x'') of a tanh network, propagated forward exactly (Taylor mode).
 
     `h` is the column of scaled inputs [n, 1] and `dh` its constant derivative in
@@ -53,17 +66,17 @@ def propagate(weights, h, dh, tanh):
     h'' = (1 - h^2) z'' - 2 h (1 - h^2) z'^2.  One pass gives all three, and the
     loss's gradient then needs one backward pass instead of autograd's nested
     ones (measured ~15% faster, and it compiles: ~2.6x).  Works on torch
-    tensors and numpy arrays alike.
+    tensors and numpy arrays alike; `dense(a, w)` is a W^T.
     """
     dh = dh + 0.0 * h
     ddh = 0.0 * h
     for w, b in weights[:-1]:
-        z, dz, ddz = h @ w.T + b, dh @ w.T, ddh @ w.T
+        z, dz, ddz = dense(h, w) + b, dense(dh, w), dense(ddh, w)
         h = tanh(z)
         slope = 1.0 - h * h
         dh, ddh = slope * dz, slope * ddz - 2.0 * h * slope * dz * dz
     w, b = weights[-1]
-    return h @ w.T + b, dh @ w.T, ddh @ w.T
+    return dense(h, w) + b, dense(dh, w), dense(ddh, w)
 
 
 def with_derivatives(net, t):
@@ -83,7 +96,8 @@ def autograd_derivatives(net, t):
 
 class NumpyPidoc:
     """The same network evaluated with numpy, for inference in the controller node:
-    no autograd graph, ~10x cheaper than torch per point."""
+    no autograd graph, ~10x cheaper than torch per point; its products without BLAS, so
+    that every process gives the same values."""
 
     def __init__(self, net):
         self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
@@ -94,7 +108,8 @@ class NumpyPidoc:
         """(x, x', x'') as arrays for an array (or scalar) of times."""
         t = np.atleast_1d(np.asarray(t, dtype=float))[:, None]
         h, dh = self.scaled(t)
-        return tuple(c[:, 0] for c in propagate(self.weights, h, dh, np.tanh))
+        return tuple(c[:, 0] for c in propagate(self.weights, h, dh, np.tanh,
+                                                blas_free_dense))
 
 
 class ReferenceTrajectory:
