@@ -31,7 +31,7 @@ def loop_environment() -> dict[str, str]:
     """The variables every process of the loop gets unless the user has set them: the
     loop's Fast DDS settings, and numpy's BLAS on one thread.  A node's loop is one thread
     that does no BLAS call large enough to share; OpenBLAS's other threads only spin at
-    the import (measured: 0.08 s of CPU a process on 2 cores, docs/benchmark.md)."""
+    the import (measured: about 0.1 s of CPU a process on 2 cores, docs/benchmark.md)."""
     return {DDS_PROFILES_VARIABLE: dds_profiles(), BLAS_THREADS_VARIABLE: '1'}
 
 
