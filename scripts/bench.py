@@ -57,6 +57,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
+from unittest import mock
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -359,21 +360,15 @@ def run_cpu_by_blas_threads(folder, repeat):
     from vdp_bringup.launcher.executables import BLAS_THREADS_VARIABLE
     settings = ('1', str(os.cpu_count()))
     cpu = {setting: [] for setting in settings}
-    saved = os.environ.get(BLAS_THREADS_VARIABLE)
-    try:
-        for i in range(repeat):
-            for setting in settings:
-                os.environ[BLAS_THREADS_VARIABLE] = setting  # a user's value, kept by the run
+    for i in range(repeat):
+        for setting in settings:  # as a user's value, which the run keeps
+            with mock.patch.dict(os.environ, {BLAS_THREADS_VARIABLE: setting}):
                 before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 checked(run(RunConfig(bag=str(Path(folder, f'blas{setting}-{i}')),
                                       controller='ff', t_end=0.02)))
                 after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                cpu[setting].append(after.ru_utime - before.ru_utime
-                                    + after.ru_stime - before.ru_stime)
-    finally:
-        os.environ.pop(BLAS_THREADS_VARIABLE, None)
-        if saved is not None:
-            os.environ[BLAS_THREADS_VARIABLE] = saved
+            cpu[setting].append(after.ru_utime - before.ru_utime
+                                + after.ru_stime - before.ru_stime)
     return {setting: min(values) for setting, values in cpu.items()}
 
 

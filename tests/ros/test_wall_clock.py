@@ -197,12 +197,12 @@ def test_real_time_priority_runs_every_node_of_the_run_under_sched_fifo(bag_path
 
 class ProcessWatch:
     """Samples, on a thread of its own, this test's processes (TAG_VARIABLE) while a sweep
-    runs: the most runs alive at once (one ROS domain each), the discovery ranges the runs'
-    processes had with their BLAS threads, and, for each busy process of a CPU load, the
-    share of a core it had used by its last sample."""
+    runs: the most runs alive at once (one ROS domain each), the (discovery range, BLAS
+    threads) the runs' processes had, and, for each busy process of a CPU load, the share
+    of a core it had used by its last sample."""
 
     def __init__(self, tag):
-        self.tag, self.most_runs, self.busy_share, self.discovery = tag, 0, {}, set()
+        self.tag, self.most_runs, self.busy_share, self.environments = tag, 0, {}, set()
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.watch)
 
@@ -218,8 +218,8 @@ class ProcessWatch:
                             self.busy_share[proc.pid] = used / alive
                 elif 'ROS_DOMAIN_ID' in environment:
                     domains.add(environment['ROS_DOMAIN_ID'])
-                    self.discovery.add((environment.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
-                                        environment.get(BLAS_THREADS_VARIABLE)))
+                    self.environments.add((environment.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
+                                           environment.get(BLAS_THREADS_VARIABLE)))
             self.most_runs = max(self.most_runs, len(domains))
 
     def __enter__(self):
@@ -259,7 +259,7 @@ def test_a_timing_study_sweeps_clock_and_load_and_reports_wall_beside_lockstep(t
     # docs/faults.md: every launched run discovers its peers on this host only (no listener
     # of this test's is in its domain, so the setting is the launcher's own); and runs
     # numpy's BLAS on one thread (docs/benchmark.md).
-    assert watched.discovery == {('LOCALHOST', '1')}
+    assert watched.environments == {('LOCALHOST', '1')}
     assert len(watched.busy_share) == 2, watched.busy_share  # one per cpu_load run
     assert min(watched.busy_share.values()) > 0.2, watched.busy_share  # a sleeper: ~0
     assert [r['name'] for r in rows] == ['ff_mu1_lam5_clocklockstep', 'ff_mu1_lam5_clockwall',
