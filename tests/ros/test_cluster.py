@@ -91,8 +91,9 @@ def cluster(tmp_path, hosts=None, tls=None, dashboard=False):
         for i, (prefix, ip) in enumerate(workers):
             with open(tmp_path / f'worker{i}.log', 'w') as log:
                 processes.append(dask('worker', address, '--nthreads', '1', '--host', ip,
-                                      '--no-dashboard', '--name', f'w{i}', prefix=prefix,
-                                      log=log, config=tls))
+                                      '--no-dashboard', '--name', f'w{i}', '--local-directory',
+                                      str(tmp_path / 'scratch'), prefix=prefix, log=log,
+                                      config=tls))
         wait_for_workers(address, len(workers), scheduler_prefix, config=tls)
         yield address
     finally:
@@ -167,10 +168,13 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
                                  '--t-end', '60', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        folders = []
         for _ in range(2):  # each orphan looked at at once: its episode ends in seconds
             killed = kill_a_busy_worker(address)
             assert killed is not None, 'no worker was found running a task'
             assert_the_graph_ends_and_holds_its_domain_until_then(killed)
+            assert len(killed['folders']) == 2, killed  # the graph's, the task's bag
+            folders += killed['folders']
         stdout, stderr = proc.communicate(timeout=300)
         assert proc.returncode == 0, stderr
     rows = index(tmp_path / 'runs')
@@ -179,6 +183,9 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
     assert {row['steps'] for row in rows} == {'6001'}
     assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
+    # Nor on the workers' host: the killed runs' folders (a partial bag, the graph's
+    # files) went with the worker's own, which its nanny's next worker removed.
+    assert [folder for folder in folders if Path(folder).exists()] == []
 
 
 def test_a_direct_sweep_on_the_cluster_gives_the_dds_bags_and_index(tmp_path, local_sweep,
@@ -235,7 +242,8 @@ def test_a_run_that_fails_by_itself_is_reported_and_not_retried(tmp_path, shared
 def kill_a_busy_worker(address, timeout=60):
     """SIGKILL a worker process while it is 1 s into a run; at once, its worker gone, the
     ROS domains the processes it had started (its graph) hold, and what a lease of each
-    says then: {children, held: {pid: [domain]}, refused: [[domain, why]]}, or None where
+    says then: {children, held: {pid: [domain]}, refused: [[domain, why]], folders: of the
+    run's log and bag}, or None where
     it found no busy worker.  At once: the orphan of a run of a fast hour ends within a
     second of its worker."""
     script = f'''
@@ -270,14 +278,19 @@ while time.monotonic() < deadline:
         # Still (or again) in an episode: a run that ended in that second leaves its graph
         # between episodes, which ends on its input's end at once, holding nothing to see.
         worker = pids[busy[0]]
-        if graph_of(worker):
+        graph = graph_of(worker)
+        if graph:
+            # Where the run keeps its files: its graph's log, its task's bag.
+            folders = sorted({{os.path.dirname(f.path) for f in graph.open_files()
+                              if f.path.endswith(('episode.log', '.mcap'))}})
             children = [p.pid for p in psutil.Process(worker).children(recursive=True)]
             os.kill(worker, signal.SIGKILL)
             while not ended(worker):  # its own copy of the domain's lock closes with it
                 time.sleep(0.001)
             held = {{pid: sorted(held_domains(pid)) for pid in children if not ended(pid)}}
             refused = [[domain, refusal(domain)] for domain in sorted(set().union(*held.values()))]
-            print(json.dumps({{'children': children, 'held': held, 'refused': refused}}))
+            print(json.dumps({{'children': children, 'held': held, 'refused': refused,
+                              'folders': folders}}))
             sys.exit(0)
     time.sleep(0.05)
 sys.exit(1)

@@ -5,6 +5,8 @@ run; a worker that dies is started again and its run retried."""
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -12,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import assert_same_bag, step_payloads
+from helpers import assert_same_bag, ended, step_payloads, wait_for
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.persistent import GraphWorker
@@ -103,6 +105,33 @@ def test_a_worker_that_dies_is_started_again_and_its_run_retried(worker, tmp_pat
     assert result.ok, result.summary()
     assert worker.started == 2 and worker.proc.pid != victim
     same_bag(config.bag, fresh.bag)
+
+
+OWNER = '''
+import sys
+from vdp_bringup.launcher import RunConfig
+from vdp_bringup.launcher.persistent import GraphWorker
+graph = GraphWorker()
+graph.ensure_started()
+print(graph.workdir, graph.proc.pid, flush=True)
+graph.run(RunConfig(bag=sys.argv[1], controller='ff', t_end=20.0))
+'''
+
+
+def test_a_graph_whose_owner_is_killed_mid_run_ends_and_removes_its_folder(tmp_path):
+    """The owner (a sweep, a cluster worker) SIGKILLed while its graph is in a run: the
+    graph ends that run, finds no one to answer, and removes the folder of its parameter
+    files and logs: a killed sweep leaves no folder behind."""
+    bag = tmp_path / 'bag'
+    owner = subprocess.Popen([sys.executable, '-c', OWNER, str(bag)], stdout=subprocess.PIPE,
+                             text=True)
+    workdir, graph = owner.stdout.readline().split()
+    wait_for(lambda: list(bag.glob('*.mcap')), 30, owner)
+    assert Path(workdir, 'episode.log').exists()  # its run is under way
+    owner.kill()
+    owner.wait()
+    wait_for(lambda: ended(int(graph)), 30)
+    assert not Path(workdir).exists()
 
 
 def test_the_worker_reads_the_metrics_of_the_bag_it_wrote(worker, tmp_path, monkeypatch):

@@ -54,11 +54,14 @@ def ros2(env, *args, timeout=90):
 
 @pytest.mark.parametrize('controller', sorted(CONTROLLERS))
 def test_ros2_launch_records_the_same_bag_as_vdp_run(controller, domain, tmp_path):
-    bag = tmp_path / 'launched'
-    result = ros2(domain, 'launch', 'vdp_bringup', 'vdp.launch.py', f'controller:={controller}',
-                  'mu:=1.0', 'lam:=5.0', 't_end:=2.0', f'bag:={bag}')
+    bag, temporary = tmp_path / 'launched', tmp_path / 'tmp'
+    temporary.mkdir()  # where the launch keeps its nodes' parameter files while it runs
+    result = ros2(dict(domain, TMPDIR=str(temporary)), 'launch', 'vdp_bringup',
+                  'vdp.launch.py', f'controller:={controller}', 'mu:=1.0', 'lam:=5.0',
+                  't_end:=2.0', f'bag:={bag}')
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert 'process has finished cleanly' in result.stdout
+    assert list(temporary.iterdir()) == []  # they went with it
     # vdp run's bag, on the direct backend: test_direct_backend holds it to the DDS bag of
     # every controller, message for message, and it costs no second start of the nodes.
     reference = RunConfig(bag=str(tmp_path / 'vdp-run'), controller=controller, t_end=2.0,

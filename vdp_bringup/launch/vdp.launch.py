@@ -12,6 +12,7 @@ read by the same checks into the same RunConfig, whose nodes get the same parame
 """
 
 import os
+import shutil
 import sys
 import tempfile
 
@@ -20,8 +21,10 @@ from launch.actions import (
     DeclareLaunchArgument,
     ExecuteProcess,
     OpaqueFunction,
+    RegisterEventHandler,
     SetEnvironmentVariable,
 )
+from launch.event_handlers import OnShutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -113,10 +116,14 @@ def launch_setup(context):
         config = config_from(value)
     except (ParameterError, ValueError) as error:
         raise RuntimeError(f'vdp.launch.py: {str(error).splitlines()[0]}') from None
-    files = write_params_files(tempfile.mkdtemp(prefix='vdp-launch-'), config)
+    folder = tempfile.mkdtemp(prefix='vdp-launch-')
+    files = write_params_files(folder, config)
+    # The nodes read their parameter files as they start: the folder goes with the launch.
+    removal = RegisterEventHandler(OnShutdown(
+        on_shutdown=lambda event, context: shutil.rmtree(folder, ignore_errors=True)))
     load = [ExecuteProcess(cmd=[sys.executable, '-c', BUSY_LOOP], output='log')
             for _ in range(config.cpu_load)]
-    return load + nodes(config, files)
+    return [removal, *load, *nodes(config, files)]
 
 
 def generate_launch_description():

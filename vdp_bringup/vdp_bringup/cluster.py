@@ -61,8 +61,8 @@ def run_task(config, stop_event: str):
     if stop.is_set():
         return None, {}, {}  # the sweep was stopped before this run started: it is not run
     if _GRAPHS is None:
-        _GRAPHS = GraphPool()
-    folder = Path(tempfile.mkdtemp(prefix='vdp-task-'))
+        _GRAPHS = GraphPool(base=worker_directory())
+    folder = Path(tempfile.mkdtemp(prefix='vdp-task-', dir=worker_directory()))
     try:
         local = replace(config, bag=str(folder / Path(config.bag).name))
         # A timing study, or a node of the user's own, in processes of their own.
@@ -72,6 +72,14 @@ def run_task(config, stop_event: str):
         return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def worker_directory() -> str:
+    """This Dask worker's own folder, where its tasks keep their files: Dask removes it
+    when the worker closes, and a killed worker's when the next one starts beside it (its
+    nanny's restart), so that a killed task leaves no partial bag behind."""
+    from distributed import get_worker
+    return get_worker().local_directory
 
 
 # --- on the client -----------------------------------------------------------------

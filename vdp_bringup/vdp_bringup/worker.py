@@ -14,10 +14,17 @@ An episode whose teardown hangs once its bag is whole is answered with
 {"exit_code": n, "teardown": why}, and the worker ends (exit 3): its ROS state is not to
 be trusted with another run.  Where that teardown holds the GIL, the worker ends with
 exit 3 without an answer, and the bag tells how the run went.
+
+`--workdir DIR` names the owner's folder of this worker (its parameter files, the
+episodes' logs, a cluster task's bag): the worker removes it once its input has ended or
+its answer finds no reader, so that an owner killed in the middle of a run (a sweep, a
+cluster worker) leaves no folder behind.
 """
 
+import argparse
 import json
 import os
+import shutil
 import sys
 
 import yaml
@@ -70,15 +77,34 @@ def bag_metrics(request) -> dict:
             **({'outcome': bag_outcome(bag, metadata)} if metadata is not None else {})}
 
 
-def main():
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='worker', description='A persistent graph.')
+    parser.add_argument('--workdir', help="the owner's folder of this worker, removed "
+                        'when the input ends or the owner has gone')
+    workdir = parser.parse_args(argv).workdir
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
+    owner_gone = True  # the input ended, or an answer found no reader
+    try:
+        owner_gone = serve(replies)
+    except BrokenPipeError:
+        pass
+    finally:
+        if workdir and owner_gone:
+            shutil.rmtree(workdir, ignore_errors=True)
+    sys.exit(0)
+
+
+def serve(replies) -> bool:
+    """Answer episodes until the input ends (True) or one is interrupted (False: the
+    owner, stopping, reads that episode's log)."""
     try:
         for line in sys.stdin:
             request = json.loads(line)
             code = episode(request, replies)
             reply(replies, code, **(bag_metrics(request) if code in (0, 1) else {}))
             if code == 130:  # interrupted: the sweep is being stopped
-                break
+                return False
     except KeyboardInterrupt:  # between the nodes' own handling of it: still an answer
         reply(replies, 130)
-    sys.exit(0)
+        return False
+    return True

@@ -43,8 +43,10 @@ NO_BAG_ANSWER = (None, None)  # (metrics, bag_outcome): the worker gave neither
 class GraphWorker:
     """One persistent graph process; not thread-safe: one run at a time."""
 
-    def __init__(self):
-        self.workdir = Path(tempfile.mkdtemp(prefix='vdp-worker-'))
+    def __init__(self, base: str | None = None):
+        # Removed by close(), or by the worker process once its input ends (this process
+        # killed): `base`, a folder to keep it in (a cluster worker's own).
+        self.workdir = Path(tempfile.mkdtemp(prefix='vdp-worker-', dir=base))
         self.stack = ExitStack()
         self.domain_id = self.stack.enter_context(domain_lease())
         self.proc = None
@@ -55,7 +57,8 @@ class GraphWorker:
             return
         with open(self.workdir / 'worker.log', 'a') as log:
             self.proc = subprocess.Popen(
-                [executable(*WORKER)], env=run_environment(self.domain_id), text=True,
+                [executable(*WORKER), '--workdir', str(self.workdir)],
+                env=run_environment(self.domain_id), text=True,
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
                 start_new_session=True,
                 # The graph holds its domain's lock too: if this process dies (a killed
@@ -167,14 +170,14 @@ class GraphPool:
     """Persistent graphs shared by threads: a run takes an idle one (or starts one when
     none is idle) and gives it back when it ends."""
 
-    def __init__(self, size: int = 0):
+    def __init__(self, size: int = 0, base: str | None = None):
         self.idle = queue.SimpleQueue()
-        self.graphs = []
+        self.graphs, self.base = [], base
         for _ in range(size):  # started up front: their domains are leased at once
             self.idle.put(self.new_graph())
 
     def new_graph(self) -> GraphWorker:
-        self.graphs.append(GraphWorker())
+        self.graphs.append(GraphWorker(self.base))
         return self.graphs[-1]
 
     def run(self, config: RunConfig, interrupt=None) -> RunResult:
