@@ -5,6 +5,7 @@ killed, and a wall-clock run's figures counted from its bag."""
 import contextlib
 import itertools
 import os
+import re
 import signal
 import statistics
 import time
@@ -512,10 +513,23 @@ def summary_from_the_recorded_steps(timing, tick_s):
             'pace': scheduled / (scheduled + max(timing['tick_lag_s'][-1], 0.0))}
 
 
-def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
+def shared_memory_segments(pid):
+    """The Fast DDS shared-memory segments process `pid` has open: each participant keeps
+    its lock file (/dev/shm/fastrtps_<16 hex>_el) open as long as it lives."""
+    found = []
+    for fd in Path(f'/proc/{pid}/fd').iterdir():
+        with contextlib.suppress(OSError):
+            target = os.readlink(fd)
+            if re.fullmatch(r'/dev/shm/fastrtps_[0-9a-f]{16}_el', target):
+                found.append(target[:-len('_el')])
+    return found
+
+
+def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL, segments=None):
     """Run `config`, send `sig` to the `role` process once the recorder says it holds
     `after_states` states of 10 ms; returns (result, seconds from the signal to the end of
-    the run, the pids)."""
+    the run, the pids).  `segments`, a list, gets that process's shared-memory segments,
+    as they were just before the signal."""
     import threading
 
     from vdp_bringup.launcher import run
@@ -526,6 +540,8 @@ def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL):
         deadline = time.monotonic() + 60
         while recorded() < after_states * 10_000_000 and time.monotonic() < deadline:
             time.sleep(0.01)
+        if segments is not None:
+            segments.extend(shared_memory_segments(pids[role]))
         os.kill(pids[role], sig)
         killed['at'] = time.monotonic()
     with domain_lease() as domain, recorder_progress(domain) as recorded:

@@ -110,13 +110,18 @@ def test_a_hung_or_dead_peer_ends_the_run_promptly_and_says_why(bag_path, role, 
     stopped answering, leaves no process behind, and a live recorder's bag is closed and
     readable."""
     config = RunConfig(bag=bag_path(), controller='c', t_end=200.0)
-    result, after_signal, pids = run_and_kill(config, role, after_states=3000, sig=sig)
+    segments = []
+    result, after_signal, pids = run_and_kill(config, role, after_states=3000, sig=sig,
+                                              segments=segments)
     assert result.status == 'failed'
     assert says in result.reason, result.reason
     print(f'ended {after_signal:.2f} s after the signal')
     assert after_signal <= noticed_after + ENDS_WITHIN_S, \
         (result.reason, {role: log[-1500:] for role, log in result.logs.items()})
     assert_gone(pids)
+    assert len(segments) == 1  # its participant's
+    if sig == signal.SIGSTOP:  # the launcher killed it, and removed its shared memory
+        assert not Path(segments[0]).exists()
     if role == 'controller':
         # It closed the bag itself, with no wait for a command the dead or stopped
         # controller gave the plant only (about 1 run in 10 stops it in between).

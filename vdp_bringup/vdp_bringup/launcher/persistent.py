@@ -27,6 +27,7 @@ from types import SimpleNamespace
 from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT
 
 from ..controllers import WORKER
+from . import shared_memory
 from .config import RunConfig
 from .domains import domain_lease
 from .executables import commands, executable
@@ -151,8 +152,7 @@ class GraphWorker:
 
     def kill(self):
         if self.proc is not None and self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
+            shared_memory.kill(self.proc)
 
     def close(self):
         """End the worker (end of input) and give its domain back."""

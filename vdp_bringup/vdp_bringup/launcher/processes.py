@@ -9,6 +9,8 @@ from pathlib import Path
 
 from vdp_plant.teardown import STACK_DUMP_SIGNAL
 
+from . import shared_memory
+
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
 RECORDER_CLOSE_GRACE_S = 3.0  # after a failed main process, for the recorder to close its bag
@@ -46,11 +48,15 @@ def dump_stacks(role, proc, folder):
 
 def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):
     """SIGINT every live process (nodes close cleanly on it), SIGKILL what is left, and at
-    once what is stopped.  `on_hang(role, proc)` is called before a process that did not
-    end within `grace_s` of its SIGINT is killed."""
+    once what is stopped, with its shared memory (shared_memory.py).  `on_hang(role,
+    proc)` is called before a process that did not end within `grace_s` of its SIGINT is
+    killed."""
     for proc in processes.values():
         if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL if stopped(proc.pid) else signal.SIGINT)
+            if stopped(proc.pid):
+                shared_memory.kill(proc)
+            else:
+                proc.send_signal(signal.SIGINT)
     deadline = time.monotonic() + grace_s
     for role, proc in processes.items():
         try:
@@ -58,8 +64,7 @@ def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):
         except subprocess.TimeoutExpired:
             if on_hang is not None:
                 on_hang(role, proc)
-            proc.kill()
-            proc.wait()
+            shared_memory.kill(proc)
 
 
 def peak_rss_mb(pid):
