@@ -15,9 +15,9 @@ An episode whose teardown hangs once its bag is whole is answered with
 be trusted with another run.  Where that teardown holds the GIL, the worker ends with
 exit 3 without an answer, and the bag tells how the run went.
 
-`--workdir DIR` names the owner's folder of this worker (its parameter files, the
-episodes' logs, a cluster task's bag): the worker removes it once its input has ended or
-its answer finds no reader, so that an owner killed in the middle of a run (a sweep, a
+`--workdir DIR` names the owner's folder of this worker (the runs' parameter files, the
+episodes' log, this worker's stderr): the worker removes it once its input has ended or
+an answer finds no reader, so that an owner killed in the middle of a run (a sweep, a
 cluster worker) leaves no folder behind.
 """
 
@@ -83,11 +83,11 @@ def main(argv=None):
                         'when the input ends or the owner has gone')
     workdir = parser.parse_args(argv).workdir
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
-    owner_gone = True  # the input ended, or an answer found no reader
+    owner_gone = False  # an error of the worker's own keeps its traceback (worker.log)
     try:
         owner_gone = serve(replies)
-    except BrokenPipeError:
-        pass
+    except BrokenPipeError:  # an answer found no reader
+        owner_gone = True
     finally:
         if workdir and owner_gone:
             shutil.rmtree(workdir, ignore_errors=True)
