@@ -43,7 +43,7 @@ def test_a_killed_holders_segment_is_found_and_removed(segment):
     data, lock = segment
     proc = holder(lock)
     assert shared_memory.held_segments(proc.pid) == [lock]
-    shared_memory.kill(proc)
+    shared_memory.kill_and_free(proc)
     assert proc.returncode == -9
     assert not data.exists() and not lock.exists()
 

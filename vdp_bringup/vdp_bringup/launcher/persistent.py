@@ -27,7 +27,6 @@ from types import SimpleNamespace
 from vdp_plant.teardown import GRAPH_CUT_SHORT_EXIT
 
 from ..controllers import WORKER
-from . import shared_memory
 from .config import RunConfig
 from .domains import domain_lease
 from .executables import commands, executable
@@ -35,6 +34,7 @@ from .params_file import write_params_files
 from .prepare import prepare_bag_path, run_timeout
 from .processes import dump_stacks
 from .result import RunResult, measured, outcome
+from .shared_memory import kill_and_free
 from .start import keep_logs, run_environment
 
 WORKER_DIED = None  # what an episode gives when its worker went away
@@ -152,7 +152,7 @@ class GraphWorker:
 
     def kill(self):
         if self.proc is not None and self.proc.poll() is None:
-            shared_memory.kill(self.proc)
+            kill_and_free(self.proc)
 
     def close(self):
         """End the worker (end of input) and give its domain back."""

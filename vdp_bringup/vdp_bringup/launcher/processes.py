@@ -9,7 +9,7 @@ from pathlib import Path
 
 from vdp_plant.teardown import STACK_DUMP_SIGNAL
 
-from . import shared_memory
+from .shared_memory import kill_and_free
 
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
@@ -54,7 +54,7 @@ def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):
     for proc in processes.values():
         if proc.poll() is None:
             if stopped(proc.pid):
-                shared_memory.kill(proc)
+                kill_and_free(proc)
             else:
                 proc.send_signal(signal.SIGINT)
     deadline = time.monotonic() + grace_s
@@ -64,7 +64,7 @@ def stop(processes, grace_s=STOP_GRACE_S, on_hang=None):
         except subprocess.TimeoutExpired:
             if on_hang is not None:
                 on_hang(role, proc)
-            shared_memory.kill(proc)
+            kill_and_free(proc)
 
 
 def peak_rss_mb(pid):

@@ -59,7 +59,7 @@ def remove_if_free(lock_files: list[Path]) -> list[Path]:
     return removed
 
 
-def kill(proc) -> None:
+def kill_and_free(proc) -> None:
     """SIGKILL the subprocess `proc` (a Popen), wait for it, and remove the segments it
     held."""
     segments = held_segments(proc.pid)
