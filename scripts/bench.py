@@ -604,41 +604,48 @@ def soak_runs(count, jobs, folder, graphs=None):
 def bench_soak(args):
     """Short runs one after another: every one must end cleanly (no process stopped, no
     warning), and quickly after its last step."""
-    from vdp_bringup.launcher.persistent import GraphPool
     folder = Path(tempfile.mkdtemp(prefix='vdp-soak-'))
     stages = [('fresh processes, one at a time', args.soak_fresh, 1, False),
               ('fresh processes, two at a time', args.soak_fresh, 2, False),
               ('persistent graphs, two at a time', args.soak_persistent, 2, True)]
-    unclean_total = 0
-    for stage, (name, count, jobs, persistent) in enumerate(stages):
-        graphs = GraphPool(jobs) if persistent else None
-        (folder / f'stage{stage}').mkdir()
-        print(f'soak: {name}: {count} runs', file=sys.stderr, flush=True)
-        started = time.perf_counter()
-        try:
-            results, exits = soak_runs(count, jobs, folder / f'stage{stage}', graphs)
-        finally:
-            if graphs:
-                graphs.close()
-        wall = time.perf_counter() - started
-        unclean = [r for r in results if not r.ok or r.warnings or r.stacks]
-        unclean_total += len(unclean)
-        cut = [line.split(']: ', 1)[-1] for r in results for log in r.logs.values()
-               for line in log.splitlines() if 'teardown cut short' in line]
-        exits.sort()
-        p99 = exits[min(len(exits) - 1, int(0.99 * len(exits)))] if exits else float('nan')
-        print(f'soak: {name}: {len(unclean)} of {len(results)} runs did not end cleanly '
-              f'({wall:.0f} s); exit after the last step median '
-              f'{statistics.median(exits) if exits else float("nan"):.2f} s, p99 {p99:.2f} s, '
-              f'max {max(exits, default=float("nan")):.2f} s')
-        for result in unclean[:5]:
-            print(f'soak:   {result.summary()}')
-        if cut:  # ended cleanly all the same: the node's own bound ended its teardown
-            print(f'soak:   {len(cut)} teardowns cut short by their bound, e.g. {cut[0]}')
-    if unclean_total:
-        print(f'soak: the logs and stacks of the runs that hung are in {folder}')
-    else:
-        shutil.rmtree(folder, ignore_errors=True)
+    unclean = 0
+    try:  # an interrupted soak leaves its folder only for runs that hung
+        for stage, (name, count, jobs, persistent) in enumerate(stages):
+            (folder / f'stage{stage}').mkdir()
+            unclean += soak_stage(name, count, jobs, persistent, folder / f'stage{stage}')
+    finally:
+        if unclean:
+            print(f'soak: the logs and stacks of the runs that hung are in {folder}')
+        else:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def soak_stage(name, count, jobs, persistent, folder):
+    """One stage of the soak, its lines printed; how many of its runs did not end cleanly."""
+    from vdp_bringup.launcher.persistent import GraphPool
+    graphs = GraphPool(jobs) if persistent else None
+    print(f'soak: {name}: {count} runs', file=sys.stderr, flush=True)
+    started = time.perf_counter()
+    try:
+        results, exits = soak_runs(count, jobs, folder, graphs)
+    finally:
+        if graphs:
+            graphs.close()
+    wall = time.perf_counter() - started
+    unclean = [r for r in results if not r.ok or r.warnings or r.stacks]
+    cut = [line.split(']: ', 1)[-1] for r in results for log in r.logs.values()
+           for line in log.splitlines() if 'teardown cut short' in line]
+    exits.sort()
+    p99 = exits[min(len(exits) - 1, int(0.99 * len(exits)))] if exits else float('nan')
+    print(f'soak: {name}: {len(unclean)} of {len(results)} runs did not end cleanly '
+          f'({wall:.0f} s); exit after the last step median '
+          f'{statistics.median(exits) if exits else float("nan"):.2f} s, p99 {p99:.2f} s, '
+          f'max {max(exits, default=float("nan")):.2f} s')
+    for result in unclean[:5]:
+        print(f'soak:   {result.summary()}')
+    if cut:  # ended cleanly all the same: the node's own bound ended its teardown
+        print(f'soak:   {len(cut)} teardowns cut short by their bound, e.g. {cut[0]}')
+    return len(unclean)
 
 
 def native_executable(name):

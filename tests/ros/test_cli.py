@@ -163,12 +163,14 @@ def test_a_run_longer_than_a_day_or_larger_than_the_disk_is_warned_of(tmp_path):
     assert result.returncode == 2 and result.stdout.startswith('refused: '), result.stdout
 
 
-def test_sigterm_ends_the_whole_bench_not_only_its_stage():
+def test_sigterm_ends_the_whole_bench_not_only_its_stage(tmp_path):
     """SIGTERM (as `timeout` sends it) during the soak: the bench stops there, with 130,
-    and starts no later stage; rclpy in the bench must not take SIGTERM over."""
+    and starts no later stage; rclpy in the bench must not take SIGTERM over.  No run
+    had hung: the soak leaves no folder."""
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'bench'), '--only', 'soak,loop',
                              '--soak-fresh', '30', '--soak-persistent', '0'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, TMPDIR=str(tmp_path)))
     said = []  # its set-up's lines, then the soak's first: its handler is in by then
     while not said or not said[-1].startswith('soak: fresh processes, one at a time'):
         said.append(proc.stderr.readline())
@@ -182,6 +184,7 @@ def test_sigterm_ends_the_whole_bench_not_only_its_stage():
     assert proc.returncode == 130, out + err
     assert time.monotonic() - started < 30
     assert 'bench: interrupted' in err and '# lockstep loop benchmark' not in out
+    assert list(tmp_path.glob('vdp-*')) == []
 
 
 def test_a_failed_run_exits_1_with_its_cause(tmp_path):
