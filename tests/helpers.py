@@ -529,19 +529,22 @@ def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL, segments=No
     """Run `config`, send `sig` to the `role` process once the recorder says it holds
     `after_states` states of 10 ms; returns (result, seconds from the signal to the end of
     the run, the pids).  `segments`, a list, gets that process's shared-memory segments,
-    as they were just before the signal."""
+    as they were just before the signal; a SIGKILLed process's are removed after the run
+    (a crash leaves them, docs/faults.md: the suite must not fill /dev/shm)."""
     import threading
 
     from vdp_bringup.launcher import run
     from vdp_bringup.launcher.domains import domain_lease
-    pids, killed = {}, {}
+    from vdp_bringup.launcher.shared_memory import remove_if_free
+    pids, killed, held = {}, {}, []
 
     def killer(recorded):
         deadline = time.monotonic() + 60
         while recorded() < after_states * 10_000_000 and time.monotonic() < deadline:
             time.sleep(0.01)
+        held.extend(shared_memory_segments(pids[role]))
         if segments is not None:
-            segments.extend(shared_memory_segments(pids[role]))
+            segments.extend(held)
         os.kill(pids[role], sig)
         killed['at'] = time.monotonic()
     with domain_lease() as domain, recorder_progress(domain) as recorded:
@@ -550,6 +553,8 @@ def run_and_kill(config, role, after_states=300, sig=signal.SIGKILL, segments=No
         thread.start()
         result = run(config, on_start=pids.update)
         thread.join()
+    if sig == signal.SIGKILL:
+        remove_if_free([Path(f'{segment}_el') for segment in held])
     return result, time.monotonic() - killed['at'], pids
 
 
