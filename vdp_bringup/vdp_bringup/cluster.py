@@ -20,7 +20,7 @@ import uuid
 from dataclasses import replace
 from pathlib import Path
 
-from .cluster_connection import bag_files, connect, write_bag_files
+from .cluster_connection import bag_files, connect, worker_directory, write_bag_files
 from .launcher.result import logs_folder, measured
 
 RETRIES = 1  # a task that raised (not a run that failed: that returns its result)
@@ -72,14 +72,6 @@ def run_task(config, stop_event: str):
         return result, bag_files(local.bag), bag_files(logs_folder(local.bag))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-
-
-def worker_directory() -> str:
-    """This Dask worker's own folder, where its tasks keep their files: Dask removes it
-    when the worker closes, and a killed worker's when the next one starts beside it (its
-    nanny's restart), so that a killed task leaves no partial bag behind."""
-    from distributed import get_worker
-    return get_worker().local_directory
 
 
 # --- on the client -----------------------------------------------------------------

@@ -59,3 +59,11 @@ def write_bag_files(bag: str | Path, files: dict) -> None:
     for name, data in files.items():
         (partial / name).write_bytes(data)
     partial.rename(bag)
+
+
+def worker_directory() -> str:
+    """This Dask worker's own folder, where its tasks keep their files: Dask removes it
+    when the worker closes, and a killed worker's when the next one starts beside it (its
+    nanny's restart), so that a killed task leaves no bag behind."""
+    from distributed import get_worker
+    return get_worker().local_directory

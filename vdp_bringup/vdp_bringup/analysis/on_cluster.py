@@ -5,13 +5,14 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from ..cluster_connection import bag_files, connect, write_bag_files
+from ..cluster_connection import bag_files, connect, worker_directory, write_bag_files
 from .runs import analyzed_or_problem
 
 
 def analyze_task(name: str, files: dict):
-    """analyzed_or_problem of a bag sent as its files."""
-    folder = Path(tempfile.mkdtemp(prefix='vdp-analyze-'))
+    """analyzed_or_problem of a bag sent as its files (written into the worker's own
+    folder)."""
+    folder = Path(tempfile.mkdtemp(prefix='vdp-analyze-', dir=worker_directory()))
     try:
         write_bag_files(folder / name, files)
         return analyzed_or_problem(folder / name)
