@@ -227,3 +227,34 @@ def test_a_sweep_logged_to_a_file_writes_plain_progress_lines(tmp_path):
     assert '\r' not in result.stderr
     lines = [line for line in result.stderr.splitlines() if line.startswith('sweep: ')]
     assert lines[-1].startswith('sweep: 2/2 runs, failed=0, ') and 'runs/s' in lines[-1]
+
+
+def test_a_second_sweep_into_a_folder_a_sweep_is_writing_is_refused(tmp_path):
+    """Two sweeps into one folder at once would run the same runs into the same bags: the
+    folder is the running sweep's until it ends, and a second sweep into it is refused in
+    one line, exit 2, before it runs anything."""
+    import signal
+
+    from helpers import wait_for
+    from vdp_bringup.sweep import written_by_this_sweep
+    from vdp_plant.errors import ParameterError
+    out = tmp_path / 'runs'
+    args = ['sweep', '--mu', '1', '--lam', '5', '--controllers', 'ff', '--out', str(out)]
+    first = subprocess.Popen([VDP, *args, '--t-end', '1000', '--quiet'], env=plain_env(),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: list(out.glob('*/*.mcap')), 60, first)  # its run under way
+        with pytest.raises(ParameterError, match='is being written by another sweep'), \
+                written_by_this_sweep(out):
+            pass
+        second = vdp(*args, '--t-end', '1')
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.strip().splitlines() == [
+            f'vdp sweep: error: out: {out} is being written by another sweep; wait for it '
+            'to end, or give another folder']
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=60)
+    assert first.returncode == 130
+    done = vdp(*args, '--t-end', '1')  # the folder is free once the sweep has ended
+    assert done.returncode == 0, done.stderr

@@ -2,11 +2,13 @@
 What a sweep varies (cases, the paper's grid, variant axes) is in study.py."""
 
 import csv
+import fcntl
 import itertools
 import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -272,6 +274,23 @@ class LocalRunner:
             self.graphs.close()
 
 
+@contextmanager
+def written_by_this_sweep(out: Path):
+    """Hold the folder `out` (a lock on the folder itself, which its listing does not
+    show) while the block runs: a second sweep into it at the same time would run the same
+    runs into the same bags and write the index over this one's."""
+    folder = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(folder, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ParameterError(f'out: {out} is being written by another sweep; wait for it '
+                                 'to end, or give another folder') from None
+        yield
+    finally:
+        os.close(folder)
+
+
 def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
           progress: bool = True, fresh_processes: bool = False,
           scheduler: str | None = None) -> list[dict]:
@@ -281,56 +300,59 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
     spec.validated()
     out = Path(out)
     names = [name for name, *_ in spec.runs()]
-    if scheduler:
-        from .cluster import ClusterRunner
-        runner = ClusterRunner(scheduler)  # refused (exit 2) before anything runs
-    out.mkdir(parents=True, exist_ok=True)
-    rows, todo = plan(spec, out)
-    if not scheduler:
-        # A timing study's runs, one at a time, each in processes of its own: not even an
-        # idle persistent graph beside them (docs/real-time.md).
-        timing = any(config.timing_study for _, config in todo)
-        jobs = 1 if timing else min(jobs or os.cpu_count() or 1, max(len(todo), 1))
-        runner = LocalRunner(jobs, fresh_processes or timing)
+    with ExitStack() as ending:  # however the sweep ends: its runner closed, its folder freed
+        if scheduler:
+            from .cluster import ClusterRunner
+            runner = ClusterRunner(scheduler)  # refused (exit 2) before anything runs
+            ending.callback(runner.close)
+        out.mkdir(parents=True, exist_ok=True)
+        ending.enter_context(written_by_this_sweep(out))
+        rows, todo = plan(spec, out)
+        if not scheduler:
+            # A timing study's runs, one at a time, each in processes of its own: not even an
+            # idle persistent graph beside them (docs/real-time.md).
+            timing = any(config.timing_study for _, config in todo)
+            jobs = 1 if timing else min(jobs or os.cpu_count() or 1, max(len(todo), 1))
+            runner = LocalRunner(jobs, fresh_processes or timing)
+            ending.callback(runner.close)
 
-    def ordered():
-        """The index rows so far, in the sweep's order."""
-        return [rows[name] for name in names if name in rows]
+        def ordered():
+            """The index rows so far, in the sweep's order."""
+            return [rows[name] for name in names if name in rows]
 
-    def record(row, future):
-        done = index_row(row, runner.collect, future)
-        if done is not None:
-            rows[row['name']] = done
-        return done
-    failed = 0
-    bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
-    if scheduler:
-        bar.write(runner.dashboard_line())
-    futures = {runner.submit(config): row for row, config in todo}
-    written = 0.0  # when the index was last written
-    try:
-        for future in runner.as_completed(list(futures)):
-            done = record(futures[future], future)
-            if done is None:
-                continue
-            if done['status'] != 'finished':
-                failed += 1
-                bar.write(f"failed: {done['name']}: {done['reason']}")
-            elif done.get('warnings'):
-                bar.write(f"warning: {done['name']}: {done['warnings']}")
-            bar.update()
-            bar.set_postfix(failed=failed)
-            if time.monotonic() - written >= INDEX_PERIOD_S:
-                write_index(out, ordered())
-                written = time.monotonic()
-    except KeyboardInterrupt:
-        runner.stop(list(futures))
-        for future, row in futures.items():
-            if future.done() and not future.cancelled() and row['name'] not in rows:
-                record(row, future)
-        raise
-    finally:
-        write_index(out, ordered())  # whatever ends the sweep, no finished run's row is lost
-        runner.close()
-        bar.close()
-    return ordered()
+        def record(row, future):
+            done = index_row(row, runner.collect, future)
+            if done is not None:
+                rows[row['name']] = done
+            return done
+        failed = 0
+        bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
+        if scheduler:
+            bar.write(runner.dashboard_line())
+        futures = {runner.submit(config): row for row, config in todo}
+        written = 0.0  # when the index was last written
+        try:
+            for future in runner.as_completed(list(futures)):
+                done = record(futures[future], future)
+                if done is None:
+                    continue
+                if done['status'] != 'finished':
+                    failed += 1
+                    bar.write(f"failed: {done['name']}: {done['reason']}")
+                elif done.get('warnings'):
+                    bar.write(f"warning: {done['name']}: {done['warnings']}")
+                bar.update()
+                bar.set_postfix(failed=failed)
+                if time.monotonic() - written >= INDEX_PERIOD_S:
+                    write_index(out, ordered())
+                    written = time.monotonic()
+        except KeyboardInterrupt:
+            runner.stop(list(futures))
+            for future, row in futures.items():
+                if future.done() and not future.cancelled() and row['name'] not in rows:
+                    record(row, future)
+            raise
+        finally:
+            write_index(out, ordered())  # whatever ends the sweep, no finished run's row is lost
+            bar.close()
+        return ordered()
