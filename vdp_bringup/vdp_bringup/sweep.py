@@ -278,7 +278,9 @@ class LocalRunner:
 def written_by_this_sweep(out: Path):
     """Hold the folder `out` (a lock on the folder itself, which its listing does not
     show) while the block runs: a second sweep into it at the same time would run the same
-    runs into the same bags and write the index over this one's."""
+    runs into the same bags and write the index over this one's.  A file system that
+    cannot lock a folder (some network ones: NFS takes no exclusive lock on a descriptor
+    opened to read) leaves it unheld: the sweep runs all the same."""
     folder = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
     try:
         try:
@@ -286,6 +288,8 @@ def written_by_this_sweep(out: Path):
         except BlockingIOError:
             raise ParameterError(f'out: {out} is being written by another sweep; wait for it '
                                  'to end, or give another folder') from None
+        except OSError:  # no locks here (EBADF, ENOLCK, ENOSYS...): not held
+            pass
         yield
     finally:
         os.close(folder)
