@@ -257,12 +257,14 @@ from vdp_plant.errors import ParameterError
 client = Client({address!r}, timeout=30)
 pids = client.run(os.getpid)
 deadline = time.monotonic() + {timeout}
-def graph_of(pid):  # the worker's persistent graph, in an episode (its log open)
+def graph_of(pid):  # the worker's persistent graph in a run: (it, its log's and bag's paths)
     for child in psutil.Process(pid).children(recursive=True):
         try:
+            files = [f.path for f in child.open_files()
+                     if f.path.endswith(('episode.log', '.mcap'))]
             if any(part.endswith('vdp_bringup/worker') for part in child.cmdline()) and \\
-                    any(f.path.endswith('episode.log') for f in child.open_files()):
-                return child
+                    {{os.path.splitext(f)[1] for f in files}} == {{'.log', '.mcap'}}:
+                return child, files
         except psutil.Error:
             pass
 def refusal(domain):
@@ -281,8 +283,7 @@ while time.monotonic() < deadline:
         graph = graph_of(worker)
         if graph:
             # Where the run keeps its files: its graph's log, its task's bag.
-            folders = sorted({{os.path.dirname(f.path) for f in graph.open_files()
-                              if f.path.endswith(('episode.log', '.mcap'))}})
+            folders = sorted({{os.path.dirname(f) for f in graph[1]}})
             children = [p.pid for p in psutil.Process(worker).children(recursive=True)]
             os.kill(worker, signal.SIGKILL)
             while not ended(worker):  # its own copy of the domain's lock closes with it
