@@ -17,6 +17,7 @@ import yaml
 
 from vdp_plant.bag_storage import DEFAULT_COMPRESSION
 from vdp_plant.errors import ParameterError
+from vdp_plant.interrupts import WRITING
 from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
@@ -325,9 +326,12 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
             return [rows[name] for name in names if name in rows]
 
         def record(row, future):
-            done = index_row(row, runner.collect, future)
-            if done is not None:
-                rows[row['name']] = done
+            # A Ctrl-C waits for the row: a cluster's bag is written into place as its
+            # future is collected, and that future, released, is not collected again.
+            with WRITING:
+                done = index_row(row, runner.collect, future)
+                if done is not None:
+                    rows[row['name']] = done
             return done
         failed = 0
         bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
