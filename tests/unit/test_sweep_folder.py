@@ -27,12 +27,16 @@ def test_a_file_system_that_cannot_lock_a_folder_leaves_the_sweep_to_run(tmp_pat
         pass
 
 
-class ReleasedFuture:
-    """A run's finished future that, once collected, is released: cancelled from then
-    on, as a Dask future whose last reference has gone."""
+class TaskFuture:
+    """A finished task's future as a cluster gives it: its result (a finished run and its
+    bag's files) until it is released, cancelled from then on; a Ctrl-C (the vdp
+    command's handler) comes as it is released."""
 
-    def __init__(self):
+    def __init__(self, config):
+        from vdp_bringup.launcher.result import RunResult
         self.released = False
+        self.run = RunResult(status='finished', reason='', steps=3, wall_s=0.1,
+                             bag=config.bag, returncodes={})
 
     def done(self):
         return True
@@ -40,31 +44,29 @@ class ReleasedFuture:
     def cancelled(self):
         return self.released
 
+    def result(self):
+        assert not self.released, 'a released future has no result'
+        return self.run, {'run.mcap': b'a bag'}, {}
 
-class CollectedThenInterrupted:
-    """A runner whose one run's bag is written into place as it is collected, and a
-    Ctrl-C comes (the vdp command's handler) just after its future is released: a sweep
-    on a cluster once kept such a bag without its row in the index."""
+    def release(self):
+        import os
+        import signal
+        self.released = True
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+class InterruptedCluster:
+    """The cluster runner's own collect and release, its tasks' futures TaskFutures."""
 
     def __init__(self, jobs, fresh_processes):
-        pass
+        from vdp_bringup.cluster import ClusterRunner
+        self.collect, self.release = ClusterRunner.collect, ClusterRunner.release
 
     def submit(self, config):
-        return ReleasedFuture()
+        return TaskFuture(config)
 
     def as_completed(self, futures):
         return iter(futures)
-
-    def collect(self, future, bag):
-        import os
-        import signal
-
-        from vdp_bringup.launcher.result import RunResult
-        os.makedirs(bag)
-        future.released = True
-        os.kill(os.getpid(), signal.SIGINT)
-        return RunResult(status='finished', reason='', steps=3, wall_s=0.1, bag=bag,
-                         returncodes={})
 
     def stop(self, futures):
         pass
@@ -73,13 +75,17 @@ class CollectedThenInterrupted:
         pass
 
 
-def test_a_ctrl_c_as_a_bag_is_written_into_place_keeps_its_row(tmp_path, monkeypatch):
+def test_a_ctrl_c_as_a_runs_future_is_released_keeps_its_bag_and_its_row(tmp_path,
+                                                                         monkeypatch):
+    """A sweep on a cluster once kept such a run's bag without its row in the index: the
+    future was released as its bag was written, and the Ctrl-C handler skips a released
+    one."""
     import csv
     import signal
 
     from vdp_bringup.study import Case
     from vdp_plant.interrupts import interrupt
-    monkeypatch.setattr(sweep, 'LocalRunner', CollectedThenInterrupted)
+    monkeypatch.setattr(sweep, 'LocalRunner', InterruptedCluster)
     previous = signal.signal(signal.SIGINT, interrupt)  # as the vdp command's
     try:
         with pytest.raises(KeyboardInterrupt):
@@ -89,5 +95,5 @@ def test_a_ctrl_c_as_a_bag_is_written_into_place_keeps_its_row(tmp_path, monkeyp
         signal.signal(signal.SIGINT, previous)
     with open(tmp_path / 'index.csv', newline='') as stream:
         rows = list(csv.DictReader(stream))
-    assert [p.name for p in tmp_path.iterdir() if p.is_dir()] == ['ff_mu1_lam5']
+    assert (tmp_path / 'ff_mu1_lam5' / 'run.mcap').read_bytes() == b'a bag'
     assert [(row['name'], row['status']) for row in rows] == [('ff_mu1_lam5', 'finished')]

@@ -118,8 +118,12 @@ class ClusterRunner:
         shutil.rmtree(logs_folder(bag), ignore_errors=True)
         if logs:
             write_bag_files(logs_folder(bag), logs)
-        future.release()
         return replace(result, bag=str(bag), stacks=str(logs_folder(bag)) if logs else None)
+
+    @staticmethod
+    def release(future):
+        """Let the cluster forget a collected run's result (its bag's bytes)."""
+        future.release()
 
     def stop(self, futures, wait_s=20.0):
         """Ctrl-C: the runs under way stop (their bags are closed, marked incomplete) and

@@ -17,7 +17,6 @@ import yaml
 
 from vdp_plant.bag_storage import DEFAULT_COMPRESSION
 from vdp_plant.errors import ParameterError
-from vdp_plant.interrupts import WRITING
 from vdp_plant.progress import progress_bar
 from vdp_plant.timebase import time_grid
 from vdp_plant.validation import check, finite_number, one_of
@@ -263,6 +262,10 @@ class LocalRunner:
     def collect(future, bag):
         return future.result()
 
+    @staticmethod
+    def release(future):
+        """Nothing to give back: the result is in this process."""
+
     def stop(self, futures):
         """Stop the runs under way (their bags are closed, marked incomplete), start no
         other."""
@@ -326,12 +329,12 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
             return [rows[name] for name in names if name in rows]
 
         def record(row, future):
-            # A Ctrl-C waits for the row: a cluster's bag is written into place as its
-            # future is collected, and that future, released, is not collected again.
-            with WRITING:
-                done = index_row(row, runner.collect, future)
-                if done is not None:
-                    rows[row['name']] = done
+            done = index_row(row, runner.collect, future)
+            if done is not None:
+                rows[row['name']] = done
+            # Only now: a Ctrl-C before the row is in collects the run again (its bag
+            # written into place again), which a released future could not be.
+            runner.release(future)
             return done
         failed = 0
         bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
