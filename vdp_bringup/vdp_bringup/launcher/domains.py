@@ -60,7 +60,8 @@ def lease_folder() -> Path:
     try:
         LEASES.mkdir(mode=0o1777)
     except FileExistsError:
-        if LEASES.stat().st_uid != os.getuid() or LEASES.stat().st_mode & 0o1777 == 0o1777:
+        found = LEASES.stat()
+        if found.st_uid != os.getuid() or found.st_mode & 0o1777 == 0o1777:
             return LEASES
     os.chmod(LEASES, 0o1777)
     return LEASES
