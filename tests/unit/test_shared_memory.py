@@ -70,3 +70,19 @@ def test_another_process_holds_none_of_them(segment):
         other.communicate('')
     finally:
         proc.communicate('')
+
+
+def test_a_killed_groups_segments_are_found_and_removed(segment):
+    """A command that starts the node as a child of its own (as `ros2 run` does), killed
+    with its whole group: the child's segment goes too."""
+    data, lock = segment
+    leader = ('import subprocess, sys\n'
+              f'subprocess.run([sys.executable, "-c", {HOLDER!r}, {str(lock)!r}])')
+    proc = subprocess.Popen([sys.executable, '-c', leader], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout.readline() == 'held\n'
+    members = shared_memory.group_members(proc.pid)
+    assert len(members) == 2 and proc.pid in members
+    shared_memory.kill_group_and_free(proc)
+    assert shared_memory.group_members(proc.pid) == []
+    assert not data.exists() and not lock.exists()

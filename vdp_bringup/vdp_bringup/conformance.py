@@ -12,7 +12,6 @@ its own."""
 import json
 import os
 import shlex
-import signal
 import subprocess
 import tempfile
 import threading
@@ -65,6 +64,7 @@ from .launcher.executables import (
     dds_profiles,
     executable,
 )
+from .launcher.shared_memory import kill_group_and_free
 from .launcher.start import run_environment
 
 START_S = 10.0  # for the controller's process to start and announce itself
@@ -192,8 +192,7 @@ class Session(ProbeSession):
 
     def close(self):
         if self.proc.poll() is None:  # its whole group: `ros2 run` starts the node as a child
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
+            kill_group_and_free(self.proc)
         super().close()
         self.lease.__exit__(None, None, None)
         self.log.close()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from vdp_plant.teardown import STACK_DUMP_SIGNAL
 
-from .shared_memory import kill_and_free
+from .shared_memory import kill_and_free, process_status
 
 PEER_EXIT_GRACE_S = 15.0  # for the peers to follow a finished run out (closing the bag)
 FAILED_PEER_GRACE_S = 0.5  # after a failed main process: a live peer has its status by then
@@ -20,10 +20,8 @@ NATIVE_DUMP_TIMEOUT_S = 30.0
 
 def stopped(pid):
     """Whether the process is stopped (SIGSTOP, a debugger): it cannot act on SIGINT."""
-    try:
-        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in 'tT'
-    except (OSError, IndexError):
-        return False
+    status = process_status(pid)
+    return status is not None and status[0] in ('t', 'T')
 
 
 def dump_stacks(role, proc, folder):

@@ -14,22 +14,24 @@ import fcntl
 import os
 import re
 import signal
+import time
 from pathlib import Path
 
 SHM = Path('/dev/shm')
 SEGMENT_LOCK = re.compile(r'^fastrtps_[0-9a-f]{16}_el$')
 LOCK_LINE = re.compile(r'^\d+:\s+FLOCK\s+\S+\s+\S+\s+(\d+)\s+[0-9a-f]+:[0-9a-f]+:(\d+)\s')
+GROUP_END_S = 5.0  # how long the members of a killed group may take to end
 
 
-def held_segments(pid: int) -> list[Path]:
-    """The lock files of the segments that the live process `pid` holds."""
+def held_segments(*pids: int) -> list[Path]:
+    """The lock files of the segments that the live processes `pids` hold."""
     try:
         lines = Path('/proc/locks').read_text().splitlines()
         names = [name for name in os.listdir(SHM) if SEGMENT_LOCK.match(name)]
     except OSError:
         return []
     inodes = {int(found[2]) for found in map(LOCK_LINE.match, lines)
-              if found and int(found[1]) == pid}
+              if found and int(found[1]) in pids}
     if not inodes:
         return []
     held = []
@@ -65,4 +67,36 @@ def kill_and_free(proc) -> None:
     segments = held_segments(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    remove_if_free(segments)
+
+
+def process_status(pid: int) -> tuple[str, int] | None:
+    """(state, process group) of the live or zombie process `pid` (/proc), or None."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return None
+    state, _, group = stat.rsplit(')', 1)[1].split()[:3]  # after the name, which may hold ')'
+    return state, int(group)
+
+
+def group_members(group: int) -> list[int]:
+    """The processes of process group `group` that have not ended (zombies have: their
+    files, and so their locks, are closed)."""
+    statuses = {int(entry): process_status(int(entry)) for entry in os.listdir('/proc')
+                if entry.isdigit()}
+    return [pid for pid, status in statuses.items()
+            if status is not None and status[1] == group and status[0] != 'Z']
+
+
+def kill_group_and_free(proc) -> None:
+    """SIGKILL the process group that the subprocess `proc` leads (a command that starts
+    its node as a child of its own, as `ros2 run` does), wait for its members to end, and
+    remove the segments they held.  A member that outlives GROUP_END_S keeps its own."""
+    segments = held_segments(*group_members(proc.pid))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + GROUP_END_S
+    while group_members(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
     remove_if_free(segments)
