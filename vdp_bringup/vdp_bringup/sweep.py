@@ -239,6 +239,66 @@ def plan(spec, out):
 
 
 
+class SweepIndex:
+    """The index rows of a sweep by run name, written in the sweep's order: after the
+    first run, then at most every INDEX_PERIOD_S, and when the sweep ends."""
+
+    def __init__(self, out, names, rows):
+        self.out, self.names, self.rows = out, names, rows
+        self.written = 0.0  # when the index was last written
+
+    def ordered(self):
+        return [self.rows[name] for name in self.names if name in self.rows]
+
+    def record(self, runner, row, future):
+        """The row of the run of `future`, put in (None for a run a stopped sweep never
+        started); its future is released only then: a Ctrl-C before the row is in collects
+        the run again (its bag written into place again), which a released future could
+        not be."""
+        done = index_row(row, runner.collect, future)
+        if done is not None:
+            self.rows[row['name']] = done
+        runner.release(future)
+        return done
+
+    def missing(self, row):
+        return row['name'] not in self.rows
+
+    def write_when_due(self):
+        if time.monotonic() - self.written >= INDEX_PERIOD_S:
+            self.write()
+
+    def write(self):
+        write_index(self.out, self.ordered())
+        self.written = time.monotonic()
+
+
+def run_all(runner, todo, index, bar):
+    """Submit every (row, RunConfig) of `todo` to `runner` and record each run's row in
+    `index` as it ends, on the progress bar too; a Ctrl-C stops the runs under way and
+    records those that have ended, then goes on up."""
+    futures = {runner.submit(config): row for row, config in todo}
+    failed = 0
+    try:
+        for future in runner.as_completed(list(futures)):
+            done = index.record(runner, futures[future], future)
+            if done is None:
+                continue
+            if done['status'] != 'finished':
+                failed += 1
+                bar.write(f"failed: {done['name']}: {done['reason']}")
+            elif done.get('warnings'):
+                bar.write(f"warning: {done['name']}: {done['warnings']}")
+            bar.update()
+            bar.set_postfix(failed=failed)
+            index.write_when_due()
+    except KeyboardInterrupt:
+        runner.stop(list(futures))
+        for future, row in futures.items():
+            if future.done() and not future.cancelled() and index.missing(row):
+                index.record(runner, row, future)
+        raise
+
 
 class LocalRunner:
     """Runs a sweep's runs here, `jobs` at a time: on persistent graphs (one worker process
@@ -323,47 +383,13 @@ def sweep(spec: 'SweepSpec', out: str | Path, jobs: int | None = None,
             jobs = 1 if timing else min(jobs or os.cpu_count() or 1, max(len(todo), 1))
             runner = LocalRunner(jobs, fresh_processes or timing)
             ending.callback(runner.close)
-
-        def ordered():
-            """The index rows so far, in the sweep's order."""
-            return [rows[name] for name in names if name in rows]
-
-        def record(row, future):
-            done = index_row(row, runner.collect, future)
-            if done is not None:
-                rows[row['name']] = done
-            # Only now: a Ctrl-C before the row is in collects the run again (its bag
-            # written into place again), which a released future could not be.
-            runner.release(future)
-            return done
-        failed = 0
+        index = SweepIndex(out, names, rows)
         bar = progress_bar(len(todo), 'sweep', 'run', disable=not progress)
         if scheduler:
             bar.write(runner.dashboard_line())
-        futures = {runner.submit(config): row for row, config in todo}
-        written = 0.0  # when the index was last written
         try:
-            for future in runner.as_completed(list(futures)):
-                done = record(futures[future], future)
-                if done is None:
-                    continue
-                if done['status'] != 'finished':
-                    failed += 1
-                    bar.write(f"failed: {done['name']}: {done['reason']}")
-                elif done.get('warnings'):
-                    bar.write(f"warning: {done['name']}: {done['warnings']}")
-                bar.update()
-                bar.set_postfix(failed=failed)
-                if time.monotonic() - written >= INDEX_PERIOD_S:
-                    write_index(out, ordered())
-                    written = time.monotonic()
-        except KeyboardInterrupt:
-            runner.stop(list(futures))
-            for future, row in futures.items():
-                if future.done() and not future.cancelled() and row['name'] not in rows:
-                    record(row, future)
-            raise
+            run_all(runner, todo, index, bar)
         finally:
-            write_index(out, ordered())  # whatever ends the sweep, no finished run's row is lost
+            index.write()  # whatever ends the sweep, no finished run's row is lost
             bar.close()
-        return ordered()
+        return index.ordered()
