@@ -238,7 +238,6 @@ def plan(spec, out):
     return rows, todo
 
 
-
 class SweepIndex:
     """The index rows of a sweep by run name, written in the sweep's order: after the
     first run, then at most every INDEX_PERIOD_S, and when the sweep ends."""
