@@ -9,6 +9,7 @@ message time = simulated time, its chunks compressed with zstd unless asked othe
 import json
 import struct
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +70,13 @@ def deserialize(raw: bytes, msgtype: str) -> Any:
     return msgdef.deserialize_cdr_le(raw[4:], 0, msgdef.cls, TYPESTORE)[0]
 
 
+@cache
+def message_definition(msgtype: str) -> tuple[str, str]:
+    """(the ros2msg definition, the RIHS01 hash) of a loop type, as rosbags' Writer would
+    make them from TYPESTORE for each bag: once a process."""
+    return TYPESTORE.generate_msgdef(msgtype, ros_version=2)[0], TYPESTORE.hash_rihs01(msgtype)
+
+
 class BagWriter:
     """A rosbag2 MCAP bag being written; refuses to replace an existing path."""
 
@@ -88,8 +96,9 @@ class BagWriter:
         self._connections = {}
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
+        msgdef, rihs01 = message_definition(msgtype)
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos])
+            topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=[qos])
 
     def write(self, topic: str, time_ns: int, raw: bytes) -> None:
         connection, writer = self._connections[topic], self._writer

@@ -12,15 +12,15 @@ recorder keeps rosbags'.
 
 import struct
 from collections import defaultdict
-from functools import partial
-from io import BytesIO
+from functools import cache, partial
+from io import BytesIO, StringIO
 from pathlib import Path
 
 import lz4.frame
 import numpy as np
 import yaml
 from backports import zstd  # what rosbags compresses and decompresses zstd with
-from rosbags.rosbag2 import CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionMode, StoragePlugin, Writer, storage_mcap
 from rosbags.rosbag2 import writer as rosbags_writer
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
@@ -177,16 +177,38 @@ class LibyamlMetadata:
         self.default_flow_style = False
 
     def dump(self, data, stream):
-        # The metadata (the file's, the copy's) or a connection's QoS profiles (a list).
+        if isinstance(data, list):  # a connection's QoS profiles: the same few every bag
+            stream.write(self.dumped_qos(data))
+            return
+        # The metadata: the file's, or the MCAP file's copy.
         information = data.get('rosbag2_bagfile_information', data) \
             if isinstance(data, dict) else {}
         if information.get('ros_distro') == 'rosbags':
             information['ros_distro'] = ROS_DISTRO
+        self.write(data, stream)
+
+    def write(self, data, stream):
         yaml.dump(data, stream, Dumper=YAML_DUMPER, default_flow_style=self.default_flow_style,
                   sort_keys=False)
 
+    def dumped_qos(self, profiles: list) -> str:
+        """The YAML of QoS profiles, dumped once a process."""
+        key = (self.default_flow_style, repr(profiles))
+        if key not in DUMPED_QOS:
+            stream = StringIO()
+            self.write(profiles, stream)
+            DUMPED_QOS[key] = stream.getvalue()
+        return DUMPED_QOS[key]
+
+
+DUMPED_QOS = {}  # (flow style, repr of a connection's QoS profiles): their YAML
+
 
 rosbags_writer.YAML = LibyamlMetadata
+# rosbags' MCAP storage names its version in every file's header, looked up among the
+# installed distributions for each bag (about 2 ms of a bag's opening and closing on a
+# persistent graph): once a process.
+storage_mcap.version = cache(storage_mcap.version)
 
 
 def bag_writer(path: Path, version: int, compression: str) -> Writer:
