@@ -206,8 +206,8 @@ DUMPED_QOS = {}  # (flow style, repr of a connection's QoS profiles): their YAML
 
 rosbags_writer.YAML = LibyamlMetadata
 # rosbags' MCAP storage names its version in every file's header, looked up among the
-# installed distributions for each bag (about 2 ms of a bag's opening and closing on a
-# persistent graph): once a process.
+# installed distributions for each bag (0.45 ms a bag on a persistent graph): once a
+# process.
 storage_mcap.version = cache(storage_mcap.version)
 
 
