@@ -262,22 +262,9 @@ def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, ch
     remove_kept_folder(done)
 
 
-# For a node to say which Fast DDS segments of its own it holds: the lock files it keeps
-# open (the ports' files, fastrtps_port<N>, are its domain's, shared by its participants).
-SEGMENTS_OF_THIS_PROCESS = '''import os
-import re
-
-
-def fast_dds_segments():
-    found = []
-    for fd in os.listdir('/proc/self/fd'):
-        try:
-            found.append(os.readlink(f'/proc/self/fd/{fd}'))
-        except OSError:  # the listing's own descriptor, closed by now
-            pass
-    return [path for path in found
-            if re.fullmatch(r'/dev/shm/fastrtps_[0-9a-f]{16}_el', path)]
-'''
+# For a node to import the tests' helpers: to say which Fast DDS segments of its own it
+# holds (the ports' files, fastrtps_port<N>, are its domain's).
+HELPERS_ON_PATH = f"import os\nimport sys\nsys.path.insert(0, {str(ROOT / 'tests')!r})\n"
 
 
 def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
@@ -286,10 +273,11 @@ def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
     session's log, and passes the others."""
     silent = example_node().replace(
         'self.end(1)  # the plant fell silent',
-        "print('segments', *fast_dds_segments(), flush=True); "
+        "from helpers import shared_memory_segments; "
+        "print('segments', *shared_memory_segments(os.getpid()), flush=True); "
         "print('the plant fell silent', flush=True)")
     assert silent != example_node(), 'the example no longer ends when the plant falls silent'
-    source = SEGMENTS_OF_THIS_PROCESS + silent
+    source = HELPERS_ON_PATH + silent
     done = check_controller(f'{sys.executable} {node_file(tmp_path, source)}')
     assert done.returncode == 1, done.stdout + done.stderr
     lines = done.stdout.splitlines()
@@ -303,7 +291,7 @@ def test_a_node_that_outlives_a_silent_plant_fails_that_check_alone(tmp_path):
     # The node was killed at its session's end: its shared memory went with it.
     said = (kept_folder(done) / 'silent-plant.log').read_text().splitlines()
     segments = [line.split()[1:] for line in said if line.startswith('segments ')][-1]
-    left = [path for lock in segments for path in (lock, lock.removesuffix('_el'))
+    left = [path for segment in segments for path in (segment, f'{segment}_el')
             if Path(path).exists()]
     assert segments and left == [], segments
     remove_kept_folder(done)
