@@ -23,8 +23,9 @@
          vdp_native's (the plant in C on rcl), and on that plant under SCHED_FIFO 50 where
          it is permitted: p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
-         ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, in the
-         same run.
+         ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, and each
+         rate's floor: the native ping-pong paced at the rate's tick (and under SCHED_FIFO),
+         its p99 and its share of round trips longer than a tick, all in the same run.
   env:   steps/s of the gymnasium environment (vdp_gym), one env on one core, the case
          fixed and randomized per episode (noise, delay, limit), against the direct loop
          (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
@@ -55,6 +56,7 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from unittest import mock
@@ -67,6 +69,7 @@ from rclpy.signals import SignalHandlerOptions
 from vdp_bringup.launcher import RunConfig, run
 from vdp_bringup.launcher.config import check_rt_priority
 from vdp_bringup.launcher.domains import domain_lease
+from vdp_bringup.launcher.start import run_environment
 from vdp_plant.errors import ParameterError
 from vdp_plant.interrupts import interrupt_on
 from vdp_plant.protocol import STEP_QOS, message_type
@@ -658,19 +661,34 @@ def native_executable(name):
         return None
 
 
-def native_round_trip(pingpong, n_round_trips):
-    """The mean round trip of vdp_native's `pingpong` (the same messages and QoS as
-    ping_pong), separate processes."""
+@dataclass(frozen=True)
+class RoundTrips:
+    """What vdp_native's `pingpong ping` prints: its round trips' figures in seconds, and
+    the share longer than the period (a wall-clock loop's late steps; 0 unpaced)."""
+    mean_s: float
+    p50_s: float
+    p99_s: float
+    max_s: float
+    late_share: float
+
+
+def native_round_trips(pingpong, n_round_trips, period_s=0.0, rt_priority=0):
+    """vdp_native's `pingpong` (the same messages and QoS as ping_pong, and the loop's
+    environment), separate processes: back to back, or one state every `period_s` (the
+    floor of a wall-clock loop at that tick: two processes, no executor, no recorder),
+    under SCHED_FIFO at `rt_priority` (0: none) as the loop's processes run."""
+    chrt = ['chrt', '-f', str(rt_priority)] if rt_priority else []
     with domain_lease() as domain:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        pong = subprocess.Popen([pingpong, 'pong'], env=env)
+        env = run_environment(domain)  # the loop's: its Fast DDS settings included
+        pong = subprocess.Popen([*chrt, pingpong, 'pong'], env=env)
         try:
-            out = subprocess.run([pingpong, 'ping', str(n_round_trips)], env=env, check=True,
-                                 capture_output=True, text=True, timeout=120).stdout
+            out = subprocess.run([*chrt, pingpong, 'ping', str(n_round_trips), repr(period_s)],
+                                 env=env, check=True, capture_output=True, text=True,
+                                 timeout=120).stdout
         finally:
             pong.terminate()
             pong.wait()
-    return float(out)
+    return RoundTrips(*map(float, out.split()))
 
 
 def wall_clock_run(dt, t_end, controller, real_time_factor=1.0, plant='python',
@@ -690,15 +708,43 @@ def wall_clock_run(dt, t_end, controller, real_time_factor=1.0, plant='python',
     return result
 
 
-def timing_line(timing, round_trip):
-    return (f"latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
+def timing_line(timing, round_trip, floor):
+    """A loop's figures, its p99 against the rclpy round trip and against its floor (the
+    paced native ping-pong at its tick and priority; None where vdp_native is not built)."""
+    line = (f"latency p50 {timing['latency_p50_s'] * 1e3:.3f} ms, p99 "
             f"{timing['latency_p99_s'] * 1e3:.3f} ms, max {timing['latency_max_s'] * 1e3:.3f} "
             f"ms; late {timing['late_share']:.2%} of {timing['timed_steps']} steps; rate kept "
             f"{timing['pace']:.0%}; p99 / rclpy round trip "
             f"{timing['latency_p99_s'] / round_trip:.2f}")
+    if floor is not None:
+        line += (f"; p99 / floor's {timing['latency_p99_s'] / floor.p99_s:.2f}, floor late "
+                 f"{floor.late_share:.2%}")
+    return line
 
 
 RT_PRIORITY = 50  # the SCHED_FIFO rows' priority, as docs/real-time.md's study runs them
+# (name, dt, t_end, real-time factor): 5 kHz is dt 1 ms at five times real time, 25,000
+# steps in 5 s.
+RATES = (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0), ('5 kHz', 0.001, 25.0, 5.0))
+FLOOR_S = 5.0  # of paced round trips, for each rate's floor
+
+
+def loop_floors(pingpong, priorities, repeat):
+    """{(rate, priority): the paced native ping-pong's RoundTrips at the rate's tick}, best
+    of `repeat` by p99, each printed."""
+    floors = {}
+    for priority in priorities:
+        for rate, dt, _, factor in RATES:
+            tick = dt / factor
+            floors[rate, priority] = floor = min(
+                (native_round_trips(pingpong, round(FLOOR_S / tick), tick, priority)
+                 for _ in range(repeat)), key=lambda trips: trips.p99_s)
+            under = f', SCHED_FIFO {priority}' if priority else ''
+            print(f'floor {rate}{under}: the native ping-pong paced at {tick * 1e3:g} ms: '
+                  f'p50 {floor.p50_s * 1e3:.3f} ms, p99 {floor.p99_s * 1e3:.3f} ms, max '
+                  f'{floor.max_s * 1e3:.3f} ms; {floor.late_share:.2%} of round trips longer '
+                  'than the tick')
+    return floors
 
 
 def bench_realtime(args):
@@ -710,27 +756,30 @@ def bench_realtime(args):
     loops = [('FF (Python)', 'ff', 'python', 0), ('C (Python)', 'c', 'python', 0)]
     pingpong, native_controller = (native_executable(name)
                                    for name in ('pingpong', 'native_controller'))
+    floors = {}
     if pingpong is None:
-        print('baseline: native ping-pong not measured: vdp_native is not built')
+        print('baseline: native ping-pong and floors not measured: vdp_native is not built')
     else:
-        native = min(native_round_trip(pingpong, args.steps) for _ in range(args.repeat))
+        native = min(native_round_trips(pingpong, args.steps).mean_s
+                     for _ in range(args.repeat))
         print(f'baseline: bare native (rcl, C) ping-pong mean round trip {native * 1e3:.3f}'
               f' ms, {native / round_trip:.2f} of rclpy\'s')
         loops += [('C (native, rcl)', native_controller, 'python', 0),
                   ('FF (Python), native plant', 'ff', 'native', 0),
                   ('C (native, rcl), native plant', native_controller, 'native', 0)]
+        priorities = [0]
         try:
             check_rt_priority(RT_PRIORITY)
+            priorities.append(RT_PRIORITY)
             loops += [(f'FF (Python), native plant, SCHED_FIFO {RT_PRIORITY}', 'ff', 'native',
                        RT_PRIORITY),
                       (f'C (native, rcl), native plant, SCHED_FIFO {RT_PRIORITY}',
                        native_controller, 'native', RT_PRIORITY)]
         except ParameterError as refusal:
             print(f'SCHED_FIFO rows not measured: {refusal}')
+        floors = loop_floors(pingpong, priorities, args.repeat)
     for name, command, plant, priority in loops:
-        # 5 kHz: dt 1 ms at five times real time, 25,000 steps in 5 s.
-        for rate, dt, t_end, factor in (('100 Hz', 0.01, 20.0, 1.0), ('1 kHz', 0.001, 5.0, 1.0),
-                                        ('5 kHz', 0.001, 25.0, 5.0)):
+        for rate, dt, t_end, factor in RATES:
             results = [wall_clock_run(dt, t_end, command, factor, plant, priority)
                        for _ in range(args.repeat)]
             failed = [result for result in results if not result.ok]
@@ -741,7 +790,8 @@ def bench_realtime(args):
                 print(f'{name} {rate}: every run failed ({failed[-1].reason})')
                 continue
             best = min(timings, key=lambda summary: summary['latency_p99_s'])
-            print(f'{name} {rate}: {timing_line(best, round_trip)}{said}')
+            print(f'{name} {rate}: '
+                  f'{timing_line(best, round_trip, floors.get((rate, priority)))}{said}')
 
 
 def env_steps_per_s(env, steps):

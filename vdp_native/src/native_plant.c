@@ -455,32 +455,13 @@ static void report_timing(Plant * p, bool final)
   }
 }
 
-/* ---- the summary (timing.timing_summary, numpy's percentile) ------------------------- */
+/* ---- the summary (timing.timing_summary) ---------------------------------------- */
 
 typedef struct {
   double late_share, latency_max_s, latency_p50_s, latency_p99_s, pace, tick_lag_max_s,
     tick_lag_p99_s;
   size_t late_steps, longest_late_run, timed_steps, unanswered;
 } Summary;
-
-static int by_value(const void * a, const void * b)
-{
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-/* numpy.percentile's default (linear) of `sorted`: its index and its interpolation. */
-static double percentile(const double * sorted, size_t n, double q)
-{
-  if (!n) {
-    return NAN;
-  }
-  double index = (double)(n - 1) * (q / 100.0);
-  double below = floor(index), t = index - below;
-  size_t i = (size_t)below, j = i + 1 < n ? i + 1 : n - 1;
-  double a = sorted[i], b = sorted[j], difference = b - a;
-  return t >= 0.5 ? b - difference * (1.0 - t) : a + difference * t;
-}
 
 static Summary summarise(const Plant * p)
 {
@@ -498,8 +479,8 @@ static Summary summarise(const Plant * p)
   }
   double scheduled = (double)n * p->tick_s, last_lag = n ? lag[n - 1] : 0.0;
   s.pace = scheduled ? scheduled / (scheduled + fmax(last_lag, 0.0)) : 1.0;
-  qsort(latency, arrived, sizeof(double), by_value);
-  qsort(lag, n, sizeof(double), by_value);
+  sort_values(latency, arrived);
+  sort_values(lag, n);
   s.timed_steps = n;
   s.unanswered = n - arrived;
   s.late_share = n ? (double)s.late_steps / (double)n : 0.0;

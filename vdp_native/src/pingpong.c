@@ -2,8 +2,13 @@
  * out and a command (geometry_msgs/WrenchStamped) back over rcl, with the loop's step QoS
  * (reliable, keep all, volatile), as the Python ping-pong of scripts/bench.py measures it
  * over rclpy.  `pingpong pong` answers every state on /bench/state with a command on
- * /bench/command until it is terminated; `pingpong ping N` sends a state, waits for the
- * command, N times after a warm-up of 20, and prints the mean round trip in seconds. */
+ * /bench/command until it is terminated; `pingpong ping N [PERIOD_S]` sends a state, waits
+ * for the command, N times after a warm-up of 20, and prints the round trips' mean, p50,
+ * p99 and max in seconds, and the share of them longer than the period.  Without a period each state goes as soon as the last answer is
+ * in; with one, each goes at its tick on the steady clock, as the plant's states go on the
+ * wall clock, so both ends sleep between exchanges: its p99 is a wall-clock loop's floor
+ * (two processes, one exchange a tick, no executor, no recorder). */
+#include <math.h>
 #include <signal.h>
 #include <string.h>
 #include <time.h>
@@ -90,7 +95,29 @@ static int pong(int argc, char ** argv)
   return 0;
 }
 
-static int ping(int argc, char ** argv, long round_trips)
+/* Sleeps until `deadline` on the steady clock (now if it has passed). */
+static void sleep_until(double deadline)
+{
+  struct timespec at = {(time_t)deadline, (long)((deadline - (double)(time_t)deadline) * 1e9)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &at, NULL) != 0 && !stopped) {}
+}
+
+/* A round trip longer than the period is a wall-clock loop's late step: its answer was not
+ * in by the next tick. */
+static void print_round_trips(double * seconds, long n, double period_s)
+{
+  double total = 0.0;
+  long late = 0;
+  for (long i = 0; i < n; i++) {
+    total += seconds[i];
+    late += period_s > 0.0 && seconds[i] > period_s;
+  }
+  sort_values(seconds, (size_t)n);
+  printf("%.9f %.9f %.9f %.9f %.6f\n", total / (double)n, percentile(seconds, (size_t)n, 50),
+         percentile(seconds, (size_t)n, 99), seconds[n - 1], (double)late / (double)n);
+}
+
+static int ping(int argc, char ** argv, long round_trips, double period_s)
 {
   Endpoint e;
   endpoint_init(&e, argc, argv, "bench_ping_native",
@@ -102,6 +129,7 @@ static int ping(int argc, char ** argv, long round_trips)
   rosidl_runtime_c__double__Sequence__init(&state->position, 1);
   rosidl_runtime_c__double__Sequence__init(&state->velocity, 1);
   geometry_msgs__msg__WrenchStamped * command = geometry_msgs__msg__WrenchStamped__create();
+  double * seconds = calloc((size_t)round_trips, sizeof(double));
   size_t matched = 0;
   while (matched < 1 && !stopped) {
     CHECK(rcl_publisher_get_subscription_count(&e.publisher, &matched));
@@ -113,24 +141,29 @@ static int ping(int argc, char ** argv, long round_trips)
   do {
     CHECK(rcl_publish(&e.publisher, state, NULL));
   } while (!take(&e, command, RCL_MS_TO_NS(200)) && !stopped);
-  double started = 0.0;
-  for (long n = 1; n < WARMUP + round_trips && !stopped; ) {
-    if (n == WARMUP) {
-      started = monotonic_s();
+  double tick = monotonic_s();
+  for (long n = 1; n < WARMUP + round_trips && !stopped; n++) {
+    if (period_s > 0.0) {
+      tick += period_s;
+      sleep_until(tick);
     }
     state->position.data[0] = (double)n;
+    double sent = monotonic_s();
     CHECK(rcl_publish(&e.publisher, state, NULL));
     while (!take(&e, command, RCL_S_TO_NS(1)) && !stopped) {}
-    n++;
+    if (n >= WARMUP) {
+      seconds[n - WARMUP] = monotonic_s() - sent;
+    }
   }
-  double seconds = monotonic_s() - started;
   sensor_msgs__msg__JointState__destroy(state);
   geometry_msgs__msg__WrenchStamped__destroy(command);
   endpoint_fini(&e);
   if (stopped) {
+    free(seconds);
     return 130;
   }
-  printf("%.9f\n", seconds / (double)round_trips);
+  print_round_trips(seconds, round_trips, period_s);
+  free(seconds);
   return 0;
 }
 
@@ -141,9 +174,24 @@ int main(int argc, char ** argv)
   if (argc >= 2 && strcmp(argv[1], "pong") == 0) {
     return pong(argc, argv);
   }
-  if (argc >= 3 && strcmp(argv[1], "ping") == 0 && atol(argv[2]) > 0) {
-    return ping(argc, argv, atol(argv[2]));
+  /* rcl takes its own arguments after --ros-args: a period is the one word before them. */
+  int words = argc;
+  for (int i = 1; i < argc; i++) {
+    if (strcmp(argv[i], "--ros-args") == 0) {
+      words = i;
+      break;
+    }
   }
-  fprintf(stderr, "usage: pingpong pong | pingpong ping N (N > 0 round trips)\n");
+  char * end = NULL;
+  long round_trips = words >= 3 ? strtol(argv[2], &end, 10) : 0;
+  bool whole = end && *end == '\0';
+  double period_s = words == 4 ? strtod(argv[3], &end) : 0.0;
+  bool period_read = words == 3 || (words == 4 && *end == '\0' && isfinite(period_s));
+  if (words >= 3 && words <= 4 && strcmp(argv[1], "ping") == 0 && whole && round_trips > 0
+      && period_read && period_s >= 0.0) {
+    return ping(argc, argv, round_trips, period_s);
+  }
+  fprintf(stderr, "usage: pingpong pong | pingpong ping N [PERIOD_S] (N > 0 round trips, "
+          "PERIOD_S >= 0 seconds from one state to the next, 0: none)\n");
   return 2;
 }

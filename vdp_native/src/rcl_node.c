@@ -65,6 +65,29 @@ double monotonic_s(void)
   return (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
 }
 
+static int by_value(const void * a, const void * b)
+{
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+void sort_values(double * values, size_t n)
+{
+  qsort(values, n, sizeof(double), by_value);
+}
+
+double percentile(const double * sorted, size_t n, double q)
+{
+  if (!n) {
+    return NAN;
+  }
+  double index = (double)(n - 1) * (q / 100.0);
+  double below = floor(index), t = index - below;
+  size_t i = (size_t)below, j = i + 1 < n ? i + 1 : n - 1;
+  double a = sorted[i], b = sorted[j], difference = b - a;
+  return t >= 0.5 ? b - difference * (1.0 - t) : a + difference * t;
+}
+
 void text_append(Text * text, const char * format, ...)
 {
   for (;;) {

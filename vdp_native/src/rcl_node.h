@@ -1,7 +1,8 @@
 /* What the native plant and the bench's ping-pong share of a node on rcl: starting one,
  * its publishers and subscriptions with the loop's QoS (vdp_plant/protocol.py), the steady
- * clock, and JSON as Python's json module writes it.  native_controller.c does not use it:
- * it is docs/protocol.md's example, whole in one file for a user to copy. */
+ * clock, numpy's percentiles, and JSON as Python's json module writes it.
+ * native_controller.c does not use it: it is docs/protocol.md's example, whole in one file
+ * for a user to copy. */
 #ifndef VDP_NATIVE_RCL_NODE_H
 #define VDP_NATIVE_RCL_NODE_H
 
@@ -43,6 +44,11 @@ rcl_subscription_t subscription(rcl_node_t * node, const rosidl_message_type_sup
                                 const char * topic, rmw_qos_profile_t qos);
 
 double monotonic_s(void);  /* the steady clock, as Python's time.monotonic() reads it */
+
+void sort_values(double * values, size_t n);  /* ascending */
+/* numpy.percentile's default (linear) of `sorted`, q in [0, 100]: its index and its
+ * interpolation, bit for bit; NaN of none. */
+double percentile(const double * sorted, size_t n, double q);
 
 /* Text grown by appending, as the JSON of a run info or a reason is written. */
 typedef struct {
