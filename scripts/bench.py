@@ -20,8 +20,9 @@
          uncompressed ones.
   realtime: the loop on the wall clock, separate processes at 100 Hz, 1 and 5 kHz, with FF
          and C (Python) and with vdp_native's C controller (rcl), on the Python plant and on
-         vdp_native's (the plant in C on rcl), and on that plant under SCHED_FIFO 50 where
-         it is permitted: p50/p99/max command latency,
+         vdp_native's (the plant in C on rcl), on that plant with the loop pinned to one
+         CPU and the recorder to the others (--loop-cpus), and under SCHED_FIFO 50 where it
+         is permitted: p50/p99/max command latency,
          the share of late steps and the rate kept, each p99 as a ratio to the bare rclpy
          ping-pong's mean round trip; the native (rcl, C) ping-pong's beside it, and each
          rate's floor: the native ping-pong paced at the rate's tick (and under SCHED_FIFO),
@@ -692,17 +693,18 @@ def native_round_trips(pingpong, n_round_trips, period_s=0.0, rt_priority=0):
 
 
 def wall_clock_run(dt, t_end, controller, real_time_factor=1.0, plant='python',
-                   rt_priority=0):
+                   rt_priority=0, loop_cpus=''):
     """The result of a run on the wall clock, separate processes, with `controller` (a
-    built-in's name, or the command of an external node), `plant` and SCHED_FIFO at
-    `rt_priority` (0: none).  A failed run is a figure here (a loop that cannot hold the
-    rate may end so), not the bench's end; an interrupted one ends it."""
+    built-in's name, or the command of an external node), `plant`, SCHED_FIFO at
+    `rt_priority` (0: none) and the loop pinned to `loop_cpus` ('': none).  A failed run is
+    a figure here (a loop that cannot hold the rate may end so), not the bench's end; an
+    interrupted one ends it."""
     chosen = dict(controller='external', controller_cmd=controller) if '/' in controller \
         else dict(controller=controller)
     with tempfile.TemporaryDirectory() as folder:
         result = run(RunConfig(bag=str(Path(folder, 'bag')), dt=dt, t_end=t_end, clock='wall',
                                real_time_factor=real_time_factor, plant=plant,
-                               rt_priority=rt_priority, **chosen))
+                               rt_priority=rt_priority, loop_cpus=loop_cpus, **chosen))
     if result.status == 'interrupted':
         raise KeyboardInterrupt
     return result
@@ -752,8 +754,8 @@ def bench_realtime(args):
           f'{os.cpu_count()} CPUs')
     round_trip = 1.0 / max(ping_pong(args.steps, 'separate') for _ in range(args.repeat))
     print(f'baseline: bare rclpy ping-pong mean round trip {round_trip * 1e3:.3f} ms')
-    # (what runs, the controller, the plant, the SCHED_FIFO priority)
-    loops = [('FF (Python)', 'ff', 'python', 0), ('C (Python)', 'c', 'python', 0)]
+    # (what runs, the controller, the plant, the SCHED_FIFO priority, the loop's CPUs)
+    loops = [('FF (Python)', 'ff', 'python', 0, ''), ('C (Python)', 'c', 'python', 0, '')]
     pingpong, native_controller = (native_executable(name)
                                    for name in ('pingpong', 'native_controller'))
     floors = {}
@@ -764,23 +766,30 @@ def bench_realtime(args):
                      for _ in range(args.repeat))
         print(f'baseline: bare native (rcl, C) ping-pong mean round trip {native * 1e3:.3f}'
               f' ms, {native / round_trip:.2f} of rclpy\'s')
-        loops += [('C (native, rcl)', native_controller, 'python', 0),
-                  ('FF (Python), native plant', 'ff', 'native', 0),
-                  ('C (native, rcl), native plant', native_controller, 'native', 0)]
+        loops += [('C (native, rcl)', native_controller, 'python', 0, ''),
+                  ('FF (Python), native plant', 'ff', 'native', 0, ''),
+                  ('C (native, rcl), native plant', native_controller, 'native', 0, '')]
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) > 1:  # the loop on the last CPU, the recorder on the others
+            pinned = f'loop on CPU {cpus[-1]}'
+            loops += [(f'FF (Python), native plant, {pinned}', 'ff', 'native', 0,
+                       str(cpus[-1])),
+                      (f'C (native, rcl), native plant, {pinned}', native_controller, 'native',
+                       0, str(cpus[-1]))]
         priorities = [0]
         try:
             check_rt_priority(RT_PRIORITY)
             priorities.append(RT_PRIORITY)
             loops += [(f'FF (Python), native plant, SCHED_FIFO {RT_PRIORITY}', 'ff', 'native',
-                       RT_PRIORITY),
+                       RT_PRIORITY, ''),
                       (f'C (native, rcl), native plant, SCHED_FIFO {RT_PRIORITY}',
-                       native_controller, 'native', RT_PRIORITY)]
+                       native_controller, 'native', RT_PRIORITY, '')]
         except ParameterError as refusal:
             print(f'SCHED_FIFO rows not measured: {refusal}')
         floors = loop_floors(pingpong, priorities, args.repeat)
-    for name, command, plant, priority in loops:
+    for name, command, plant, priority, loop_cpus in loops:
         for rate, dt, t_end, factor in RATES:
-            results = [wall_clock_run(dt, t_end, command, factor, plant, priority)
+            results = [wall_clock_run(dt, t_end, command, factor, plant, priority, loop_cpus)
                        for _ in range(args.repeat)]
             failed = [result for result in results if not result.ok]
             said = f'; {len(failed)} of {len(results)} runs failed ({failed[-1].reason})' \

@@ -27,6 +27,7 @@ SAMPLES = {
     'composed': ('c', 'true', {}),  # in lockstep composed or not is the same bag
     'cpu_load': ('c', '1', {'cpu_load': 1}),
     'rt_priority': ('c', '10', {'rt_priority': 10}),
+    'loop_cpus': ('c', '1-1', {'loop_cpus': '1'}),  # read back in taskset's canonical text
     'plant': ('c', 'native', {'plant': 'native'}),
 }
 

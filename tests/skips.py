@@ -29,6 +29,10 @@ def _no_c_toolchain() -> bool:
     return shutil.which('cc') is None or shutil.which('cmake') is None
 
 
+def _one_cpu() -> bool:
+    return len(os.sched_getaffinity(0)) < 2
+
+
 def _nowhere() -> bool:
     return False
 
@@ -50,6 +54,7 @@ SKIPS = {
     'tmpfs': KnownSkip('mounting a small tmpfs needs root'),
     'sched-fifo': KnownSkip('SCHED_FIFO is not permitted on this machine'),
     'setpriv': KnownSkip('setpriv (util-linux) cannot drop CAP_SYS_NICE here'),
+    'one-cpu': KnownSkip('pinning the loop apart from its recorder needs 2 CPUs', _one_cpu),
     'native': KnownSkip('vdp_native is not built (scripts/setup needs a C compiler and cmake)',
                         _no_c_toolchain),
 }

@@ -18,10 +18,11 @@ from vdp_plant.perturbations import Perturbations
 from vdp_plant.timebase import time_grid
 
 # The axes of the loop itself; the timing study's (a wall clock, a CPU load, a real-time
-# priority) are read back in tests/ros/test_wall_clock.py, the native plant's in
-# tests/ros/test_native_plant.py.
+# priority, pinned CPUs) are read back in tests/ros/test_wall_clock.py, the native plant's
+# in tests/ros/test_native_plant.py.
 LOOP_AXES = [axis for axis in SAMPLES if axis not in
-             ('clock', 'real_time_factor', 'composed', 'cpu_load', 'rt_priority', 'plant')]
+             ('clock', 'real_time_factor', 'composed', 'cpu_load', 'rt_priority', 'loop_cpus',
+              'plant')]
 
 
 @pytest.fixture(scope='module')

@@ -165,34 +165,66 @@ def spread_in_time(steps, seen):
     return f'steps {steps[0]}..{steps[-1]}; ' + '; '.join(lines)
 
 
+class SeenSettings:
+    """What `read(pid)` says of each process of a run, read on a thread of its own once the
+    run has started them (give `started` as run's on_start): the settings that chrt and
+    taskset give a node just before they run it, so each is read until it is `wanted(role)`
+    or 3 s have passed.  {role: what was read last} once the block ends."""
+
+    def __init__(self, read, wanted):
+        self.read, self.wanted, self.pids, self.seen = read, wanted, {}, {}
+        self.thread = threading.Thread(target=self.look)
+
+    def started(self, pids):
+        self.pids.update(pids)
+
+    def look(self):
+        wait_for(lambda: self.pids, 60)
+        for role, pid in self.pids.items():
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline and self.seen.get(role) != self.wanted(role):
+                with contextlib.suppress(ProcessLookupError):
+                    self.seen[role] = self.read(pid)
+                time.sleep(0.01)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.thread.join()
+
+
 @WALL_CLOCK
 def test_real_time_priority_runs_every_node_of_the_run_under_sched_fifo(bag_path):
     probe = subprocess.run(['chrt', '-f', '10', 'true'], capture_output=True, text=True,
                            check=False)
     if probe.returncode:
         skip('sched-fifo', probe.stderr.strip())
-    pids, policies = {}, {}
-
-    def policy(pid):  # chrt sets it, then runs the node: SCHED_FIFO 10 within moments
-        deadline, seen = time.monotonic() + 3.0, None
-        while time.monotonic() < deadline and seen != (os.SCHED_FIFO, 10):
-            with contextlib.suppress(ProcessLookupError):
-                seen = os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority
-            time.sleep(0.01)
-        return seen
-
-    def look():
-        wait_for(lambda: pids, 60)
-        policies.update({role: policy(pid) for role, pid in pids.items()})
-    looker = threading.Thread(target=look)
-    looker.start()
-    result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall',
-                           rt_priority=10), on_start=pids.update)
-    looker.join()
+    fifo_10 = (os.SCHED_FIFO, 10)
+    with SeenSettings(lambda pid: (os.sched_getscheduler(pid),
+                                   os.sched_getparam(pid).sched_priority),
+                      lambda role: fifo_10) as policies:
+        result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall',
+                               rt_priority=10), on_start=policies.started)
     assert result.ok, result.summary()
     assert result.timing['rt_priority'] == 10
-    assert policies == dict.fromkeys(('plant', 'controller', 'recorder'),
-                                     (os.SCHED_FIFO, 10))
+    assert policies.seen == dict.fromkeys(('plant', 'controller', 'recorder'), fifo_10)
+
+
+@WALL_CLOCK
+def test_loop_cpus_pin_the_plant_and_controller_there_and_the_recorder_to_the_rest(bag_path):
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        skip('one-cpu', f'this process may run on CPU {cpus[0]} only')
+    loop, rest = {cpus[-1]}, set(cpus[:-1])
+    want = {'plant': loop, 'controller': loop, 'recorder': rest}
+    with SeenSettings(os.sched_getaffinity, want.get) as affinities:
+        result = run(RunConfig(bag=bag_path(), controller='ff', t_end=3.0, clock='wall',
+                               loop_cpus=str(cpus[-1])), on_start=affinities.started)
+    assert result.ok, result.summary()
+    assert affinities.seen == want
+    assert analyze_bag(result.bag).variant == {'clock': 'wall', 'loop_cpus': str(cpus[-1])}
 
 
 class ProcessWatch:
@@ -279,12 +311,20 @@ def test_a_timing_study_sweeps_clock_and_load_and_reports_wall_beside_lockstep(t
     assert all(row['RMS error / L (wall)'] not in ('', '-') for row in table)
 
 
+ALLOWED_CPUS = sorted(os.sched_getaffinity(0))
+
+
 @pytest.mark.parametrize('args, message', [
     (['--clock', 'walls'], "argument --clock: invalid choice: 'walls' (choose from "
                            "'lockstep', 'wall')"),
     (['--real-time-factor', '0'], "argument --real-time-factor: must be > 0, got '0'"),
     (['--real-time-factor', '-1'], "argument --real-time-factor: must be > 0, got '-1'"),
-    (['--rt-priority', '100'], 'error: rt_priority: must be 1..99 (SCHED_FIFO), got 100')])
+    (['--rt-priority', '100'], 'error: rt_priority: must be 1..99 (SCHED_FIFO), got 100'),
+    (['--clock', 'wall', '--loop-cpus', '0-'],
+     "argument --loop-cpus: must be CPUs as taskset takes them ('1', '0,2', '2-3'), got '0-'"),
+    (['--clock', 'wall', '--loop-cpus', f'{ALLOWED_CPUS[0]},{ALLOWED_CPUS[-1] + 1}'],
+     f'error: loop_cpus: CPU {ALLOWED_CPUS[-1] + 1} is not one this machine lets the run use '
+     f"(it may use {','.join(map(str, ALLOWED_CPUS))})")])
 def test_bad_clock_values_get_one_line_and_exit_2(tmp_path, args, message):
     result = subprocess.run(['vdp', 'run', '--bag', str(tmp_path / 'b'), *args],
                             capture_output=True, text=True, timeout=60)

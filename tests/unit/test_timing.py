@@ -1,13 +1,16 @@
 """The wall clock's bookkeeping (vdp_plant.timing) and the timing axes of a study, without
 ROS: which command each step held, its latency, the late steps and their summary."""
 
+import json
 import math
+import os
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from vdp_bringup.launcher import RunConfig
+from vdp_bringup.launcher.executables import role_prefix
 from vdp_bringup.study import apply_variant, recorded_variant
 from vdp_plant.errors import ParameterError
 from vdp_plant.timing import WallClockTiming, longest_run, timing_line, timing_summary
@@ -83,19 +86,23 @@ def test_longest_run_of_late_steps(flags, longest):
 def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
     config = apply_variant(RunConfig(bag='b', controller='c'), (
         ('clock', 'wall'), ('dt', '0.002'), ('real_time_factor', '2'), ('composed', 'true'),
-        ('step_delay', '0.004'), ('cpu_load', '2'), ('rt_priority', '10')))
+        ('step_delay', '0.004'), ('cpu_load', '2'), ('rt_priority', '10'),
+        ('loop_cpus', '3,0-1')))
     assert (config.clock, config.dt, config.real_time_factor, config.composed,
-            config.cpu_load, config.rt_priority) == ('wall', 0.002, 2.0, True, 2, 10)
+            config.cpu_load, config.rt_priority, config.loop_cpus) == \
+        ('wall', 0.002, 2.0, True, 2, 10, '0,1,3')
     assert config.params['controller']['step_delay'] == 0.004
     params = config.node_parameters()
     # The recorder is not told of /vdp/timing: the plant announces it (tests/ros/test_wall_clock)
     assert params['plant']['clock'] == 'wall' and 'topics' not in params['recorder']
     plant = {**params['plant'], 'mu': 1.0}
     controller = {'mu': 1.0, 'lam': 5.0, 'step_delay': 0.004}
-    launch = {'composed': True, 'cpu_load': 2, 'rt_priority': 10}
+    launch = json.loads(params['recorder']['launch'])
+    assert launch == {'composed': True, 'cpu_load': 2, 'rt_priority': 10, 'plant': 'python',
+                      'loop_cpus': '0,1,3'}
     assert recorded_variant(plant, controller, launch) == {
         'dt': 0.002, 'clock': 'wall', 'real_time_factor': 2.0, 'step_delay': 0.004,
-        'composed': True, 'cpu_load': 2, 'rt_priority': 10}
+        'composed': True, 'cpu_load': 2, 'rt_priority': 10, 'loop_cpus': '0,1,3'}
     # in lockstep, composed or not gives the same bag: it is no variant there
     lockstep = {**plant, 'clock': 'lockstep', 'dt': 0.01, 'real_time_factor': 1.0}
     assert recorded_variant(lockstep, {'mu': 1.0}, {'composed': True}) == {}
@@ -106,10 +113,37 @@ def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
     ('real_time_factor', 0.0, 'real_time_factor: must be > 0, got 0.0'),
     ('real_time_factor', -2.0, 'real_time_factor: must be > 0, got -2.0'),
     ('cpu_load', 1.5, 'cpu_load: must be a whole number >= 0, got 1.5'),
-    ('rt_priority', 100, r'rt_priority: must be 1\.\.99 \(SCHED_FIFO\), got 100')])
+    ('rt_priority', 100, r'rt_priority: must be 1\.\.99 \(SCHED_FIFO\), got 100'),
+    ('loop_cpus', '1-', r"loop_cpus: must be CPUs as taskset takes them \('1', '0,2', "
+                        r"'2-3'\), got '1-'"),
+    ('loop_cpus', '2-1', r"loop_cpus: must be CPUs as taskset takes them .*, got '2-1'")])
 def test_bad_timing_values_are_refused_in_one_line(field, value, message):
     with pytest.raises(ParameterError, match=f'^{message}$'):
         RunConfig(bag='b', **{field: value}).validated()
+
+
+def test_loop_cpus_are_refused_where_the_machine_has_not_got_them_or_no_cpu_is_left():
+    allowed = sorted(os.sched_getaffinity(0))
+    every = ','.join(map(str, allowed))
+    beyond = allowed[-1] + 1
+    with pytest.raises(ParameterError, match=f'^loop_cpus: CPU {beyond} is not one this '
+                       f'machine lets the run use \\(it may use {every}\\)$'):
+        RunConfig(bag='b', clock='wall', loop_cpus=f'{allowed[0]},{beyond}').validated()
+    with pytest.raises(ParameterError, match=f'^loop_cpus: {every} leaves no CPU for the '
+                       f'recorder \\(the run may use {every}\\); leave it one, or give '
+                       '--composed$'):
+        RunConfig(bag='b', clock='wall', loop_cpus=every).validated()
+    RunConfig(bag='b', clock='wall', loop_cpus=every, composed=True).validated()  # one process
+
+
+def test_each_process_is_pinned_and_prioritised_as_its_role_says():
+    allowed = sorted(os.sched_getaffinity(0))
+    loop, rest = str(allowed[-1]), ','.join(map(str, allowed[:-1]))
+    config = RunConfig(bag='b', clock='wall', loop_cpus=loop, rt_priority=10)
+    assert role_prefix(config, 'plant') == ['taskset', '-c', loop, 'chrt', '-f', '10']
+    assert role_prefix(config, 'controller') == role_prefix(config, 'plant')
+    assert role_prefix(config, 'recorder') == ['taskset', '-c', rest, 'chrt', '-f', '10']
+    assert role_prefix(RunConfig(bag='b', clock='wall'), 'recorder') == []
 
 
 def test_a_composed_value_that_is_no_yes_or_no_is_refused():

@@ -12,6 +12,7 @@ read by the same checks into the same RunConfig, whose nodes get the same parame
 """
 
 import os
+import shlex
 import shutil
 import sys
 import tempfile
@@ -31,7 +32,7 @@ from launch_ros.actions import Node
 from vdp_bringup.axes import run_axes
 from vdp_bringup.controllers import COMPOSED, CONTROLLERS, EXTERNAL, PLANTS, RECORDER
 from vdp_bringup.launcher import RunConfig
-from vdp_bringup.launcher.executables import loop_environment
+from vdp_bringup.launcher.executables import loop_environment, role_prefix
 from vdp_bringup.launcher.load import BUSY_LOOP
 from vdp_bringup.launcher.params_file import write_params_files
 from vdp_plant.bag_storage import COMPRESSIONS, DEFAULT_COMPRESSION
@@ -90,22 +91,24 @@ def config_from(value) -> RunConfig:
 
 
 def nodes(config, files):
-    """The run's processes: every node reads the run's parameter files."""
-    prefix = f'chrt -f {config.rt_priority}' if config.rt_priority else None
+    """The run's processes: every node reads the run's parameter files, and is started
+    under its role's prefix (SCHED_FIFO, pinned CPUs), as vdp run starts it."""
+    def prefix(role):
+        return shlex.join(role_prefix(config, role)) or None
     if config.composed:
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
         return [Node(package=COMPOSED[0], executable=COMPOSED[1], output='screen',
-                     arguments=chosen, parameters=files, prefix=prefix)]
+                     arguments=chosen, parameters=files, prefix=prefix('composed'))]
     controllers = [CONTROLLERS[c] for c in config.controllers() if c != EXTERNAL]
     return [
         Node(package=RECORDER[0], executable=RECORDER[1], name=RECORDER_NODE, output='screen',
-             parameters=files, prefix=prefix),
+             parameters=files, prefix=prefix('recorder')),
         # controller:=external: the user starts their own node (docs/protocol.md).
         *(Node(package=spec.executable_package, executable=spec.executable,
                name=spec.node_name, output='screen', arguments=list(spec.arguments),
-               parameters=files, prefix=prefix) for spec in controllers),
+               parameters=files, prefix=prefix('controller')) for spec in controllers),
         Node(package=PLANTS[config.plant][0], executable=PLANTS[config.plant][1],
-             name=PLANT_NODE, output='screen', parameters=files, prefix=prefix),
+             name=PLANT_NODE, output='screen', parameters=files, prefix=prefix('plant')),
     ]
 
 

@@ -28,6 +28,7 @@ from vdp_plant.timing import CLOCKS
 from vdp_plant.validation import check, finite_number, one_of, whole_number
 
 from .controllers import PLANTS
+from .cpus import parse_cpus
 
 PAPER_DT = 0.01  # the loop's step in the paper (Simulink's fixed step)
 BACKENDS = ('dds', 'direct')  # how a run's nodes reach each other (docs/sweeps-and-analysis.md)
@@ -216,6 +217,11 @@ _LOOP_AXES = (
                  'SCHED_FIFO at priority N (default 0: the normal scheduler)',
                  _whole('rt_priority'), metavar='N'),
             recorded=_recorded('launch', 'rt_priority', 0), timing=True),
+    RunAxis(Axis('loop_cpus', '', 'pin the plant and the controller (or the composed '
+                 'process) to these CPUs (taskset -c: 1, 0,2 or 2-3) and the recorder to the '
+                 "others (default: none pinned)", lambda value: parse_cpus('loop_cpus', value),
+                 metavar='CPUS'),
+            recorded=_recorded('launch', 'loop_cpus', ''), timing=True),
 )
 # The perturbations' axes whose size on the robustness figures scales with the case.
 _RELATIVE = {'force_limit': (limit_ratio, 'force_limit/F_ff',

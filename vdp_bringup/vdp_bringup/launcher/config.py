@@ -23,6 +23,7 @@ from vdp_plant.validation import check, finite_number, one_of
 
 from ..axes import field_axes, run_axes
 from ..controllers import CONTROLLERS, EXTERNAL, PLANTS, check_plugins
+from ..cpus import check_loop_cpus, parse_cpus
 from .executables import executable
 from .params_file import check_params_file, typed
 
@@ -62,10 +63,11 @@ class RunSettings:
     @property
     def timing_study(self) -> bool:
         """Whether the run measures timing: on the wall clock (the native plant's only
-        clock), or under a CPU load or a real-time priority.  A sweep runs such runs one at
-        a time, each in processes of its own, so that they do not load each other."""
+        clock), or under a CPU load, a real-time priority or pinned CPUs.  A sweep runs such
+        runs one at a time, each in processes of its own, so that they do not load each
+        other."""
         return self.clock == 'wall' or self.plant == 'native' or \
-            bool(self.cpu_load or self.rt_priority)
+            bool(self.cpu_load or self.rt_priority or self.loop_cpus)
 
     @property
     def own_processes(self) -> bool:
@@ -125,6 +127,8 @@ class RunSettings:
         grid = time_grid(self.dt, self.t_end)
         if self.rt_priority:
             check_rt_priority(self.rt_priority)
+        if self.loop_cpus:
+            check_loop_cpus(parse_cpus('loop_cpus', self.loop_cpus), self.composed)
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -174,7 +178,8 @@ class RunSettings:
             return
         if self.timing_study:
             raise ParameterError('backend: direct runs in lockstep, in one process; the wall '
-                                 'clock, --cpu-load and --rt-priority need --backend dds')
+                                 'clock, --cpu-load, --rt-priority and --loop-cpus need '
+                                 '--backend dds')
         outside = [c for c in self.controllers() if not CONTROLLERS[c].composable]
         if outside:
             raise ParameterError(f'backend: the {outside[0]} controller is a node of its own '
@@ -261,7 +266,8 @@ class RunSettings:
             # however it was (composed or not, on a persistent graph or not).
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
-                'rt_priority': int(self.rt_priority), 'plant': self.plant})
+                'rt_priority': int(self.rt_priority), 'plant': self.plant,
+                'loop_cpus': parse_cpus('loop_cpus', self.loop_cpus)})
         elif self.backend != 'dds':  # the same bag, but a reader may want to know
             params['recorder']['launch'] = json.dumps({'backend': self.backend})
         topics = recorded_topics(self.controller)

@@ -13,6 +13,7 @@ from ament_index_python.packages import (
 from vdp_plant.errors import RunError
 
 from ..controllers import COMPOSED, CONTROLLERS, PLANTS, RECORDER, ExternalSpec
+from ..cpus import parse_cpus, recorder_cpus
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 BLAS_THREADS_VARIABLE = 'OPENBLAS_NUM_THREADS'
@@ -63,15 +64,14 @@ def commands(config, params_files):
         ros_args += ['--params-file', str(Path(path).resolve())]
     if config.composed:
         chosen = [arg for c in config.controllers() for arg in ('--controller', c)]
-        return with_rt_priority({'composed': [executable(*COMPOSED), *chosen, *ros_args]},
-                                config.rt_priority)
+        return with_prefixes({'composed': [executable(*COMPOSED), *chosen, *ros_args]}, config)
     argvs = {'recorder': [executable(*RECORDER), *ros_args]}
     for i, controller in enumerate(config.controllers()):  # the first active, the others
         argv = controller_argv(config, controller, ros_args)  # inactive until switched to
         if argv:
             argvs['controller' if i == 0 else f'controller_{controller}'] = argv
     argvs['plant'] = [executable(*PLANTS[config.plant]), *ros_args]
-    return with_rt_priority(argvs, config.rt_priority)
+    return with_prefixes(argvs, config)
 
 
 def controller_argv(config, controller, ros_args):
@@ -88,11 +88,24 @@ def controller_argv(config, controller, ros_args):
     return [*shlex.split(command), *controller_ros_args(values['mu'], values['lam'])]
 
 
-def with_rt_priority(argvs, priority):
-    """The command lines under SCHED_FIFO at `priority` (config.check_rt_priority has
-    checked that it is granted); 0: as given.  The recorder too: the plant's reliable
-    writers wait for its acknowledgements, and a recorder starved by a real-time plant and
-    controller stops its heartbeat (measured at 2 and 5 kHz here: 4 of 6 runs failed so)."""
-    if not priority:
-        return argvs
-    return {role: ['chrt', '-f', str(priority), *argv] for role, argv in argvs.items()}
+def role_prefix(config, role: str) -> list[str]:
+    """What a process of the run (its role: recorder, plant, controller..., composed) is
+    started under: SCHED_FIFO at the run's rt_priority (config.check_rt_priority has checked
+    that it is granted), and pinned to its CPUs (config.check_loop_cpus has checked them).
+    The recorder gets the priority too: the plant's reliable writers wait for its
+    acknowledgements, and a recorder starved by a real-time plant and controller stops its
+    heartbeat (measured at 2 and 5 kHz here: 4 of 6 runs failed so).  It is pinned apart
+    from the loop: on 2 cores, a recorder that shares the loop's core delays its wake-ups
+    (docs/real-time.md)."""
+    prefix = []
+    if config.loop_cpus:
+        loop_cpus = parse_cpus('loop_cpus', config.loop_cpus)
+        prefix += ['taskset', '-c', recorder_cpus(loop_cpus) if role == 'recorder' else loop_cpus]
+    if config.rt_priority:
+        prefix += ['chrt', '-f', str(config.rt_priority)]
+    return prefix
+
+
+def with_prefixes(argvs, config):
+    """The command lines, each under its role's prefix."""
+    return {role: [*role_prefix(config, role), *argv] for role, argv in argvs.items()}
