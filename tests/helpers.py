@@ -564,3 +564,11 @@ def assert_gone(pids):
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, 0)
             raise AssertionError(f'process {pid} is still there')
+
+
+def taskset_ranges(cpus):
+    """CPUs as `taskset -c` lists them in ranges ('0-1,3'): what the run's refusals of
+    loop_cpus name, written here apart from vdp_bringup.cpus."""
+    groups = itertools.groupby(enumerate(sorted(cpus)), lambda pair: pair[1] - pair[0])
+    spans = [[cpu for _, cpu in group] for _, group in groups]
+    return ','.join(str(s[0]) if len(s) == 1 else f'{s[0]}-{s[-1]}' for s in spans)

@@ -24,6 +24,7 @@ from helpers import (
     state_arrivals,
     summary_from_the_recorded_steps,
     tagged,
+    taskset_ranges,
     wait_for,
 )
 from skips import skip, skip_unless
@@ -324,7 +325,7 @@ ALLOWED_CPUS = sorted(os.sched_getaffinity(0))
      "argument --loop-cpus: must be CPUs as taskset takes them ('1', '0,2', '2-3'), got '0-'"),
     (['--clock', 'wall', '--loop-cpus', f'{ALLOWED_CPUS[0]},{ALLOWED_CPUS[-1] + 1}'],
      f'error: loop_cpus: CPU {ALLOWED_CPUS[-1] + 1} is not one this machine lets the run use '
-     f"(it may use {','.join(map(str, ALLOWED_CPUS))})")])
+     f'(it may use {taskset_ranges(ALLOWED_CPUS)})')])
 def test_bad_clock_values_get_one_line_and_exit_2(tmp_path, args, message):
     result = subprocess.run(['vdp', 'run', '--bag', str(tmp_path / 'b'), *args],
                             capture_output=True, text=True, timeout=60)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from helpers import taskset_ranges
 from vdp_bringup.launcher import RunConfig
 from vdp_bringup.launcher.executables import role_prefix
 from vdp_bringup.study import apply_variant, recorded_variant
@@ -90,7 +91,7 @@ def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
         ('loop_cpus', '3,0-1')))
     assert (config.clock, config.dt, config.real_time_factor, config.composed,
             config.cpu_load, config.rt_priority, config.loop_cpus) == \
-        ('wall', 0.002, 2.0, True, 2, 10, '0,1,3')
+        ('wall', 0.002, 2.0, True, 2, 10, '0-1,3')
     assert config.params['controller']['step_delay'] == 0.004
     params = config.node_parameters()
     # The recorder is not told of /vdp/timing: the plant announces it (tests/ros/test_wall_clock)
@@ -99,10 +100,10 @@ def test_the_timing_axes_set_the_run_and_are_read_back_from_the_bag():
     controller = {'mu': 1.0, 'lam': 5.0, 'step_delay': 0.004}
     launch = json.loads(params['recorder']['launch'])
     assert launch == {'composed': True, 'cpu_load': 2, 'rt_priority': 10, 'plant': 'python',
-                      'loop_cpus': '0,1,3'}
+                      'loop_cpus': '0-1,3'}
     assert recorded_variant(plant, controller, launch) == {
         'dt': 0.002, 'clock': 'wall', 'real_time_factor': 2.0, 'step_delay': 0.004,
-        'composed': True, 'cpu_load': 2, 'rt_priority': 10, 'loop_cpus': '0,1,3'}
+        'composed': True, 'cpu_load': 2, 'rt_priority': 10, 'loop_cpus': '0-1,3'}
     # in lockstep, composed or not gives the same bag: it is no variant there
     lockstep = {**plant, 'clock': 'lockstep', 'dt': 0.01, 'real_time_factor': 1.0}
     assert recorded_variant(lockstep, {'mu': 1.0}, {'composed': True}) == {}
@@ -124,7 +125,7 @@ def test_bad_timing_values_are_refused_in_one_line(field, value, message):
 
 def test_loop_cpus_are_refused_where_the_machine_has_not_got_them_or_no_cpu_is_left():
     allowed = sorted(os.sched_getaffinity(0))
-    every = ','.join(map(str, allowed))
+    every = taskset_ranges(allowed)
     beyond = allowed[-1] + 1
     with pytest.raises(ParameterError, match=f'^loop_cpus: CPU {beyond} is not one this '
                        f'machine lets the run use \\(it may use {every}\\)$'):

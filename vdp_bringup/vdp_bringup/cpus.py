@@ -13,7 +13,8 @@ CPU_RANGE = re.compile(r'(\d+)(?:-(\d+))?')  # '3' or '2-5'
 
 def parse_cpus(name: str, value: Any) -> str:
     """A set of CPUs as `taskset -c` takes them ('1', '0,2', '2-3'; '' for none), as its
-    canonical text: the CPUs in order, comma-separated ('2-3' is '2,3')."""
+    canonical text: the CPUs in order, each run of consecutive ones as a range ('3,0,1'
+    is '0-1,3'), so that a sweep's value (commas separate those) can name several."""
     text = str(value).strip()
     cpus = set()
     for part in text.split(',') if text else ():
@@ -22,14 +23,33 @@ def parse_cpus(name: str, value: Any) -> str:
             raise ParameterError(f"{name}: must be CPUs as taskset takes them ('1', '0,2', "
                                  f"'2-3'), got {value!r}")
         cpus.update(range(int(match[1]), int(match[2] or match[1]) + 1))
-    return ','.join(map(str, sorted(cpus)))
+    return cpu_text(cpus)
+
+
+def cpu_text(cpus) -> str:
+    """The CPUs as parse_cpus writes them."""
+    ranges = []
+    for cpu in sorted(cpus):
+        if ranges and ranges[-1][1] == cpu - 1:
+            ranges[-1][1] = cpu
+        else:
+            ranges.append([cpu, cpu])
+    return ','.join(f'{low}' if low == high else f'{low}-{high}' for low, high in ranges)
 
 
 def recorder_cpus(loop_cpus: str) -> str:
     """The CPUs this process may run on that `loop_cpus` leaves: the recorder's, as
     parse_cpus writes them."""
-    loop = {int(cpu) for cpu in loop_cpus.split(',')}
-    return ','.join(map(str, sorted(os.sched_getaffinity(0) - loop)))
+    return cpu_text(os.sched_getaffinity(0) - cpu_set(loop_cpus))
+
+
+def cpu_set(text: str) -> set[int]:
+    """The CPUs of a canonical text (parse_cpus)."""
+    cpus = set()
+    for part in filter(None, text.split(',')):
+        low, _, high = part.partition('-')
+        cpus.update(range(int(low), int(high or low) + 1))
+    return cpus
 
 
 def check_loop_cpus(loop_cpus: str, composed: bool) -> None:
@@ -38,8 +58,8 @@ def check_loop_cpus(loop_cpus: str, composed: bool) -> None:
     if shutil.which('taskset') is None:
         raise ParameterError('loop_cpus: needs taskset (util-linux) on the PATH to pin CPUs')
     allowed = os.sched_getaffinity(0)
-    allowed_text = ','.join(map(str, sorted(allowed)))
-    outside = sorted({int(cpu) for cpu in loop_cpus.split(',')} - allowed)
+    allowed_text = cpu_text(allowed)
+    outside = sorted(cpu_set(loop_cpus) - allowed)
     if outside:
         raise ParameterError(f'loop_cpus: CPU {outside[0]} is not one this machine lets the '
                              f'run use (it may use {allowed_text})')
