@@ -145,6 +145,9 @@ def test_each_process_is_pinned_and_prioritised_as_its_role_says():
     assert role_prefix(config, 'controller') == role_prefix(config, 'plant')
     assert role_prefix(config, 'recorder') == ['taskset', '-c', rest, 'chrt', '-f', '10']
     assert role_prefix(RunConfig(bag='b', clock='wall'), 'recorder') == []
+    # CPU 0 given as a number is CPU 0, not "none"
+    assert role_prefix(RunConfig(bag='b', clock='wall', loop_cpus=0), 'plant') == \
+        ['taskset', '-c', '0']
 
 
 def test_a_composed_value_that_is_no_yes_or_no_is_refused():

@@ -67,7 +67,13 @@ class RunSettings:
         runs one at a time, each in processes of its own, so that they do not load each
         other."""
         return self.clock == 'wall' or self.plant == 'native' or \
-            bool(self.cpu_load or self.rt_priority or self.loop_cpus)
+            bool(self.cpu_load or self.rt_priority or self.pinned_cpus)
+
+    @property
+    def pinned_cpus(self) -> str:
+        """The CPUs of the loop (axis loop_cpus) in taskset's ranges; '' where it is not
+        pinned (CPU 0 given as the number 0 is pinned)."""
+        return parse_cpus('loop_cpus', self.loop_cpus)
 
     @property
     def own_processes(self) -> bool:
@@ -127,8 +133,8 @@ class RunSettings:
         grid = time_grid(self.dt, self.t_end)
         if self.rt_priority:
             check_rt_priority(self.rt_priority)
-        if self.loop_cpus:
-            check_loop_cpus(parse_cpus('loop_cpus', self.loop_cpus), self.composed)
+        if self.pinned_cpus:
+            check_loop_cpus(self.pinned_cpus, self.composed)
         for role in self.params:
             one_of('param', role, ROLES)
         if not self.bag:
@@ -267,7 +273,7 @@ class RunSettings:
             params['recorder']['launch'] = json.dumps({
                 'composed': bool(self.composed), 'cpu_load': int(self.cpu_load),
                 'rt_priority': int(self.rt_priority), 'plant': self.plant,
-                'loop_cpus': parse_cpus('loop_cpus', self.loop_cpus)})
+                'loop_cpus': self.pinned_cpus})
         elif self.backend != 'dds':  # the same bag, but a reader may want to know
             params['recorder']['launch'] = json.dumps({'backend': self.backend})
         topics = recorded_topics(self.controller)

@@ -13,7 +13,7 @@ from ament_index_python.packages import (
 from vdp_plant.errors import RunError
 
 from ..controllers import COMPOSED, CONTROLLERS, PLANTS, RECORDER, ExternalSpec
-from ..cpus import parse_cpus, recorder_cpus
+from ..cpus import recorder_cpus
 
 DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 BLAS_THREADS_VARIABLE = 'OPENBLAS_NUM_THREADS'
@@ -97,9 +97,8 @@ def role_prefix(config, role: str) -> list[str]:
     heartbeat (measured at 2 and 5 kHz here: 4 of 6 runs failed so).  It is pinned apart
     from the loop: on 2 cores, a recorder that shares the loop's core delays its wake-ups
     (docs/real-time.md)."""
-    prefix = []
-    if config.loop_cpus:
-        loop_cpus = parse_cpus('loop_cpus', config.loop_cpus)
+    prefix, loop_cpus = [], config.pinned_cpus
+    if loop_cpus:
         prefix += ['taskset', '-c', recorder_cpus(loop_cpus) if role == 'recorder' else loop_cpus]
     if config.rt_priority:
         prefix += ['chrt', '-f', str(config.rt_priority)]
