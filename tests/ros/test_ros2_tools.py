@@ -1,16 +1,18 @@
 """The real ROS 2 command-line tools on the project: `ros2 launch` of the launch file,
 `ros2 run` of each node, and `ros2 topic echo` and `ros2 param set` on a live run."""
 
+import contextlib
 import os
 import subprocess
 import threading
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
-from helpers import ros2_command, slowed_node, step_payloads
-from skips import skip_unless
+from helpers import TAG_VARIABLE, ros2_command, slowed_node, step_payloads, tagged
+from skips import skip, skip_unless
 from vdp_bringup.analysis.records import read_run
 from vdp_bringup.controllers import BUILTIN as CONTROLLERS  # the project's own
 from vdp_bringup.launcher import RunConfig, run
@@ -79,6 +81,39 @@ def test_ros2_launch_runs_the_loop_on_the_wall_clock(domain, tmp_path):
     assert record.run_info['plant']['parameters']['clock'] == 'wall'
     assert record.counts['/vdp/timing'] == 101 and len(record.timing['late']) == 101
     assert 'latency p50' in result.stdout  # the plant's summary line
+
+
+# How a node's command line ends where the launch starts it: role by executable.
+LAUNCHED_ROLES = {'/lib/vdp_plant/plant': 'plant', '/lib/vdp_plant/recorder': 'recorder',
+                  '/lib/vdp_controllers/ff': 'controller'}
+
+
+def test_ros2_launch_pins_the_loop_apart_from_its_recorder(domain, tmp_path):
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        skip('one-cpu', f'this process may run on CPU {cpus[0]} only')
+    tag = f'launch-pinned-{os.getpid()}'
+    seen, stop = {}, threading.Event()
+
+    def watch():  # each node's CPUs, read from outside while the launch runs
+        while not stop.wait(0.05):
+            for proc, _ in tagged(tag):
+                for end, role in LAUNCHED_ROLES.items():
+                    if any(arg.endswith(end) for arg in proc.info['cmdline'] or []):
+                        with contextlib.suppress(psutil.Error):
+                            seen[role] = set(proc.cpu_affinity())
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        result = ros2(dict(domain, **{TAG_VARIABLE: tag}), 'launch', 'vdp_bringup',
+                      'vdp.launch.py', 'controller:=ff', 't_end:=3.0', 'clock:=wall',
+                      f'loop_cpus:={cpus[-1]}', f'bag:={tmp_path / "pinned"}')
+    finally:
+        stop.set()
+        watcher.join()
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    loop = {cpus[-1]}
+    assert seen == {'plant': loop, 'controller': loop, 'recorder': set(cpus[:-1])}
 
 
 def test_ros2_launch_refuses_the_direct_backend_naming_vdp_run(domain, tmp_path):
