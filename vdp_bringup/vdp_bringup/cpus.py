@@ -11,10 +11,8 @@ from vdp_plant.errors import ParameterError
 CPU_RANGE = re.compile(r'(\d+)(?:-(\d+))?')  # '3' or '2-5'
 
 
-def parse_cpus(name: str, value: Any) -> str:
-    """A set of CPUs as `taskset -c` takes them ('1', '0,2', '2-3'; '' for none), as its
-    canonical text: the CPUs in order, each run of consecutive ones as a range ('3,0,1'
-    is '0-1,3'), so that a sweep's value (commas separate those) can name several."""
+def cpu_set(name: str, value: Any) -> set[int]:
+    """The CPUs of `value` as `taskset -c` takes them ('1', '0,2', '2-3'; '' for none)."""
     text = str(value).strip()
     cpus = set()
     for part in text.split(',') if text else ():
@@ -23,7 +21,14 @@ def parse_cpus(name: str, value: Any) -> str:
             raise ParameterError(f"{name}: must be CPUs as taskset takes them ('1', '0,2', "
                                  f"'2-3'), got {value!r}")
         cpus.update(range(int(match[1]), int(match[2] or match[1]) + 1))
-    return cpu_text(cpus)
+    return cpus
+
+
+def parse_cpus(name: str, value: Any) -> str:
+    """`value`'s CPUs (cpu_set) as their canonical text: in order, each run of consecutive
+    ones as a range ('3,0,1' is '0-1,3'), so that a sweep's value (commas separate those)
+    can name several."""
+    return cpu_text(cpu_set(name, value))
 
 
 def cpu_text(cpus) -> str:
@@ -40,16 +45,7 @@ def cpu_text(cpus) -> str:
 def recorder_cpus(loop_cpus: str) -> str:
     """The CPUs this process may run on that `loop_cpus` leaves: the recorder's, as
     parse_cpus writes them."""
-    return cpu_text(os.sched_getaffinity(0) - cpu_set(loop_cpus))
-
-
-def cpu_set(text: str) -> set[int]:
-    """The CPUs of a canonical text (parse_cpus)."""
-    cpus = set()
-    for part in filter(None, text.split(',')):
-        low, _, high = part.partition('-')
-        cpus.update(range(int(low), int(high or low) + 1))
-    return cpus
+    return cpu_text(os.sched_getaffinity(0) - cpu_set('loop_cpus', loop_cpus))
 
 
 def check_loop_cpus(loop_cpus: str, composed: bool) -> None:
@@ -59,7 +55,7 @@ def check_loop_cpus(loop_cpus: str, composed: bool) -> None:
         raise ParameterError('loop_cpus: needs taskset (util-linux) on the PATH to pin CPUs')
     allowed = os.sched_getaffinity(0)
     allowed_text = cpu_text(allowed)
-    outside = sorted(cpu_set(loop_cpus) - allowed)
+    outside = sorted(cpu_set('loop_cpus', loop_cpus) - allowed)
     if outside:
         raise ParameterError(f'loop_cpus: CPU {outside[0]} is not one this machine lets the '
                              f'run use (it may use {allowed_text})')
