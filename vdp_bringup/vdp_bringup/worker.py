@@ -19,6 +19,11 @@ exit 3 without an answer, and the bag tells how the run went.
 episodes' log, this worker's stderr): the worker removes it once its input has ended or
 an answer finds no reader, so that an owner killed in the middle of a run (a sweep, a
 cluster worker) leaves no folder behind.
+
+From its `--compiled-after`-th episode on the direct backend (COMPILED_AFTER), the worker
+computes the lockstep steps of the paper's loop with compiled twins of the nodes' own
+functions (vdp_plant/compiled_steps.py): the same bags, at a third of the loop's cost,
+once their compilation (~2 s a process) has paid for itself in a large study.
 """
 
 import argparse
@@ -46,8 +51,12 @@ def reply(replies, exit_code, **extra):
     replies.flush()
 
 
-def episode(request, replies):
-    """Run one episode; its exit code as a composed process's would be."""
+COMPILED_AFTER = 20  # direct episodes before the compiled steps: 40-110 ms less each, ~2 s once
+
+
+def episode(request, replies, compiled=False):
+    """Run one episode (on the direct backend, its steps `compiled` where they apply); its
+    exit code as a composed process's would be."""
     def cut_short(code, why):  # the answer first: the run is done, only the graph is lost
         reply(replies, code, teardown=why)
         exit_now(GRAPH_CUT_SHORT_EXIT)
@@ -55,7 +64,8 @@ def episode(request, replies):
         try:
             return run_nodes(graph(request['args']), request['args'], context=Context(),
                              cut_short=cut_short, stuck_code=GRAPH_CUT_SHORT_EXIT,
-                             transport=DirectTransport() if request.get('direct') else None)
+                             transport=DirectTransport(compiled) if request.get('direct')
+                             else None)
         except SystemExit as error:  # argparse refusing the command line
             return error.code if isinstance(error.code, int) else 2
 
@@ -81,11 +91,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='worker', description='A persistent graph.')
     parser.add_argument('--workdir', help="the owner's folder of this worker, removed "
                         'when the input ends or the owner has gone')
-    workdir = parser.parse_args(argv).workdir
+    parser.add_argument('--compiled-after', type=int, default=COMPILED_AFTER, metavar='N',
+                        help='direct episodes before the compiled steps (default '
+                        f'{COMPILED_AFTER})')
+    args = parser.parse_args(argv)
+    workdir = args.workdir
     replies = os.fdopen(os.dup(1), 'w', buffering=1)  # kept apart from episode output
     owner_gone = False  # an error of the worker's own keeps its traceback (worker.log)
     try:
-        owner_gone = serve(replies)
+        owner_gone = serve(replies, args.compiled_after)
     except BrokenPipeError:  # an answer found no reader
         owner_gone = True
     finally:
@@ -94,13 +108,15 @@ def main(argv=None):
     sys.exit(0)
 
 
-def serve(replies) -> bool:
+def serve(replies, compiled_after=COMPILED_AFTER) -> bool:
     """Answer episodes until the input ends (True) or one is interrupted (False: the
     owner, stopping, reads that episode's log)."""
+    direct_runs = 0
     try:
         for line in sys.stdin:
             request = json.loads(line)
-            code = episode(request, replies)
+            code = episode(request, replies, compiled=direct_runs >= compiled_after)
+            direct_runs += bool(request.get('direct'))
             reply(replies, code, **(bag_metrics(request) if code in (0, 1) else {}))
             if code == 130:  # interrupted: the sweep is being stopped
                 return False

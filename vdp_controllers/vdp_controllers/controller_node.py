@@ -23,7 +23,8 @@ from vdp_plant.timebase import seconds
 from vdp_plant.topics import COMMAND, DESIRED, STATE, controller_node
 from vdp_plant.validation import check, finite_number, one_of
 
-from .laws import GAIN_SETS, desired_trajectory, resolve_gains
+from .compiled_laws import ANSWERS, compiled_answer
+from .laws import GAIN_SETS, Gains, desired_trajectory, resolve_gains
 from .parameters import COMMON, GAINS
 
 
@@ -102,6 +103,17 @@ class ControllerNode(LoopNode):
     def accepts(self, t):
         """Whether this controller answers a state at t (False: it has ended the run)."""
         return True
+
+    def compiled_answer(self):
+        """(the compiled twin of `answer`'s law and desired trajectory, its parameters)
+        where the direct backend may compute this controller's steps compiled
+        (vdp_plant/compiled_steps.py): the paper's laws, answering every state at once;
+        None for the others."""
+        if self.controller not in ANSWERS or self.step_delay or \
+                type(self).accepts is not ControllerNode.accepts:
+            return None
+        gains = self.gains or Gains(0.0, 0.0)
+        return compiled_answer(self.controller), (self.lam, self.mu, gains.kp, gains.kd)
 
     def run_stats(self):
         """More timings or counts of this controller's run, for the bag's metadata."""

@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from .cdr import LAYOUTS, READERS, same_as_layout
+from .compiled_steps import CompiledSteps
 from .interrupts import WRITING
 from .timebase import NS_PER_S
 from .topics import COMMAND, STATE, STEP_TOPIC_TYPES
@@ -42,6 +43,7 @@ class TopicRows:
         self.reader = READERS[STEP_TOPIC_TYPES[topic]]
         self.rows = []  # flat; cleared, not replaced: the loop holds its extend
         self.starts = []  # (first row's first item, layout key, items a row)
+        self.tables = []  # rows computed at once (compiled_steps.py), before self.rows
 
     def use(self, message):
         """The rows from here on are of `message`'s layout."""
@@ -61,21 +63,34 @@ class TopicRows:
             raise RuntimeError(f'the computed loop read {row} of {self.topic}, not what its '
                                f'message holds: {self.layout(message)}')
 
+    def add_table(self, table: np.ndarray):
+        """Rows computed at once (compiled_steps.py: one layout all along), after those
+        kept so far."""
+        self.tables.append(self.table(self.rows, self.starts[0][2]))
+        self.rows.clear()
+        self.tables.append(table)
+
+    @staticmethod
+    def table(rows, width) -> np.ndarray:
+        # Stamps are exact in float64 (seconds of int32, nanoseconds under 1e9).
+        return np.fromiter(rows, np.float64, len(rows)).reshape(-1, width)
+
     def blocks(self):
         """(times in ns, payloads) of each run of one layout, and forget them."""
         ends = [start[0] for start in self.starts[1:]] + [len(self.rows)]
         for (first, key, width), end in zip(self.starts, ends):
-            if end == first:
+            if end == first and not self.tables:
                 continue
-            # Stamps are exact in float64 (seconds of int32, nanoseconds under 1e9).
             # Read in place where one layout holds them all (a slice is a copy of the list).
             rows = self.rows if end - first == len(self.rows) else self.rows[first:end]
-            table = np.fromiter(rows, np.float64, end - first).reshape(-1, width)
+            table = np.concatenate([*self.tables, self.table(rows, width)]) if self.tables \
+                else self.table(rows, width)
             sec, nanosec = table[:, 0].astype(np.int64), table[:, 1].astype(np.int64)
             yield sec * NS_PER_S + nanosec, \
                 self.serializer.templates[(self.topic, key)].fill_block(
                     sec, nanosec, table[:, 2:])
         self.rows.clear()
+        self.tables.clear()
         self.starts = self.starts[-1:]
         if self.starts:
             self.starts[0] = (0, *self.starts[0][1:])
@@ -136,6 +151,7 @@ class ComputedSteps:
         alone = next(iter(answers.values())) if len(answers) == 1 else (None, ())
         plant_kept, state, steps = self.kept(plant.outgoing), plant.state_msg, 0
         frame, controller, keep_plant, keep_answer, check = None, None, (), (), True
+        compiled = None  # CompiledSteps, or False where they do not apply
         try:
             while True:
                 plant.next_state()
@@ -167,6 +183,11 @@ class ComputedSteps:
                     check = True
                 if not plant.integrate(controller.command_msg._wrench._force._x):
                     return  # the run has ended: the plant has said so through the transport
+                if compiled is None:  # once the layouts are known: the compiled steps, if any
+                    compiled = self.transport.compiled and \
+                        CompiledSteps.of(plant, controller, self.topics)
+                if compiled:  # up to the block's last step, which is computed here
+                    steps += compiled.run(BLOCK_STEPS - steps % BLOCK_STEPS - 1)
         finally:
             self.flush()
             self.awake()

@@ -73,7 +73,8 @@ class DirectTimer:
 class DirectTransport:
     """The topics of one run's nodes, in one process."""
 
-    def __init__(self):
+    def __init__(self, compiled: bool = False):
+        self.compiled = compiled  # the lockstep steps by compiled twins where they apply
         self.subscriptions = defaultdict(list)
         self.publisher_counts = defaultdict(int)
         self.latched = defaultdict(lambda: deque(maxlen=LATCHED_DEPTH))

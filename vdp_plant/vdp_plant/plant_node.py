@@ -96,6 +96,7 @@ class PlantNode(LoopNode):
         self.dt = self.grid.dt
         self.clock = STRATEGIES[self.clock_mode](self)  # lockstep or the wall clock
         self.k = 0
+        self.compiled_steps = 0  # of the direct backend's compiled loop (compiled_steps.py)
         self.x, self.v = x0, v0
         self.measured = (x0, v0)
         self.pending_force = None
@@ -372,8 +373,10 @@ class PlantNode(LoopNode):
         status = RunStatus(state, self.k + 1, self.grid.t(self.k), reason, commands)
         if state == 'finished':
             loop_s = time.monotonic() - self.loop_started
+            compiled = {'compiled_steps': self.compiled_steps} if self.compiled_steps else {}
             self.publish_stats(loop_wall_s=loop_s, steps=self.k + 1, clock=self.clock_mode,
-                               rt_priority=os.sched_getparam(0).sched_priority, **timing)
+                               rt_priority=os.sched_getparam(0).sched_priority, **timing,
+                               **compiled)
         self.status_pub.publish(json_message(status.to_dict()))
         if state == 'finished':
             self.finish(0, f'finished: {self.k + 1} states, t_end={self.grid.t(self.k):g}, '

@@ -34,10 +34,13 @@ from .result import RunResult, outcome
 IN_PROCESS = threading.Lock()
 
 
-def run_direct(config: RunConfig, interrupt: threading.Event | None = None) -> RunResult:
+def run_direct(config: RunConfig, interrupt: threading.Event | None = None,
+               compiled: bool = False) -> RunResult:
     """Run `config` on the direct backend; a RunResult as launcher.run gives.  Setting
     `interrupt` before the run starts stops it as Ctrl-C would (a direct run of 5,001 steps
-    takes a fraction of a second; Ctrl-C itself stops it at any step)."""
+    takes a fraction of a second; Ctrl-C itself stops it at any step).  `compiled`: its
+    steps computed by compiled twins where they apply, as a persistent graph's are in a
+    large study (vdp_plant/compiled_steps.py)."""
     grid = config.validated()
     prepare_bag_path(config.bag, config.overwrite)
     timeout = run_timeout(config, grid)
@@ -51,7 +54,8 @@ def run_direct(config: RunConfig, interrupt: threading.Event | None = None) -> R
         if not interrupted:
             with IN_PROCESS, domain_lease(config.domain_id) as domain_id, output_to(log):
                 code = run_nodes(graph(argv), argv, context=Context(), cut_short=None,
-                                 transport=DirectTransport(), domain_id=int(domain_id))
+                                 transport=DirectTransport(compiled),
+                                 domain_id=int(domain_id))
         logs = {'composed': log.read_text(errors='replace') if log.exists() else ''}
     finally:
         shutil.rmtree(workdir, ignore_errors=True)

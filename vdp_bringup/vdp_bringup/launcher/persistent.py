@@ -44,10 +44,12 @@ NO_BAG_ANSWER = (None, None)  # (metrics, bag_outcome): the worker gave neither
 class GraphWorker:
     """One persistent graph process; not thread-safe: one run at a time."""
 
-    def __init__(self, base: str | None = None):
+    def __init__(self, base: str | None = None, compiled_after: int | None = None):
         # Removed by close(), or by the worker process once its input ends (this process
         # killed): `base`, a folder to keep it in (a cluster worker's own).
         self.workdir = Path(tempfile.mkdtemp(prefix='vdp-worker-', dir=base))
+        # The worker's own default (worker.COMPILED_AFTER) unless given.
+        self.options = [] if compiled_after is None else ['--compiled-after', str(compiled_after)]
         self.stack = ExitStack()
         self.domain_id = self.stack.enter_context(domain_lease())
         self.proc = None
@@ -58,7 +60,7 @@ class GraphWorker:
             return
         with open(self.workdir / 'worker.log', 'a') as log:
             self.proc = subprocess.Popen(
-                [executable(*WORKER), '--workdir', str(self.workdir)],
+                [executable(*WORKER), '--workdir', str(self.workdir), *self.options],
                 env=run_environment(self.domain_id), text=True,
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
                 start_new_session=True,

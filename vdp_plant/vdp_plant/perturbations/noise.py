@@ -24,7 +24,8 @@ class SensorNoise(Perturbation):
     def __init__(self, noise_std: float = 0.0, noise_seed: int = 0):
         self.std = check('noise_std', noise_std)
         self._rng = np.random.default_rng(int(noise_seed))
-        self._drawn, self._next = [], 0
+        self._take(np.empty((0, 2)))
+        self._upcoming = self._batch
 
     @property
     def active(self) -> bool:
@@ -34,7 +35,27 @@ class SensorNoise(Perturbation):
         if self.std == 0.0:
             return x, v
         if self._next == len(self._drawn):
-            self._drawn, self._next = self._rng.normal(0.0, self.std, (self.BATCH, 2)).tolist(), 0
+            self._take(self._rng.normal(0.0, self.std, (self.BATCH, 2)))
         nx, nv = self._drawn[self._next]
         self._next += 1
         return x + nx, v + nv
+
+    def _take(self, samples: np.ndarray) -> None:
+        """The samples to add next: an array, and its rows as lists (`measure` reads a list
+        in ~0.1 us, an array's row in ~1 us)."""
+        self._batch, self._drawn, self._next = samples, samples.tolist(), 0
+
+    def upcoming(self, n: int) -> np.ndarray:
+        """The next `n` samples (n x 2) that `measure` would add, not yet taken (`skip`
+        takes them): what the compiled loop adds (compiled_steps.py)."""
+        rest = self._batch[self._next:]
+        batches = -(-max(n - len(rest), 0) // self.BATCH)
+        if batches:  # drawn as `measure` would draw them, one batch after the other
+            rest = np.concatenate([rest, self._rng.normal(0.0, self.std,
+                                                          (batches * self.BATCH, 2))])
+        self._upcoming = rest
+        return rest[:n]
+
+    def skip(self, n: int) -> None:
+        """Take the first `n` samples of the last `upcoming`, as `measure` would."""
+        self._take(self._upcoming[n:])
