@@ -902,6 +902,26 @@ def direct_against_dds(controller, steps, repeat):
     return rates['direct'], rates['dds'], share
 
 
+def compiled_rate(controller, steps, repeat):
+    """(steps/s of a direct lockstep run of `controller` with its steps compiled, as a
+    large study's graphs compute them (vdp_plant/compiled_steps.py), best of `repeat`
+    after a first run that compiles them; the compiling's wall s)."""
+    from vdp_bringup.launcher.direct import run_direct
+    rates, compile_s = [], 0.0
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(repeat + 1):
+            config = RunConfig(bag=str(Path(folder, f'{i}')), controller=controller,
+                               t_end=steps * 0.01, noise_std=0.05, backend='direct')
+            started = time.perf_counter()
+            result = checked(run_direct(config, compiled=True))
+            if i == 0:
+                compile_s = time.perf_counter() - started
+                continue
+            log = result.logs['composed']
+            rates.append(float(re.search(r'([0-9.]+) steps/s from step 0', log).group(1)))
+    return max(rates), compile_s
+
+
 def monte_carlo_spec(runs, backend):
     """The Monte Carlo study of the direct bench: `runs` runs of C (5001 steps, noise std
     0.05, seeds 0..runs-1) on `backend`."""
@@ -937,6 +957,10 @@ def bench_direct(args):
         direct, dds, share = direct_against_dds(controller, args.steps, args.repeat)
         print(f'direct: {controller} {direct:,.0f} steps/s, DDS {dds:,.0f}: {direct / dds:.2f}x; '
               f'the law {share:.0%} of the direct loop')
+    for controller in ('ff', 'c'):
+        rate, compile_s = compiled_rate(controller, args.steps, args.repeat)
+        print(f'direct: {controller} with noise, its steps compiled (a large study\'s graphs '
+              f'from their 20th run): {rate:,.0f} steps/s; compiled once in {compile_s:.1f} s')
     direct_writer(args.steps, args.repeat)
     walls = []
     with tempfile.TemporaryDirectory() as folder:

@@ -21,12 +21,12 @@ from vdp_plant.compiled_steps import plant_twins
 from vdp_plant.dynamics import diverged, rk4_step
 from vdp_plant.topics import RUN_STATUS, STEP_TOPIC_TYPES
 
-# The loop of the paper's study and around it: every law, with and without sensor noise,
-# other cases and steps, a run longer than a block of rows (4,096 steps).
+# The loop of the paper's study (5,000 steps: two blocks of rows of 4,096) and around it:
+# every law, with and without sensor noise, other cases, starts and steps.
 LOOPS = [dict(controller='c', noise_std=0.05, noise_seed=3, t_end=50.0),
          dict(controller='ff', t_end=20.0),
          dict(controller='fb', mu=2.0, lam=3.0, t_end=10.0, dt=0.005, gains='lqr'),
-         dict(controller='c', noise_std=0.2, noise_seed=11, t_end=60.0, x0=(0.5, -1.0))]
+         dict(controller='c', noise_std=0.2, noise_seed=11, t_end=5.0, x0=(0.5, -1.0))]
 
 
 def compiled_count(n_steps):

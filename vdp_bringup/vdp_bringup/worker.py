@@ -27,6 +27,7 @@ once their compilation (~2 s a process) has paid for itself in a large study.
 """
 
 import argparse
+import gc
 import json
 import os
 import shutil
@@ -108,15 +109,27 @@ def main(argv=None):
     sys.exit(0)
 
 
+def freeze_what_lasts():
+    """Leave the worker's lasting objects (its imports, and numba's compiler once it has
+    compiled) out of the garbage collector's full collections: with numba's 175,000
+    objects, one took ~100 ms, ~5 ms a run of 5,000 steps on average; 0.8 ms frozen."""
+    gc.collect()
+    gc.freeze()
+
+
 def serve(replies, compiled_after=COMPILED_AFTER) -> bool:
     """Answer episodes until the input ends (True) or one is interrupted (False: the
     owner, stopping, reads that episode's log)."""
-    direct_runs = 0
+    direct_runs, episodes = 0, 0
     try:
         for line in sys.stdin:
             request = json.loads(line)
-            code = episode(request, replies, compiled=direct_runs >= compiled_after)
+            compiled = direct_runs >= compiled_after
+            code = episode(request, replies, compiled=compiled)
+            episodes += 1
             direct_runs += bool(request.get('direct'))
+            if episodes == 1 or compiled and direct_runs == compiled_after + 1:
+                freeze_what_lasts()
             reply(replies, code, **(bag_metrics(request) if code in (0, 1) else {}))
             if code == 130:  # interrupted: the sweep is being stopped
                 return False

@@ -30,7 +30,7 @@ from .params_file import check_params_file, typed
 ROLES = ('plant', 'controller', 'recorder')
 # Measured here (2 cores): the loop's rate and a bag's size per step, for the warnings.
 STEPS_PER_S = {False: 2000.0, True: 6000.0}  # separate processes, composed
-BAG_BYTES_PER_STEP = {'zstd': 150, 'lz4': 190, 'none': 470}  # the paper's 40 bags
+BAG_BYTES_PER_STEP = {'zstd': 160, 'lz4': 190, 'none': 480}  # the paper's 40 bags
 A_DAY_S = 86400.0
 
 
