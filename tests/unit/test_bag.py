@@ -170,3 +170,20 @@ def test_a_block_written_at_once_reads_back_as_written_one_by_one(tmp_path, comp
     assert columns.read_by == 'columns'
     assert columns.columns['/vdp/state']['velocity.0'].tolist() == [-1.0 * k for k in range(n)]
     assert bag_metadata(tmp_path / 'block' / 'bag') == bag_metadata(tmp_path / 'single' / 'bag')
+
+
+def test_zstd_chunks_are_compressed_at_the_mcap_librarys_default_level(tmp_path):
+    """Level 1, as `ros2 bag record -s mcap` writes them (docs/sweeps-and-analysis.md):
+    each chunk is its records compressed so, not at zstd's own default (3)."""
+    from backports import zstd
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    write_states(tmp_path / 'bag', n=5000)
+    with open(next((tmp_path / 'bag').glob('*.mcap')), 'rb') as stream:
+        chunks = [r for r in StreamReader(stream, emit_chunks=True).records
+                  if isinstance(r, Chunk)]
+    assert chunks
+    for chunk in chunks:
+        records = zstd.decompress(chunk.data)
+        assert chunk.data == zstd.compress(records, level=1)
+        assert chunk.data != zstd.compress(records, level=3)
