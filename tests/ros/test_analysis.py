@@ -49,6 +49,18 @@ def numbers(row):
             for name in METRIC_FIELDS}
 
 
+def tear_after_the_first_chunk(mcap):
+    """Cut an MCAP file a few bytes into the record after its first chunk, as a recorder
+    killed while writing it leaves it."""
+    data, at = mcap.read_bytes(), 8  # after the magic: records of opcode, length, body
+    while True:
+        opcode, length = data[at], int.from_bytes(data[at + 1:at + 9], 'little')
+        at += 9 + length
+        if opcode == 0x06:  # Chunk
+            break
+    mcap.write_bytes(data[:at + 5])
+
+
 def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     spec = SweepSpec(cases=[Case(1.0, 3.0), Case(1.0, 5.0)], controllers=['ff', 'c'], t_end=5.0)
     rows = sweep(spec, tmp_path / 'runs', jobs=2, progress=False)
@@ -74,9 +86,11 @@ def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
     shutil.copytree(tmp_path / 'runs' / 'c_mu1_lam5', tmp_path / 'runs' / 'broken')
     (mcap,) = (tmp_path / 'runs' / 'broken').glob('*.mcap')
     mcap.write_bytes(mcap.read_bytes()[:len(mcap.read_bytes()) // 2])
-    # and one whose recorder never closed it (a killed run): no metadata.yaml
-    shutil.copytree(tmp_path / 'runs' / 'broken', tmp_path / 'runs' / 'unclosed')
+    # and one whose recorder never closed it (a killed run): no metadata.yaml, its file
+    # torn after its first chunk
+    shutil.copytree(tmp_path / 'runs' / 'c_mu1_lam5', tmp_path / 'runs' / 'unclosed')
     (tmp_path / 'runs' / 'unclosed' / 'metadata.yaml').unlink()
+    tear_after_the_first_chunk(next((tmp_path / 'runs' / 'unclosed').glob('*.mcap')))
     count, problems, files = write_report(tmp_path / 'runs', tmp_path / 'report')
     assert count == 4
     assert len(problems) == 2 and problems[0].startswith('broken: unreadable')

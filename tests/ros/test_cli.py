@@ -159,7 +159,7 @@ def test_a_run_longer_than_a_day_or_larger_than_the_disk_is_warned_of(tmp_path):
                  str(tmp_path / 'b'))
     lines = result.stderr.strip().splitlines()
     assert lines[0] == 'warning: t_end: 10000000000 steps take about 57.9 days at ~2000 steps/s'
-    assert lines[1].startswith('warning: bag: about 1.5e+03 GB at 150 bytes a step, but ')
+    assert lines[1].startswith('warning: bag: about 1.6e+03 GB at 160 bytes a step, but ')
     assert result.returncode == 2 and result.stdout.startswith('refused: '), result.stdout
 
 

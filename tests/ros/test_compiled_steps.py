@@ -1,8 +1,8 @@
 """The direct backend's compiled steps (vdp_plant/compiled_steps.py): the paper's loop
 computed by compiled twins of the nodes' own functions gives the bags of the loop the
 nodes compute, and of the same run over DDS, message for message; where the loop is not
-theirs, the nodes compute it; a persistent graph takes them from its COMPILED_AFTER-th
-direct episode on."""
+theirs, the nodes compute it; a persistent graph takes them once it has run COMPILED_AFTER
+direct episodes."""
 
 import math
 
@@ -107,7 +107,7 @@ def test_the_twins_compute_what_their_functions_compute():
     assert tuple(ANSWERS) == LAWS
 
 
-def test_a_graph_takes_the_compiled_steps_from_its_compiled_after_th_direct_run(tmp_path):
+def test_a_graph_takes_the_compiled_steps_once_it_has_run_compiled_after_direct_runs(tmp_path):
     graph = GraphWorker(compiled_after=2)
     try:
         compiled = []

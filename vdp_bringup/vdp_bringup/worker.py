@@ -20,10 +20,10 @@ episodes' log, this worker's stderr): the worker removes it once its input has e
 an answer finds no reader, so that an owner killed in the middle of a run (a sweep, a
 cluster worker) leaves no folder behind.
 
-From its `--compiled-after`-th episode on the direct backend (COMPILED_AFTER), the worker
-computes the lockstep steps of the paper's loop with compiled twins of the nodes' own
-functions (vdp_plant/compiled_steps.py): the same bags, at a third of the loop's cost,
-once their compilation (~2 s a process) has paid for itself in a large study.
+Once it has run `--compiled-after` episodes on the direct backend (COMPILED_AFTER), the
+worker computes the lockstep steps of the paper's loop with compiled twins of the nodes'
+own functions (vdp_plant/compiled_steps.py): the same bags, a run at about half the
+cost, their compiling (~2 s a process) repaid in a large study.
 """
 
 import argparse
