@@ -960,7 +960,8 @@ def bench_direct(args):
     for controller in ('ff', 'c'):
         rate, compile_s = compiled_rate(controller, args.steps, args.repeat)
         print(f'direct: {controller} with noise, its steps compiled (a large study\'s graphs, '
-              f'after their first 20 runs): {rate:,.0f} steps/s; compiled once in {compile_s:.1f} s')
+              f'after their first 20 runs): {rate:,.0f} steps/s; compiled once in '
+              f'{compile_s:.1f} s')
     direct_writer(args.steps, args.repeat)
     walls = []
     with tempfile.TemporaryDirectory() as folder:

@@ -10,6 +10,10 @@ stamp and numbers, cdr.py), serialized and written a block at a time
 (BagWriter.write_block).  The nodes write the messages of a delivered run, so the bag is
 the same, message for message (tests/ros/test_direct_backend.py).
 
+Where the run is the paper's loop and the transport asks for it (a large study's graphs,
+vdp_bringup/worker.py), the steps between the first of each block and its last are
+computed by compiled twins of these methods' functions instead (compiled_steps.py).
+
 What this loop does not do it hands back to the transport, which goes on with messages:
 a state that no controller, or more than one, may answer (controllers side by side with
 none active); a controller that does not answer (it has ended the run); a graph whose step
@@ -185,7 +189,7 @@ class ComputedSteps:
                     return  # the run has ended: the plant has said so through the transport
                 if compiled is None:  # once the layouts are known: the compiled steps, if any
                     compiled = self.transport.compiled and \
-                        CompiledSteps.of(plant, controller, self.topics)
+                        CompiledSteps.of(plant, controller, self.topics) or False
                 if compiled:  # up to the block's last step, which is computed here
                     steps += compiled.run(BLOCK_STEPS - steps % BLOCK_STEPS - 1)
         finally:
