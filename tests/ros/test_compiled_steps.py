@@ -141,3 +141,21 @@ def test_the_noise_ahead_is_the_noise_measure_adds():
         got += [mixed.measure(0.0, 0.0, 0.0) for _ in range(5)]
     assert_array_equal(np.array(got), np.array(want[:len(got)]))
     assert all(type(x) is float for pair in got[-5:] for x in pair)
+
+
+def test_a_lone_direct_run_is_computed_by_the_nodes(bag_path):
+    """`vdp run --backend direct` and `run()` never compile: one run cannot repay it."""
+    config = RunConfig(bag=bag_path(), controller='c', t_end=1.0, backend='direct')
+    assert run(config).ok
+    assert 'compiled_steps' not in custom_data(config.bag)['vdp.stats.plant']
+
+
+def test_no_node_command_or_worker_imports_numba_until_a_twin_is_made():
+    import subprocess
+    import sys
+    modules = ('vdp_plant.plant_node', 'vdp_plant.recorder_node', 'vdp_controllers.c_node',
+               'vdp_plant.computed_steps', 'vdp_bringup.worker', 'vdp_bringup.cli')
+    code = f"import sys; import {', '.join(modules)}; print('numba' in sys.modules)"
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=60)
+    assert done.stdout.strip() == 'False', done.stderr
