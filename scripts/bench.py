@@ -171,13 +171,16 @@ def checked(result):
     return result
 
 
+def plant_rate(log: str) -> float:
+    """The steps/s a plant's log says it ran from step 0 (its line at the end of a run)."""
+    return float(re.search(r'([0-9.]+) steps/s from step 0', log).group(1))
+
+
 def loop_run(composed, steps):
     with tempfile.TemporaryDirectory() as folder:
         result = checked(run(RunConfig(bag=str(Path(folder, 'bag')), controller='c',
                                        dt=0.01, t_end=steps * 0.01, composed=composed)))
-    plant_log = result.logs['composed' if composed else 'plant']
-    rate = float(re.search(r'([0-9.]+) steps/s from step 0', plant_log).group(1))
-    return rate, result
+    return plant_rate(result.logs['composed' if composed else 'plant']), result
 
 
 def controller_step_time(node_class, steps):
@@ -426,8 +429,7 @@ def lone_run_costs(repeat):
                 result = checked(worker.run(RunConfig(
                     bag=str(Path(folder, str(i))), controller='c', noise_std=0.05,
                     noise_seed=i, composed=True)))
-                rate = re.search(r'([0-9.]+) steps/s from step 0', result.logs['composed'])
-                loops.append(result.steps / float(rate.group(1)))
+                loops.append(result.steps / plant_rate(result.logs['composed']))
                 episodes.append(result.wall_s)
     finally:
         worker.close()
@@ -891,8 +893,7 @@ def direct_against_dds(controller, steps, repeat):
                 result = checked(run(RunConfig(bag=str(bag), controller=controller,
                                                t_end=steps * 0.01, composed=True,
                                                backend=backend)))
-                log = result.logs['composed']
-                rate = float(re.search(r'([0-9.]+) steps/s from step 0', log).group(1))
+                rate = plant_rate(result.logs['composed'])
                 if rate > rates.get(backend, 0.0):
                     rates[backend] = rate
                     if backend == 'direct':
@@ -917,8 +918,7 @@ def compiled_rate(controller, steps, repeat):
             if i == 0:
                 compile_s = time.perf_counter() - started
                 continue
-            log = result.logs['composed']
-            rates.append(float(re.search(r'([0-9.]+) steps/s from step 0', log).group(1)))
+            rates.append(plant_rate(result.logs['composed']))
     return max(rates), compile_s
 
 

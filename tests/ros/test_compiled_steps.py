@@ -94,7 +94,7 @@ def test_a_loop_not_theirs_is_computed_by_the_nodes(tmp_path, fields):
 def test_the_twins_compute_what_their_functions_compute():
     """Bit for bit on states, forces and times across the loop's range, and beyond it."""
     rng = np.random.default_rng(5)
-    rk4, is_diverged = plant_twins()
+    rk4, is_diverged, _, _ = plant_twins()
     gains = cooper2017_gains()
     params = np.array([5.0, 1.0, gains.kp, gains.kd])
     for t, x, v, force in rng.normal(0.0, [30.0, 5.0, 20.0, 100.0], (2000, 4)):

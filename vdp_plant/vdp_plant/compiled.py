@@ -4,7 +4,7 @@ A twin is made from a function's own code object, with the module functions it c
 replaced by their twins, so it does the same float operations in the same order; numba
 compiles without fast-math (no reordering, no fused multiply-add) and calls the C
 library's sin and cos as CPython's math module does.  So a twin gives the same bits
-(tests/unit/test_compiled_steps.py holds it), and no law or dynamics is written twice.
+(tests/ros/test_compiled_steps.py holds it), and no law or dynamics is written twice.
 
 numba is imported when a twin is first made (0.4-0.6 s), and each twin compiled at its
 first call (~1 s for a loop): worth it where thousands of steps follow, as in the graph

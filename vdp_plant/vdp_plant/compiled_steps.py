@@ -6,8 +6,8 @@ answering every state, no switch), the steps between two of the computed loop's 
 computed here a block at a time: the twins of the plant's RK4 step and divergence check
 and of the controller's law and desired trajectory, with the noise samples the plant's
 generator gives next.  The rows are those the nodes' messages would give, in the same
-blocks, so the bag is the same, message for message (tests/unit/test_compiled_steps.py,
-tests/ros/test_direct_backend.py); the nodes are then left as those steps leave them.
+blocks, so the bag is the same, message for message (tests/ros/test_compiled_steps.py);
+the nodes are then left as those steps leave them.
 
 The controller's compute_s does not count these steps: its law is not timed apart in the
 compiled loop (it costs ~50 ns a step there).  The plant's run stats say how many steps
@@ -20,8 +20,8 @@ import numpy as np
 
 from .dynamics import RK4, diverged, rk4_step, vdp_acceleration
 from .perturbations.noise import SensorNoise
-from .timebase import NS_PER_S
-from .topics import CLOCK, COMMAND, DESIRED, STATE, TRUE_STATE
+from .timebase import NS_PER_S, seconds
+from .topics import CLOCK, COMMAND, DESIRED, STATE, TRUE_STATE, split_ns
 
 # The row widths (sec, nanosec, numbers) of each step topic's layout this loop writes.
 WIDTHS = {CLOCK: 2, TRUE_STATE: 4, STATE: 5, DESIRED: 5, COMMAND: 8}
@@ -29,10 +29,10 @@ WIDTHS = {CLOCK: 2, TRUE_STATE: 4, STATE: 5, DESIRED: 5, COMMAND: 8}
 
 @cache
 def plant_twins():
-    """(rk4_step, diverged) compiled."""
+    """(rk4_step, diverged, seconds, split_ns) compiled."""
     from .compiled import twins
-    made = twins(rk4_step, vdp_acceleration, diverged)
-    return made['rk4_step'], made['diverged']
+    made = twins(rk4_step, vdp_acceleration, diverged, seconds, split_ns)
+    return made['rk4_step'], made['diverged'], made['seconds'], made['split_ns']
 
 
 @cache
@@ -40,7 +40,7 @@ def kernel(answer):
     """The compiled steps of the law `answer(t, x, v, params) -> (force, (xd, vd, ad))`,
     a twin: made once a process for each law."""
     import numba
-    rk4, is_diverged = plant_twins()
+    rk4, is_diverged, to_seconds, split = plant_twins()
 
     # Written out field by field, one statement each: numba compiles this in 0.4 s, and
     # in 4.6 s with a conditional tuple and a slice assignment.
@@ -50,11 +50,11 @@ def kernel(answer):
         """From step k, up to len(clock) steps short of the last, as PlantNode.next_state,
         ControllerNode.answer and PlantNode.integrate compute them, their rows written;
         stops before a step whose state would diverge.  (steps done, x, v, effort)."""
-        dt = dt_ns / 1e9
+        dt = to_seconds(dt_ns)
         done = 0
         while done < clock.shape[0] and k < n_steps:
             ns = k * dt_ns
-            t = ns / 1e9
+            t = to_seconds(ns)
             xm, vm = x, v
             if noisy:
                 xm = x + noise[done, 0]
@@ -63,7 +63,7 @@ def kernel(answer):
             x_next, v_next = rk4(x, v, force, mu, dt)
             if is_diverged(x_next, v_next, bound):
                 break
-            sec, nanosec = ns // NS_PER_S, ns % NS_PER_S
+            sec, nanosec = split(ns)
             clock[done, 0] = true[done, 0] = state[done, 0] = desired[done, 0] = sec
             clock[done, 1] = true[done, 1] = state[done, 1] = desired[done, 1] = nanosec
             command[done, 0], command[done, 1] = sec, nanosec
