@@ -145,7 +145,7 @@ def test_the_scaffolds_own_test_passes_the_contract_check(overlay):
 def test_a_bad_value_of_its_own_parameter_is_refused_with_its_line(overlay, tmp_path):
     done = shell(f'vdp run --controller pd --param controller.kd=-1.0 --bag {tmp_path / "b"}',
                  [overlay])
-    assert done.returncode == 2
+    assert done.returncode == 2, done.stdout + done.stderr  # once 1, after 33 s: say why
     assert done.stdout.strip().endswith('(controller exited with code 2: error: kp, kd: must '
                                         'be >= 0, got 25.0, -1.0)'), done.stdout
     assert not (tmp_path / 'b').exists()

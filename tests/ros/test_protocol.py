@@ -30,6 +30,9 @@ from vdp_plant.topics import RUN_INFO
 ROOT = Path(__file__).resolve().parents[2]
 VDP = str(ROOT / 'scripts' / 'vdp')
 PLANT_TIMEOUT_S = PLANT_TIMEOUT['plant_timeout'].default
+# Most of this module's time is a peer's timeout waited out (the silent plant's, a
+# start-up's): about a third of its wall time is CPU.
+pytestmark = pytest.mark.waits
 
 
 def example_node():

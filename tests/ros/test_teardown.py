@@ -17,6 +17,7 @@ from vdp_plant.protocol import HANG_TEARDOWN_VARIABLE
 from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 
 BOUND_S = 20.0  # generous: the bound is TEARDOWN_LIMIT_S after the run's end
+pytestmark = pytest.mark.waits  # hung teardowns waited out: a sixth of it is CPU
 
 
 HANGS = [('recorder', ''), ('controller', ''), ('plant', ''), ('recorder', 'gil'),

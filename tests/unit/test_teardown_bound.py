@@ -12,6 +12,8 @@ import pytest
 
 from vdp_plant.teardown import NATIVE_GRACE_S, TEARDOWN_LIMIT_S
 
+pytestmark = pytest.mark.waits  # hung teardowns waited out: next to no CPU
+
 HANGS = {
     'free': 'threading.Event().wait()',  # a wait that lets other threads run
     'gil': 'ctypes.PyDLL(None).pause()',  # a C call that keeps the GIL, as rcl's does
