@@ -52,13 +52,12 @@ def numbers(row):
 def tear_after_the_first_chunk(mcap):
     """Cut an MCAP file a few bytes into the record after its first chunk, as a recorder
     killed while writing it leaves it."""
-    data, at = mcap.read_bytes(), 8  # after the magic: records of opcode, length, body
-    while True:
-        opcode, length = data[at], int.from_bytes(data[at + 1:at + 9], 'little')
-        at += 9 + length
-        if opcode == 0x06:  # Chunk
-            break
-    mcap.write_bytes(data[:at + 5])
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    with open(mcap, 'rb') as stream:  # the reader reads a record at a time: tell() is its end
+        end = next(stream.tell() for record in StreamReader(stream, emit_chunks=True).records
+                   if isinstance(record, Chunk))
+    mcap.write_bytes(mcap.read_bytes()[:end + 5])
 
 
 def test_small_sweep_gives_an_index_and_a_complete_report(tmp_path):
