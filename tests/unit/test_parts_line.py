@@ -25,12 +25,15 @@ parts_line vdp'''
     done = subprocess.run(['bash', '-c', script], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     line = done.stdout.strip()
-    match = re.fullmatch(r'vdp: busy 0:0(\d) \((\d) s CPU\), idle 0:0(\d) \((\d) s CPU\), '
-                         r'nested 0:0(\d) \((\d) s CPU\); 0:0(\d) in all, (\d) s of CPU on '
-                         r'\d+ cores', line)
+    # A loaded machine stretches each part's wall time (a 1.2 s burn once took 4 s): any
+    # m:ss is read, not only single seconds.
+    part = r'(\d+:\d\d) \((\d+) s CPU\)'
+    match = re.fullmatch(rf'vdp: busy {part}, idle {part}, nested {part}; (\d+:\d\d) in all, '
+                         r'(\d+) s of CPU on \d+ cores', line)
     assert match, line
-    busy_s, busy_cpu, idle_s, idle_cpu, nested_s, nested_cpu, all_s, all_cpu = \
-        map(int, match.groups())
+    seconds = [int(m) * 60 + int(s) for m, s in (f.split(':') for f in match.groups()[::2])]
+    busy_s, idle_s, nested_s, all_s = seconds
+    busy_cpu, idle_cpu, nested_cpu, all_cpu = map(int, match.groups()[1::2])
     assert busy_s >= 1 and busy_cpu == 1, line  # 1.2 s of CPU, whole seconds
     assert idle_s >= 1 and idle_cpu == 0, line
     assert nested_s >= 1 and nested_cpu == 1, line
