@@ -256,7 +256,8 @@ def test_the_contract_check_passes_the_example(tmp_path, example):
     OMISSIONS[2][:2] + ("FAIL: state 0: answered state 0 with commands stamped [99000000000] "
                         "ns (the stamp must be the state's, copied)",),
     OMISSIONS[0][:2] + ('FAIL: run info: no run info with role controller on /vdp/run_info '
-                        'within 10 s of its start',)], ids=['wrong stamp', 'no run info'])
+                        'within 10 s of its node joining the graph',)],
+    ids=['wrong stamp', 'no run info'])
 def test_the_contract_check_fails_with_the_line_that_names_it(tmp_path, what, change, says):
     done = check_controller(f'{sys.executable} {node_file(tmp_path, change(example_node()))}')
     assert done.returncode == 1, done.stdout + done.stderr
@@ -311,6 +312,36 @@ def test_a_silent_session_whose_node_never_answers_says_so(tmp_path, monkeypatch
     assert (check.ok, check.detail) == (False, 'no command for state 0 within 2 s of its '
                                         'start, so its plant never began; its log ends: '
                                         'starting')
+
+
+def test_the_run_info_wait_counts_from_the_node_joining_the_graph(tmp_path, monkeypatch):
+    """A process slow to start (PIDOC's imports beside the loop's runs took more than the
+    10 s once) is not a node without run info: the wait counts from its node's joining."""
+    from vdp_bringup import conformance
+    monkeypatch.setattr(conformance, 'START_S', 1.0)
+    slow = 'import time\ntime.sleep(3)  # a slow start\n' + example_node()
+    argv = [sys.executable, str(node_file(tmp_path, slow))]
+    checks = conformance.probe_checks(argv, tmp_path / 'controller.log')
+    log = (tmp_path / 'controller.log').read_text()
+    assert [check.line() for check in checks][0] == "pass: run info: /my_controller, " \
+        "controller 'mine'", log
+    assert all(check.ok for check in checks), [check.line() for check in checks]
+
+
+@pytest.mark.parametrize('code, says', [
+    ('import time; time.sleep(60)', 'its node did not join the graph within 2 s of its start'),
+    ('import sys; sys.exit(3)', 'it exited with code 3 before its node joined the graph')],
+    ids=['hangs', 'exits'])
+def test_a_process_whose_node_never_joins_fails_the_run_info_check_saying_so(
+        tmp_path, monkeypatch, code, says):
+    from vdp_bringup import conformance
+    monkeypatch.setattr(conformance, 'JOIN_S', 2.0)
+    monkeypatch.setattr(conformance, 'ANSWER_S', 0.5)
+    checks = conformance.probe_checks([sys.executable, '-c', code],
+                                      tmp_path / 'controller.log')
+    assert [check.line() for check in checks] == [
+        f'FAIL: run info: no run info: {says}', 'FAIL: state 0: no command for state 0 within '
+        '0.5 s']
 
 
 def test_the_contract_check_skips_what_a_built_in_cannot_do():

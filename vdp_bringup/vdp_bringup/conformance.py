@@ -67,7 +67,11 @@ from .launcher.executables import (
 from .launcher.shared_memory import kill_group_and_free
 from .launcher.start import run_environment
 
-START_S = 10.0  # for the controller's process to start and announce itself
+# For the controller's node to announce itself once it has joined the graph; its process
+# may take far longer to get there (imports: PIDOC's 10 s and more beside the loop's runs
+# on a loaded machine), and a slow start is not what the check is about.
+START_S = 10.0
+JOIN_S = 30.0  # for the controller's process to start and its node to join the graph
 ANSWER_S = 5.0  # for each answer the probe waits for
 # Beyond the node's plant_timeout, for it to end: about 1 s, and the 3-4 s more of a
 # teardown that Fast DDS holds up and the node's own bound cuts short (docs/faults.md).
@@ -174,6 +178,15 @@ class Session(ProbeSession):
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                      start_new_session=True, pass_fds=(domain.lock_fd,))
 
+    def node_joined(self) -> bool:
+        """Whether a node other than the probe has joined the session's domain (its own);
+        hidden nodes (`_` first, as the ros2 tools' daemon) are not counted."""
+        return any(name != self.probe.get_name() and not name.startswith('_')
+                   for name in self.probe.get_node_names())
+
+    def ended(self) -> bool:
+        return self.proc.poll() is not None
+
     def log_ends(self) -> str:
         """`; its log ends: LINE`, the last line the node wrote, or nothing."""
         lines = Path(self.log.name).read_text(errors='replace').strip().splitlines()
@@ -191,7 +204,7 @@ class Session(ProbeSession):
         return None
 
     def close(self):
-        if self.proc.poll() is None:  # its whole group: `ros2 run` starts the node as a child
+        if not self.ended():  # its whole group: `ros2 run` starts the node as a child
             kill_group_and_free(self.proc)
         super().close()
         self.lease.__exit__(None, None, None)
@@ -212,14 +225,27 @@ def announced(probe) -> dict | None:
     return infos[-1] if infos else None
 
 
-def run_info_check(info) -> Check:
+def run_info_check(session) -> tuple[Check, dict | None]:
+    """The check of the controller's run info, and the info (None if it sent none).  It is
+    waited for START_S from its node's joining the graph, JOIN_S at most from its start."""
+    probe = session.probe
+    session.wait_until(lambda: announced(probe) or session.node_joined() or session.ended(),
+                       JOIN_S)
+    if announced(probe) is None and not session.node_joined():
+        code = session.proc.poll()
+        return Check('run info', False, 'no run info: ' + (
+            f'its node did not join the graph within {JOIN_S:g} s of its start'
+            if code is None else f'it exited with code {code} before its node joined the '
+            'graph')), None
+    session.wait_until(lambda: announced(probe) or session.ended(), START_S)
+    info = announced(probe)
     if info is None:
         return Check('run info', False, f'no run info with role controller on {RUN_INFO} '
-                     f'within {START_S:g} s of its start')
+                     f'within {START_S:g} s of its node joining the graph'), None
     key = missing_key(info, ('node', *REQUIRED_KEYS['controller']))
     if key:
-        return Check('run info', False, f'its run info lacks {key!r}: {json.dumps(info)}')
-    return Check('run info', True, f"{info['node']}, controller {info['controller']!r}")
+        return Check('run info', False, f'its run info lacks {key!r}: {json.dumps(info)}'), info
+    return Check('run info', True, f"{info['node']}, controller {info['controller']!r}"), info
 
 
 def answers_state_0(session) -> list[Check]:
@@ -303,9 +329,8 @@ def probe_checks(argv, log) -> list[Check]:
     checks = []
     session = Session(argv, log)
     try:
-        session.wait_until(lambda: announced(session.probe), START_S)
-        info = announced(session.probe)
-        checks.append(run_info_check(info))
+        check, info = run_info_check(session)
+        checks.append(check)
         node = (info or {}).get('node', '').rsplit('/', 1)[-1]
         state_0 = answers_state_0(session)
         checks += state_0
