@@ -86,7 +86,10 @@ SHORT_RUN_S = 2.0
 HANDSHAKE = ('run info', 'state 0', 'desired trajectory')  # what the loop's step 0 needs
 SETTLE_S = 0.5  # for answers in flight, before a check counts new ones
 PROBE_NAME = 'vdp_check_probe'
-SHORT_RUN_STARTUP_S = 15.0  # a controller that never does the handshake fails sooner
+# The plant's wait for its peers in the short run, from its own start: the handshake has
+# passed with the probe by then, so only a slow start can use it, as PIDOC's of 10 s and
+# more beside the loop's runs once did (15 s left 5 s to spare).
+SHORT_RUN_STARTUP_S = 30.0
 
 
 @dataclass
