@@ -30,6 +30,9 @@
   env:   steps/s of the gymnasium environment (vdp_gym), one env on one core, the case
          fixed and randomized per episode (noise, delay, limit), against the direct loop
          (closed_loop.simulate, FF) in the same run (target >= 30,000 steps/s).
+  starts: each learned controller node's start (PIDOC, DPC, RL), from its process's start
+         to its run info: its process's CPU and the wall time, and the CPU as a ratio of
+         the FF node's, measured in the same run.
   discovery: how soon a probe of `vdp check-controller` finds the FF node it started
          (its run info), in sessions one after another, and how soon a probe that joins
          an FF node up for 4 s finds it (as `vdp switch` joins a running loop), with the
@@ -333,6 +336,39 @@ def bench_discovery(args):
         walls.append(time.monotonic() - started)
     print(f'discovery: vdp check-controller ff {min(walls):.1f} s (best of {args.repeat}; '
           f'{max(walls):.1f} s the slowest)')
+
+
+def node_start(name):
+    """(CPU s, wall s) of the controller `name`'s process, from its start to its run info
+    (as `vdp check-controller` starts it, a probe in a ROS domain of its own)."""
+    from vdp_bringup.conformance import Session, announced, controller_argv
+    with tempfile.TemporaryDirectory() as folder:
+        started = time.monotonic()
+        session = Session(controller_argv(name, ''), Path(folder, 'node.log'))
+        try:
+            if not session.wait_until(lambda: announced(session.probe), 60.0):
+                raise RuntimeError(f'starts: the {name} node sent no run info in 60 s')
+            wall = time.monotonic() - started
+            stat = Path(f'/proc/{session.proc.pid}/stat').read_text().rsplit(')', 1)[1]
+            utime, stime = stat.split()[11:13]
+        finally:
+            session.close()
+    return (int(utime) + int(stime)) / os.sysconf('SC_CLK_TCK'), wall
+
+
+def bench_starts(args):
+    from vdp_bringup.launcher.executables import DDS_PROFILES_VARIABLE, dds_profiles
+    os.environ.setdefault(DDS_PROFILES_VARIABLE, dds_profiles())  # as check-controller's
+    names = ('ff', 'pidoc', 'dpc', 'rl')
+    runs = {name: [] for name in names}
+    for _ in range(args.repeat):  # interleaved: a slow spell of the machine hits them all
+        for name in names:
+            runs[name].append(node_start(name))
+    ff_cpu = min(cpu for cpu, _ in runs['ff'])
+    for name in names:
+        cpu, wall = (min(run[i] for run in runs[name]) for i in (0, 1))
+        print(f'starts: the {name} node, its process to its run info: {cpu:.2f} s CPU, '
+              f'{wall:.2f} s wall (best of {args.repeat}): CPU {cpu / ff_cpu:.2f} of FF\'s')
 
 
 def bench_fixed_cost(args):
@@ -1002,7 +1038,7 @@ def benchmarks():
     parser.add_argument('--steps', type=int, default=5000)
     parser.add_argument('--repeat', type=int, default=3, help='best of N for every figure')
     parser.add_argument('--only', default='loop,pidoc,sweep,cluster,bags,realtime,env,direct,'
-                        'discovery',
+                        'discovery,starts',
                         help='comma-separated benchmarks to run (default all but soak)')
     parser.add_argument('--monte-carlo', action='store_true',
                         help='with cluster: also the 1,000-run study (~10 minutes here); '
@@ -1018,6 +1054,8 @@ def benchmarks():
     only = args.only.split(',')
     if 'soak' in only:
         bench_soak(args)
+    if 'starts' in only:
+        bench_starts(args)
     if 'discovery' in only:
         bench_discovery(args)
     if 'env' in only:

@@ -2,7 +2,7 @@
 registries replaced the hand-kept lists: the stamps, states and commands of every run, which
 no refactoring may change (tests/unit/test_paper_hashes.py, tests/ros/test_paper_hashes_over_dds.py,
 tests/ros/test_direct_backend.py).
-PIDOC's ten are from 2026-12-24, when its network's products left BLAS (vdp_pidoc/network.py:
+PIDOC's ten are from 2026-12-24, when its network's products left BLAS (vdp_pidoc/inference.py:
 OpenBLAS summed them one way on one thread and another on two, so that a process's thread
 count changed its bags; the forces moved by 1.4e-10 at most, the states by 5.6e-12)."""
 

@@ -9,8 +9,7 @@ from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_controllers.laws import desired_trajectory
 from vdp_dpc.checkpoint import load, shipped_checkpoint, shipped_conditioned
-from vdp_dpc.conditioned import NumpyConditionedPolicy
-from vdp_dpc.policy import NumpyPolicy
+from vdp_dpc.inference import NumpyConditionedPolicy, NumpyPolicy
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
@@ -31,7 +30,7 @@ def test_a_per_case_dpc_run_equals_the_loop_computed_directly(bag_path):
     config = RunConfig(bag=bag_path(), controller='dpc', mu=10.0, lam=5.0, t_end=3.0,
                        params={'controller': {'policy': 'per-case'}})
     record = assert_run_is_the_direct_loop(
-        config, NumpyPolicy(load(shipped_checkpoint(10.0, 5.0))[0]))
+        config, NumpyPolicy.of(load(shipped_checkpoint(10.0, 5.0))[0]))
     assert record.run_info['controller']['checkpoint'].endswith('dpc_mu10_lam5.pt')
 
 
@@ -39,7 +38,7 @@ def test_a_per_case_dpc_run_equals_the_loop_computed_directly(bag_path):
 def test_the_conditioned_policy_serves_a_case_off_the_grid(bag_path, mu, lam, delay, limit):
     config = RunConfig(bag=bag_path(), controller='dpc', mu=mu, lam=lam, t_end=3.0,
                        delay_steps=delay, force_limit=limit)
-    policy = NumpyConditionedPolicy(load(shipped_conditioned())[0], mu, lam)
+    policy = NumpyConditionedPolicy.of(load(shipped_conditioned())[0], mu, lam)
     record = assert_run_is_the_direct_loop(config, policy, Actuator(delay, limit))
     assert record.run_info['controller']['checkpoint'].endswith('dpc_conditioned.pt')
 

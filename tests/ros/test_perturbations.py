@@ -88,12 +88,12 @@ def direct_law(controller, model_mu):
     from vdp_controllers.laws import desired_trajectory
     from vdp_controllers.mpc import MpcLaw
     from vdp_dpc.checkpoint import load, shipped_conditioned
-    from vdp_dpc.conditioned import NumpyConditionedPolicy
+    from vdp_dpc.inference import NumpyConditionedPolicy
     if controller == 'fb':  # its model is in its LQR gains (FB has no other)
         return make_control_law('fb', 5.0, model_mu, resolve_gains('lqr', model_mu))
     if controller == 'mpc':
         return MpcLaw(5.0, model_mu, 0.01)
-    policy = NumpyConditionedPolicy(load(shipped_conditioned())[0], model_mu, 5.0)
+    policy = NumpyConditionedPolicy.of(load(shipped_conditioned())[0], model_mu, 5.0)
     return lambda t, x, v: policy(x, v, *desired_trajectory(t, 5.0))
 
 

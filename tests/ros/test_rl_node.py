@@ -10,7 +10,8 @@ from vdp_bringup.analysis.records import read_run
 from vdp_bringup.launcher import RunConfig, run
 from vdp_gym import ForcedVanDerPolEnv
 from vdp_rl.checkpoint import load, save, shipped_checkpoint
-from vdp_rl.policy import NumpyRlPolicy, RlPolicy, rollout
+from vdp_rl.inference import NumpyRlPolicy, rollout
+from vdp_rl.policy import RlPolicy
 
 PERTURBED = {'noise_std': 0.05, 'noise_seed': 3, 'delay_steps': 2, 'force_limit': 300.0}
 
@@ -24,7 +25,7 @@ def test_an_rl_run_is_the_environments_rollout_of_its_policy(bag_path, plant_mu,
     result = run(config)
     assert result.ok, result.summary()
     record = read_run(config.bag)
-    policy = NumpyRlPolicy(load(shipped_checkpoint())[0], mu, lam)
+    policy = NumpyRlPolicy.of(load(shipped_checkpoint())[0], mu, lam)
     env = ForcedVanDerPolEnv(mu=mu, lam=lam, plant_mu=plant_mu, perturbations=settings,
                              t_end=t_end)
     want = rollout(policy, env)
@@ -44,7 +45,7 @@ def test_a_policy_given_by_parameter_runs_and_one_for_another_step_is_refused(ba
     config = RunConfig(bag=bag_path('mine'), controller='rl', t_end=1.0,
                        params={'controller': {'checkpoint': str(mine)}})
     assert run(config).ok
-    want = rollout(NumpyRlPolicy(load(mine)[0], 1.0, 5.0), ForcedVanDerPolEnv(t_end=1.0))
+    want = rollout(NumpyRlPolicy.of(load(mine)[0], 1.0, 5.0), ForcedVanDerPolEnv(t_end=1.0))
     assert np.array_equal(read_run(config.bag).x, want['x'])
     result = run(RunConfig(bag=bag_path('refused'), controller='rl', t_end=1.0, dt=0.02))
     assert result.status == 'refused' and 'was trained for dt=0.01, not dt=0.02' in result.reason

@@ -10,7 +10,8 @@ from numpy.testing import assert_allclose
 
 from vdp_controllers.laws import desired_trajectory
 from vdp_dpc.checkpoint import CheckpointError, load, save
-from vdp_dpc.policy import DpcPolicy, NumpyPolicy, force_scale
+from vdp_dpc.inference import NumpyPolicy, force_scale
+from vdp_dpc.policy import DpcPolicy
 from vdp_dpc.training import DpcConfig, initial_states, rollout_loss, train
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
@@ -45,7 +46,7 @@ def test_numpy_inference_equals_the_torch_policy():
     policy, rng = random_policy(), np.random.default_rng(1)
     states = rng.normal(size=(50, 5)) * 3
     want = policy(*torch.tensor(states.T)).detach().numpy()
-    got = [NumpyPolicy(policy)(*row) for row in states]
+    got = [NumpyPolicy.of(policy)(*row) for row in states]
     assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
@@ -53,7 +54,7 @@ def test_the_rollout_is_the_loop_the_plant_computes():
     """Training rolls the same sampled loop as the plant (RK4, force held): from the run's
     start, the rollout's loss equals the one of the loop computed directly."""
     policy, config = random_policy(), DpcConfig(**SMALL)
-    law = NumpyPolicy(policy)
+    law = NumpyPolicy.of(policy)
     direct = simulate(lambda t, x, v: law(x, v, *desired_trajectory(t, 2.0)),
                       time_grid(0.01, 0.1), 3.0)
     t, x, v = (np.array(a[1:]) for a in (direct.t, direct.x, direct.v))
@@ -129,7 +130,7 @@ def test_shipped_policies_hold_the_trajectory_in_the_loop_computed_directly():
     """The benchmark case's shipped policy, 20 s of the loop computed directly."""
     from vdp_dpc.checkpoint import shipped_checkpoint
     policy, meta = load(shipped_checkpoint(1.0, 5.0))
-    law = NumpyPolicy(policy)
+    law = NumpyPolicy.of(policy)
     loop = simulate(lambda t, x, v: law(x, v, *desired_trajectory(t, 5.0)),
                     time_grid(0.01, 20.0), 1.0)
     t, x = np.array(loop.t), np.array(loop.x)

@@ -12,11 +12,11 @@ from vdp_dpc.checkpoint import is_conditioned, load, save
 from vdp_dpc.conditioned import (
     ConditionedConfig,
     ConditionedPolicy,
-    NumpyConditionedPolicy,
     draw_loops,
     rollout_loss,
     train_conditioned,
 )
+from vdp_dpc.inference import NumpyConditionedPolicy
 from vdp_plant.actuator import Actuator
 from vdp_plant.closed_loop import simulate
 from vdp_plant.timebase import time_grid
@@ -35,7 +35,7 @@ def random_policy(seed=0):
 
 
 def test_the_untrained_policy_is_the_models_feedforward():
-    law = NumpyConditionedPolicy(ConditionedPolicy(), mu=3.0, lam=5.0)
+    law = NumpyConditionedPolicy.of(ConditionedPolicy(), mu=3.0, lam=5.0)
     for t in (0.0, 1.3, 4.0):
         assert law(0.3, -1.0, *desired_trajectory(t, 5.0)) == pytest.approx(
             feedforward_force(t, 5.0, 3.0), rel=1e-12, abs=1e-12)
@@ -48,7 +48,7 @@ def test_numpy_inference_equals_the_torch_policy():
     scale = torch.full((40,), 1.0 + peak_feedforward_force(mu, lam), dtype=torch.float64)
     want = policy(*torch.tensor(rows.T), torch.full((40,), mu, dtype=torch.float64),
                   torch.full((40,), lam, dtype=torch.float64), scale).detach().numpy()
-    law = NumpyConditionedPolicy(policy, mu, lam)
+    law = NumpyConditionedPolicy.of(policy, mu, lam)
     assert_allclose([law(*row) for row in rows], want, rtol=1e-12, atol=1e-9)
 
 
@@ -69,7 +69,7 @@ def test_the_rollout_is_the_loop_the_plant_computes(delay, limit, plant_mu):
     """The rollout from the run's start, with its delay, limit and plant mu, has the loss
     of the loop computed directly with vdp_plant's actuator."""
     policy, config = random_policy(), ConditionedConfig(**SMALL)
-    law = NumpyConditionedPolicy(policy, 3.0, 2.0)
+    law = NumpyConditionedPolicy.of(policy, 3.0, 2.0)
     actuator = Actuator(delay, 0.0 if np.isinf(limit) else limit)
     direct = simulate(lambda t, x, v: law(x, v, *desired_trajectory(t, 2.0)),
                       time_grid(0.01, 0.1), plant_mu, actuator=actuator)
@@ -113,7 +113,7 @@ def test_a_conditioned_checkpoint_round_trips(tmp_path):
     save(tmp_path / 'c.pt', result.policy, result.metadata)
     policy, meta = load(tmp_path / 'c.pt')
     assert is_conditioned(meta) and meta['architecture'] == [9, 8, 8, 1]
-    a, b = (NumpyConditionedPolicy(p, 4.0, 6.0) for p in (policy, result.policy))
+    a, b = (NumpyConditionedPolicy.of(p, 4.0, 6.0) for p in (policy, result.policy))
     assert a(1.0, 2.0, 0.5, 6.0, -0.5) == b(1.0, 2.0, 0.5, 6.0, -0.5)
 
 

@@ -14,7 +14,8 @@ from numpy.testing import assert_allclose
 
 from vdp_gym import ForcedVanDerPolEnv
 from vdp_rl.checkpoint import load, save, shipped_checkpoint
-from vdp_rl.policy import NumpyRlPolicy, RlPolicy, features, force_scale, rollout
+from vdp_rl.inference import NumpyRlPolicy, features, force_scale, rollout
+from vdp_rl.policy import RlPolicy
 from vdp_rl.training import RlConfig, TrainingEnv, train, validation_error, validation_set
 
 SHORT = RlConfig(steps=1200, learning_starts=400, validate_every=400, validation_episodes=2,
@@ -27,7 +28,7 @@ def test_the_exported_policy_is_the_sac_actors_deterministic_action():
     model = SAC('MlpPolicy', env, seed=3, policy_kwargs={'net_arch': [32, 32]})
     policy = RlPolicy.from_actor(model.actor)
     assert policy.architecture == [7, 32, 32, 1]
-    numpy_policy = NumpyRlPolicy(policy, 4.0, 5.0)
+    numpy_policy = NumpyRlPolicy.of(policy, 4.0, 5.0)
     obs, _ = env.env.reset(seed=0)
     for _ in range(50):
         seen = features(obs)
@@ -113,7 +114,7 @@ def test_the_shipped_policy_holds_its_validation_figure_in_the_environment():
     config = RlConfig(**{**meta['config'], 'randomization': SHORT.randomization})
     assert validation_error(policy, validation_set(config), config) == \
         pytest.approx(meta['validation_error'], rel=1e-9)
-    run = rollout(NumpyRlPolicy(policy, 1.0, 5.0), ForcedVanDerPolEnv())
+    run = rollout(NumpyRlPolicy.of(policy, 1.0, 5.0), ForcedVanDerPolEnv())
     assert not run['diverged'] and len(run['x']) == 5001
 
 
@@ -156,7 +157,7 @@ def test_a_law_on_the_environments_observation_gives_the_environments_rollout():
     from vdp_plant.perturbations import Perturbations
     from vdp_plant.timebase import time_grid
 
-    policy = NumpyRlPolicy(load(shipped_checkpoint())[0], 6.0, 4.0)
+    policy = NumpyRlPolicy.of(load(shipped_checkpoint())[0], 6.0, 4.0)
 
     class MyAgentLaw(ControlLaw):
         def __init__(self, mu, lam):

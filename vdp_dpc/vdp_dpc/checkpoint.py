@@ -12,13 +12,20 @@ from vdp_controllers.learned_checkpoint import (
     write_checkpoint,
 )
 
-from .conditioned import FORMAT_KIND, N_CONDITIONED, ConditionedPolicy
-from .policy import N_FEATURES, DpcPolicy
+from .inference import (
+    FORMAT_KIND,
+    N_CONDITIONED,
+    N_FEATURES,
+    NumpyConditionedPolicy,
+    NumpyPolicy,
+    layers_of_state,
+)
 
 FORMAT = 'vdp-dpc/1'
 CONDITIONED_NAME = 'dpc_conditioned.pt'  # the one policy for every case
-__all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'is_conditioned', 'load', 'save',
-           'shipped_checkpoint', 'shipped_conditioned', 'training_summary']
+__all__ = ['CheckpointError', 'checkpoint_name', 'describe', 'is_conditioned', 'load',
+           'load_inference', 'read', 'save', 'shipped_checkpoint', 'shipped_conditioned',
+           'training_summary']
 
 
 def checkpoint_name(mu: float, lam: float) -> str:
@@ -39,19 +46,32 @@ def is_conditioned(metadata: dict) -> bool:
     return metadata.get('kind') == FORMAT_KIND
 
 
-def save(path: str | Path, policy: DpcPolicy, metadata: dict) -> None:
+def save(path: str | Path, policy, metadata: dict) -> None:
+    """Write `policy` (a DpcPolicy or ConditionedPolicy) and `metadata` as a DPC
+    checkpoint."""
     write_checkpoint(path, FORMAT, policy, metadata)
 
 
-def load(path: str | Path) -> tuple[DpcPolicy | ConditionedPolicy, dict]:
-    """(the policy, metadata) from `path`, per-case or conditioned; CheckpointError with a
-    one-line reason otherwise."""
+def read(path: str | Path) -> tuple[dict, dict]:
+    """(state dict of numpy arrays, metadata) of the DPC checkpoint at `path`, per-case or
+    conditioned, its architecture checked; CheckpointError with a one-line reason
+    otherwise."""
     state, metadata = read_checkpoint(path, FORMAT, 'DPC')
     layers = metadata.get('architecture', [])
     inputs = N_CONDITIONED if is_conditioned(metadata) else N_FEATURES
     if len(layers) < 3 or layers[0] != inputs or layers[-1] != 1 or \
             len(set(layers[1:-1])) != 1:
         raise CheckpointError(f'checkpoint: {path} has an unknown architecture {layers}')
+    return state, metadata
+
+
+def load(path: str | Path) -> tuple:
+    """(the torch policy, metadata) from `path`, per-case or conditioned, for training;
+    CheckpointError with a one-line reason otherwise."""
+    from .conditioned import ConditionedPolicy  # lazy: torch, which the node does without
+    from .policy import DpcPolicy
+    state, metadata = read(path)
+    layers = metadata['architecture']
     if is_conditioned(metadata):
         policy = ConditionedPolicy(len(layers) - 2, layers[1])
     else:
@@ -59,6 +79,17 @@ def load(path: str | Path) -> tuple[DpcPolicy | ConditionedPolicy, dict]:
                            layers[1])
     load_state(path, policy, state)
     return policy, metadata
+
+
+def load_inference(path: str | Path, mu: float, lam: float) -> tuple:
+    """(the policy in numpy, as the node evaluates it, metadata) from `path`, without
+    torch; a conditioned one for the case (mu, L).  CheckpointError with a one-line reason
+    otherwise."""
+    state, metadata = read(path)
+    weights = layers_of_state(path, state, metadata['architecture'])
+    if is_conditioned(metadata):
+        return NumpyConditionedPolicy(weights, mu, lam), metadata
+    return NumpyPolicy(weights, metadata['case']['lam'], metadata['force_scale']), metadata
 
 
 def describe(metadata: dict) -> str:

@@ -2,7 +2,7 @@
 over mu in [1, 10] and L in [1, 9] on loops that are not ideal.
 
 The policy is residual on the model's own feed-forward: F = F_ff(x_d; mu) + s(mu, L)
-(pi(state, x_d) - pi(x_d, x_d)), with s the case's force scale (policy.force_scale).  The
+(pi(state, x_d) - pi(x_d, x_d)), with s the case's force scale (inference.force_scale).  The
 feed-forward term carries the forces from a few N to ~1,250 N that one network would
 otherwise have to span; the network learns the feedback that holds the trajectory, from
 the per-case features (divided by L) and the case itself (mu / 10, L / 10).  Its value on
@@ -22,26 +22,14 @@ beyond `stiffness`: RK4 at dt = 0.01 diverges there) are not drawn.
 import math
 from dataclasses import asdict, dataclass
 
-import numpy as np
 import torch
 
-from vdp_controllers.laws import inverse_dynamics_force, peak_feedforward_force
+from vdp_controllers.laws import peak_feedforward_force
 from vdp_plant.dynamics import rk4_step
 
-from .policy import N_FEATURES, TanhMlp, features, force_scale, mlp
+from .inference import FORMAT_KIND, N_CONDITIONED, conditioned_force
+from .policy import TanhMlp
 from .training import TrainResult, held_in_bounds, optimise
-
-N_CONDITIONED = N_FEATURES + 2  # the per-case features, then mu / 10 and L / 10
-FORMAT_KIND = 'conditioned'
-
-
-def conditioned_force(weights, x, v, xd, vd, ad, mu, lam, scale, tanh, stack):
-    """The force of the conditioned policy, on torch batches and numpy scalars alike."""
-    case = [mu / 10.0, lam / 10.0]
-    h = stack(features(x, v, xd, vd, ad, lam) + case)
-    on_trajectory = stack(features(xd, vd, xd, vd, ad, lam) + case)
-    residual = mlp(weights, h, tanh)[..., 0] - mlp(weights, on_trajectory, tanh)[..., 0]
-    return inverse_dynamics_force(xd, vd, ad, mu) + scale * residual
 
 
 class ConditionedPolicy(TanhMlp):
@@ -53,19 +41,6 @@ class ConditionedPolicy(TanhMlp):
     def forward(self, x, v, xd, vd, ad, mu, lam, scale):
         return conditioned_force(self.weights(), x, v, xd, vd, ad, mu, lam, scale, torch.tanh,
                                  lambda columns: torch.stack(columns, dim=-1))
-
-
-class NumpyConditionedPolicy:
-    """The conditioned policy for one case, one state at a time, in numpy."""
-
-    def __init__(self, policy: ConditionedPolicy, mu: float, lam: float):
-        self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
-                        for w, b in policy.weights()]
-        self.mu, self.lam, self.scale = float(mu), float(lam), force_scale(mu, lam)
-
-    def __call__(self, x, v, xd, vd, ad) -> float:
-        return float(conditioned_force(self.weights, x, v, xd, vd, ad, self.mu, self.lam,
-                                       self.scale, np.tanh, np.array))
 
 
 @dataclass

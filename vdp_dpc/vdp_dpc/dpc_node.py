@@ -12,12 +12,10 @@ from . import PARAMETERS, POLICIES
 from .checkpoint import (
     CheckpointError,
     is_conditioned,
-    load,
+    load_inference,
     shipped_checkpoint,
     shipped_conditioned,
 )
-from .conditioned import NumpyConditionedPolicy
-from .policy import NumpyPolicy
 
 
 class DpcController(ControllerNode):
@@ -30,15 +28,13 @@ class DpcController(ControllerNode):
             shipped_checkpoint(self.mu, self.lam)
         path = values['checkpoint'] or shipped
         dt = check('dt', values['dt'])
-        policy, meta = load(path)
+        self.policy, meta = load_inference(path, self.mu, self.lam)
         self.checkpoint = str(path)
         check_trained_step(path, meta, dt)
         if is_conditioned(meta):
             self.warn_outside(meta['case'])
-            self.policy = NumpyConditionedPolicy(policy, self.mu, self.lam)
         else:
             self.check_case(path, meta['case'])
-            self.policy = NumpyPolicy(policy)
         lam = self.lam
         return lambda t, x, v: self.policy(x, v, *desired_trajectory(t, lam))
 

@@ -1,39 +1,12 @@
-"""The DPC policy F = pi(x, x', x_d, x_d', x_d''): a small tanh MLP, in torch for training
-and in numpy for the controller node's per-step inference.
-
-Its inputs are the state, the desired trajectory and the tracking error, divided by L so
-that every case sees inputs of order one; its output is multiplied by the case's force
-scale (the largest feedforward force over a period), so that the last layer's weights are
-of order one too, from L = 1 (a few N) to mu = 10, L = 5 (~1,250 N).
+"""The DPC policy F = pi(x, x', x_d, x_d', x_d''): a small tanh MLP in torch, for training;
+its inputs and scale are inference.py's, whose numpy twin the controller node evaluates.
 """
 
 
-import numpy as np
 import torch
 from torch import nn
 
-from vdp_controllers.laws import peak_feedforward_force
-
-N_FEATURES = 7
-
-
-def features(x, v, xd, vd, ad, lam):
-    """The policy's inputs, as a list (torch tensors or floats alike)."""
-    return [x / lam, v / lam, xd / lam, vd / lam, ad / lam, (x - xd) / lam, (v - vd) / lam]
-
-
-def force_scale(mu: float, lam: float) -> float:
-    """1 + the largest |x_d'' - mu (1 - x_d^2) x_d' + x_d| over a period of x_d = L sin t."""
-    return 1.0 + peak_feedforward_force(mu, lam)
-
-
-def mlp(weights, h, tanh):
-    """The network's output for inputs h: tanh hidden layers, a linear last one.  Works on
-    torch tensors ([batch, N_FEATURES]) and numpy vectors ([N_FEATURES]) alike."""
-    for w, b in weights[:-1]:
-        h = tanh(h @ w.T + b)
-    w, b = weights[-1]
-    return h @ w.T + b
+from .inference import N_FEATURES, features, mlp
 
 
 class TanhMlp(nn.Module):
@@ -68,16 +41,3 @@ class DpcPolicy(TanhMlp):
         """The force for batches (1-d tensors) of states and desired points."""
         h = torch.stack(features(x, v, xd, vd, ad, self.lam), dim=-1)
         return mlp(self.weights(), h, torch.tanh)[..., 0] * self.scale
-
-
-class NumpyPolicy:
-    """The same policy in numpy for one state at a time: ~10 us a step, no autograd."""
-
-    def __init__(self, policy: DpcPolicy):
-        self.weights = [(w.detach().numpy().copy(), b.detach().numpy().copy())
-                        for w, b in policy.weights()]
-        self.lam, self.scale = policy.lam, policy.scale
-
-    def __call__(self, x, v, xd, vd, ad) -> float:
-        h = np.array(features(x, v, xd, vd, ad, self.lam))
-        return float(mlp(self.weights, h, np.tanh)[0]) * self.scale

@@ -18,7 +18,8 @@ import torch
 from vdp_plant.dynamics import rk4_step
 from vdp_plant.validation import check
 
-from .policy import DpcPolicy, force_scale
+from .inference import force_scale
+from .policy import DpcPolicy
 
 
 @dataclass

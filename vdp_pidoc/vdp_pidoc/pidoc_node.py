@@ -20,8 +20,8 @@ from vdp_plant.topics import REFERENCE, RUN_INFO
 from vdp_plant.validation import one_of
 
 from . import MODES, PARAMETERS
-from .checkpoint import CheckpointError, load, shipped_checkpoint
-from .network import NumpyPidoc, ReferenceTrajectory
+from .checkpoint import CheckpointError, load_inference, shipped_checkpoint
+from .inference import ReferenceTrajectory
 
 
 class PidocController(ControllerNode):
@@ -38,14 +38,14 @@ class PidocController(ControllerNode):
         gains = declare_gains(self)
         if self.mode == 'feedforward':
             self.gains = None  # declared for the command line's sake, but not used
-        net, meta = load(path)
+        network, meta = load_inference(path)
         case = meta['case']
         if (case['mu'], case['lam']) != (self.mu, self.lam):
             raise CheckpointError(f"checkpoint: {path} was trained for mu={case['mu']:g}, "
                                   f"L={case['lam']:g}, not mu={self.mu:g}, L={self.lam:g}")
         self.span = float(case['t_end'])
         self.checkpoint = str(path)
-        self.reference = ReferenceTrajectory(NumpyPidoc(net), case['dt'], self.span)
+        self.reference = ReferenceTrajectory(network, case['dt'], self.span)
         self.reference_pub = self.create_publisher(message_type(REFERENCE), REFERENCE,
                                                    STEP_QOS)
         self.reference_msg = trajectory_message()

@@ -13,12 +13,12 @@ from vdp_controllers.learned_checkpoint import (
     write_checkpoint,
 )
 
-from .policy import N_FEATURES, RlPolicy
+from .inference import N_FEATURES, NumpyRlPolicy
 
 FORMAT = 'vdp-rl/1'
 SHIPPED_NAME = 'rl_conditioned.pt'  # the one policy for every case
-__all__ = ['CheckpointError', 'describe', 'load', 'save', 'shipped_checkpoint',
-           'training_summary']
+__all__ = ['CheckpointError', 'describe', 'load', 'load_inference', 'read', 'save',
+           'shipped_checkpoint', 'training_summary']
 
 
 def shipped_checkpoint() -> Path:
@@ -26,21 +26,38 @@ def shipped_checkpoint() -> Path:
     return shipped_folder('vdp_rl') / SHIPPED_NAME
 
 
-def save(path: str | Path, policy: RlPolicy, metadata: dict) -> None:
+def save(path: str | Path, policy, metadata: dict) -> None:
+    """Write `policy` (an RlPolicy) and `metadata` as an RL checkpoint."""
     write_checkpoint(path, FORMAT, policy, metadata)
 
 
-def load(path: str | Path) -> tuple[RlPolicy, dict]:
-    """(the policy, metadata) from `path`; CheckpointError with a one-line reason
-    otherwise."""
+def read(path: str | Path) -> tuple[dict, dict]:
+    """(state dict of numpy arrays, metadata) of the RL checkpoint at `path`, its
+    architecture checked; CheckpointError with a one-line reason otherwise."""
     state, metadata = read_checkpoint(path, FORMAT, 'RL')
     layers = metadata.get('architecture', [])
     if len(layers) < 3 or layers[0] != N_FEATURES or layers[-1] != 1 or \
             len(set(layers[1:-1])) != 1:
         raise CheckpointError(f'checkpoint: {path} has an unknown architecture {layers}')
+    return state, metadata
+
+
+def load(path: str | Path) -> tuple:
+    """(RlPolicy, metadata) from `path`, for training; CheckpointError with a one-line
+    reason otherwise."""
+    from .policy import RlPolicy  # lazy: torch, which the node does without
+    state, metadata = read(path)
+    layers = metadata['architecture']
     policy = RlPolicy(len(layers) - 2, layers[1])
     load_state(path, policy, state)
     return policy, metadata
+
+
+def load_inference(path: str | Path, mu: float, lam: float) -> tuple[NumpyRlPolicy, dict]:
+    """(the policy in numpy for the case (mu, L), as the node evaluates it, metadata) from
+    `path`, without torch; CheckpointError with a one-line reason otherwise."""
+    state, metadata = read(path)
+    return NumpyRlPolicy.of_state(path, state, metadata['architecture'], mu, lam), metadata
 
 
 def describe(metadata: dict) -> str:

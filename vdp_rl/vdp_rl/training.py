@@ -29,7 +29,8 @@ from vdp_gym import ForcedVanDerPolEnv, Randomization
 from vdp_gym.env import FORCE_WEIGHT
 from vdp_plant.validation import check
 
-from .policy import N_FEATURES, NumpyRlPolicy, RlPolicy, features, force_scale, rollout
+from .inference import N_FEATURES, NumpyRlPolicy, features, force_scale, rollout
+from .policy import RlPolicy
 
 DIVERGED_ERROR = 1.0  # a validation episode that diverged counts as an error of L
 LOST = 2.0  # a training episode's |x - x_d| or |x' - x_d'| / L beyond which it ends
@@ -119,7 +120,7 @@ def validation_error(policy: RlPolicy, episodes: list, config: RlConfig) -> floa
     errors = []
     for episode in episodes:
         env = ForcedVanDerPolEnv(t_end=config.validation_steps * config.dt, dt=config.dt)
-        run = rollout(NumpyRlPolicy(policy, episode.mu, episode.lam), env,
+        run = rollout(NumpyRlPolicy.of(policy, episode.mu, episode.lam), env,
                       {'mu': episode.mu, 'lam': episode.lam, 'plant_mu': episode.plant_mu,
                        'perturbations': episode.perturbations})
         if run['diverged']:

@@ -25,7 +25,7 @@ def verbs(commands, name, trained):
     def info_command(args):
         loader = importlib.import_module(spec.checkpoints)
         return print_descriptions(args.checkpoints, shipped_folder(spec.package),
-                                  lambda path: loader.load(path)[1], loader.describe)
+                                  lambda path: loader.read(path)[1], loader.describe)
     return (SimpleNamespace(NAME=f'train-{name}', HELP=f'train {trained}',
                             add_arguments=commands.add_train_arguments,
                             main=commands.train_command),
