@@ -161,10 +161,14 @@ def test_a_sweep_on_the_cluster_gives_the_local_bags_and_index(tmp_path, local_s
 def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
     """A worker process killed in the middle of a run, twice (its nanny starts it again):
     each killed run is run again elsewhere, and every run is in the index once."""
-    spec = SweepSpec(cases=[Case(1.0, 5.0), Case(3.0, 5.0), Case(5.0, 5.0)],
-                     controllers=['ff', 'c'], t_end=60.0)  # 6 runs of 6,001 steps, 1.5-4 s
+    # 10 runs of 6,001 steps, 1.5-4 s each: with 6, a fast hour's sweep had once ended
+    # before the second kill found a run under way (the graphs start sooner since the
+    # learned controllers' nodes import no torch).
+    mus = (1.0, 2.0, 3.0, 4.0, 5.0)
+    spec = SweepSpec(cases=[Case(mu, 5.0) for mu in mus], controllers=['ff', 'c'], t_end=60.0)
     with cluster(tmp_path) as address:
-        proc = subprocess.Popen([VDP, 'sweep', '--mu', '1,3,5', '--controllers', 'ff,c',
+        proc = subprocess.Popen([VDP, 'sweep', '--mu', ','.join(f'{mu:g}' for mu in mus),
+                                 '--controllers', 'ff,c',
                                  '--t-end', '60', '--quiet', '--scheduler', address,
                                  '--out', str(tmp_path / 'runs')],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -179,7 +183,7 @@ def test_a_worker_killed_mid_run_twice_loses_nothing(tmp_path):
         assert proc.returncode == 0, stderr
     rows = index(tmp_path / 'runs')
     assert sorted(row['name'] for row in rows) == sorted(name for name, *_ in spec.runs())
-    assert {row['status'] for row in rows} == {'finished'} and len(rows) == 6
+    assert {row['status'] for row in rows} == {'finished'} and len(rows) == len(spec.runs())
     assert {row['steps'] for row in rows} == {'6001'}
     assert sorted(p.name for p in (tmp_path / 'runs').iterdir()) == \
         sorted([row['name'] for row in rows] + ['index.csv'])  # no partial or second bag
