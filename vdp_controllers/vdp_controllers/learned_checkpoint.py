@@ -1,9 +1,9 @@
 """The checkpoint file of the project's learned controllers (PIDOC, DPC, and a user's own):
 {'format', 'state_dict', 'metadata'}, written by torch.save and plain enough for
 torch.load(weights_only=True), with one-line errors.  It is read here without torch, into
-numpy arrays: a controller node then needs no torch (its import was 1.6 s of CPU of the
-2.6 s a PIDOC node took to start).  It sits below the learned packages, so that neither
-imports the other."""
+numpy arrays: a controller node then needs no torch (a PIDOC node's start took 1.60 s of
+CPU with it, 0.38 s without: `scripts/bench --only starts`).  It sits below the learned
+packages, so that neither imports the other."""
 
 import collections
 import io

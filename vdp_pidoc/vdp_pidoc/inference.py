@@ -1,6 +1,7 @@
 """The PIDOC network t -> (x, x', x'') evaluated in numpy, for the controller node: no
-torch, whose import was 1.6 s of CPU of the 2.6 s the node took to start.  The forward
-pass itself (`propagate`) works on torch tensors too: training (network.py) uses it."""
+torch, whose import was most of the node's start (1.60 s of CPU with it, 0.38 s
+without).  The forward pass itself (`propagate`) works on torch tensors too: training
+(network.py) uses it."""
 
 import numpy as np
 
