@@ -65,6 +65,7 @@ from functools import partial
 from pathlib import Path
 from unittest import mock
 
+import psutil
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -349,11 +350,10 @@ def node_start(name):
             if not session.wait_until(lambda: announced(session.probe), 60.0):
                 raise RuntimeError(f'starts: the {name} node sent no run info in 60 s')
             wall = time.monotonic() - started
-            stat = Path(f'/proc/{session.proc.pid}/stat').read_text().rsplit(')', 1)[1]
-            utime, stime = stat.split()[11:13]
+            cpu = psutil.Process(session.proc.pid).cpu_times()
         finally:
             session.close()
-    return (int(utime) + int(stime)) / os.sysconf('SC_CLK_TCK'), wall
+    return cpu.user + cpu.system, wall
 
 
 def bench_starts(args):

@@ -11,13 +11,8 @@ import torch
 
 from vdp_pidoc import training
 from vdp_pidoc.checkpoint import CheckpointError, load, save
-from vdp_pidoc.inference import ReferenceTrajectory
-from vdp_pidoc.network import (
-    PidocNet,
-    autograd_derivatives,
-    numpy_pidoc,
-    with_derivatives,
-)
+from vdp_pidoc.inference import NumpyPidoc, ReferenceTrajectory
+from vdp_pidoc.network import PidocNet, autograd_derivatives, with_derivatives
 from vdp_pidoc.training import (
     TrainConfig,
     loss_terms,
@@ -97,12 +92,13 @@ def test_numpy_inference_equals_autograd():
     net = PidocNet()
     t = np.linspace(0.0, 50.0, 101)
     x, v, a = with_derivatives(net, torch.tensor(t).reshape(-1, 1))
-    got = numpy_pidoc(net)(t)
+    got = NumpyPidoc.of(net)(t)
     for mine, theirs in zip(got, (x, v, a)):
         assert np.allclose(mine, theirs.detach().numpy().ravel(), rtol=1e-10, atol=1e-12)
-    reference = ReferenceTrajectory(numpy_pidoc(net), 0.5, 50.0)
-    assert reference(12.5) == pytest.approx(tuple(c[0] for c in numpy_pidoc(net)(12.5)), abs=1e-13)
-    assert reference(12.37) == pytest.approx(tuple(c[0] for c in numpy_pidoc(net)(12.37)),
+    reference = ReferenceTrajectory(NumpyPidoc.of(net), 0.5, 50.0)
+    assert reference(12.5) == pytest.approx(tuple(c[0] for c in NumpyPidoc.of(net)(12.5)),
+                                            abs=1e-13)
+    assert reference(12.37) == pytest.approx(tuple(c[0] for c in NumpyPidoc.of(net)(12.37)),
                                              abs=1e-13)
 
 
@@ -110,9 +106,10 @@ def test_numpy_inference_equals_autograd():
 # a hash of the values' bytes.
 GRID_VALUES = """
 import hashlib, numpy as np, torch
-from vdp_pidoc.network import PidocNet, numpy_pidoc
+from vdp_pidoc.inference import NumpyPidoc
+from vdp_pidoc.network import PidocNet
 torch.manual_seed(4)
-values = numpy_pidoc(PidocNet())(np.arange(5001) * 0.01)
+values = NumpyPidoc.of(PidocNet())(np.arange(5001) * 0.01)
 print(hashlib.sha256(b''.join(v.tobytes() for v in values)).hexdigest())
 """
 

@@ -124,6 +124,14 @@ def dense_layers(path: str | Path, state: dict, names: list[str], sizes: list[in
              np.asarray(state[f'{name}.bias'], np.float64)) for name in names]
 
 
+def listed_layers(path: str | Path, state: dict, architecture: list[int],
+                  others: tuple[str, ...] = ()) -> list:
+    """dense_layers of a torch ModuleList named `layers` (layers.I.weight, layers.I.bias),
+    as PIDOC's network and DPC's policies hold theirs."""
+    names = [f'layers.{i}' for i in range(len(architecture) - 1)]
+    return dense_layers(path, state, names, architecture, others)
+
+
 def numpy_layers(pairs) -> list:
     """(weight, bias) torch tensors as numpy arrays of their own: a torch module's numpy
     twin, for tests and training's evaluations (no torch import needed here)."""

@@ -6,6 +6,7 @@ from pathlib import Path
 from vdp_controllers.learned_checkpoint import (
     CheckpointError,
     TrainingSummary,
+    listed_layers,
     load_state,
     read_checkpoint,
     shipped_folder,
@@ -18,7 +19,6 @@ from .inference import (
     N_FEATURES,
     NumpyConditionedPolicy,
     NumpyPolicy,
-    layers_of_state,
 )
 
 FORMAT = 'vdp-dpc/1'
@@ -86,7 +86,7 @@ def load_inference(path: str | Path, mu: float, lam: float) -> tuple:
     torch; a conditioned one for the case (mu, L).  CheckpointError with a one-line reason
     otherwise."""
     state, metadata = read(path)
-    weights = layers_of_state(path, state, metadata['architecture'])
+    weights = listed_layers(path, state, metadata['architecture'])
     if is_conditioned(metadata):
         return NumpyConditionedPolicy(weights, mu, lam), metadata
     return NumpyPolicy(weights, metadata['case']['lam'], metadata['force_scale']), metadata

@@ -14,7 +14,7 @@ is residual on the model's feed-forward).
 import numpy as np
 
 from vdp_controllers.laws import inverse_dynamics_force, peak_feedforward_force
-from vdp_controllers.learned_checkpoint import dense_layers, numpy_layers
+from vdp_controllers.learned_checkpoint import numpy_layers
 
 N_FEATURES = 7
 N_CONDITIONED = N_FEATURES + 2  # the per-case features, then mu / 10 and L / 10
@@ -47,12 +47,6 @@ def conditioned_force(weights, x, v, xd, vd, ad, mu, lam, scale, tanh, stack):
     on_trajectory = stack(features(xd, vd, xd, vd, ad, lam) + case)
     residual = mlp(weights, h, tanh)[..., 0] - mlp(weights, on_trajectory, tanh)[..., 0]
     return inverse_dynamics_force(xd, vd, ad, mu) + scale * residual
-
-
-def layers_of_state(path, state, architecture) -> list:
-    """A checkpoint's (W, b) arrays (TanhMlp's state: layers.I.weight, layers.I.bias)."""
-    names = [f'layers.{i}' for i in range(len(architecture) - 1)]
-    return dense_layers(path, state, names, architecture)
 
 
 class NumpyPolicy:

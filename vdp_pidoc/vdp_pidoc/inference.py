@@ -5,7 +5,7 @@ without).  The forward pass itself (`propagate`) works on torch tensors too: tra
 
 import numpy as np
 
-from vdp_controllers.learned_checkpoint import dense_layers
+from vdp_controllers.learned_checkpoint import listed_layers, numpy_layers
 from vdp_plant.timebase import time_grid
 
 
@@ -59,11 +59,15 @@ class NumpyPidoc:
         self.weights, self.span = weights, tuple(float(v) for v in span)
 
     @classmethod
+    def of(cls, net):
+        """The numpy twin of a torch PidocNet."""
+        return cls(numpy_layers(net.weights()), net.span)
+
+    @classmethod
     def of_state(cls, path, state, architecture, span):
-        """From a checkpoint's state dict (PidocNet's: layers.I.weight, layers.I.bias, and
-        its span as the buffer t_span)."""
-        names = [f'layers.{i}' for i in range(len(architecture) - 1)]
-        return cls(dense_layers(path, state, names, architecture, others=('t_span',)), span)
+        """From a checkpoint's state dict (PidocNet's: its layers, and its span as the
+        buffer t_span)."""
+        return cls(listed_layers(path, state, architecture, others=('t_span',)), span)
 
     def __call__(self, t):
         """(x, x', x'') as arrays for an array (or scalar) of times."""

@@ -9,9 +9,7 @@ training span inside the network: unscaled t in [0, 50] saturates tanh.
 import torch
 from torch import nn
 
-from vdp_controllers.learned_checkpoint import numpy_layers
-
-from .inference import NumpyPidoc, propagate, scaled
+from .inference import propagate, scaled
 
 
 class PidocNet(nn.Module):
@@ -59,8 +57,3 @@ def autograd_derivatives(net, t):
     v = torch.autograd.grad(x, t, torch.ones_like(x), create_graph=True)[0]
     a = torch.autograd.grad(v, t, torch.ones_like(v), create_graph=True)[0]
     return x, v, a
-
-
-def numpy_pidoc(net) -> NumpyPidoc:
-    """The numpy twin of a torch network, as the node evaluates it."""
-    return NumpyPidoc(numpy_layers(net.weights()), net.span)
